@@ -1,0 +1,174 @@
+"""Models of DESIGN.md section 3: names, parameters, reciprocity, stability, transformations."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit import Geometry
+
+PARAMS = {
+    "phong": dict(kd=0.5, ks=0.8, shininess=23.27),
+    "blinn-phong": dict(kd=0.5, ks=0.8, shininess=23.27),
+    "torrance-sparrow": dict(kd=0.5, ks=0.8, c2=3.428, n=1.8),
+    "blinn": dict(kd=0.5, ks=0.8, c3=0.35, n=1.8),
+}
+
+
+def _random_geometry(key, shape):
+    k1, k2, k3, k4 = jax.random.split(key, 4)
+    ti = jax.random.uniform(k1, shape, minval=0.0, maxval=89.0)
+    to = jax.random.uniform(k2, shape, minval=0.0, maxval=89.0)
+    pi = jax.random.uniform(k3, shape, minval=-180.0, maxval=180.0)
+    po = jax.random.uniform(k4, shape, minval=-180.0, maxval=180.0)
+    return ti, pi, to, po
+
+
+def test_presets_have_documented_components_and_parameters():
+    assert brdffit.model("blinn").components_form == "lambert+trowbridge-reitz+v-groove+fresnel"
+    assert brdffit.model("torrance-sparrow").param_names == ("kd", "ks", "c2", "n")
+    assert brdffit.model("phong").param_names == ("kd", "ks", "shininess")
+    m = brdffit.model("fresnel + trowbridge-reitz + v-groove + lambert")  # any order, spaces
+    assert m.name == "blinn" and m == brdffit.model("blinn")
+    sub = brdffit.model("trowbridge-reitz+v-groove")
+    assert sub.param_names == ("ks", "c3") and sub.name == "trowbridge-reitz+v-groove"
+    assert brdffit.model("lambert").param_names == ("kd",)
+    assert brdffit.model("blinn").bounds["c3"] == (0.0, 1.0)
+
+
+@pytest.mark.parametrize("bad,needle", [
+    ("blin", "unknown model or component 'blin'"),
+    ("gaussian+trowbridge-reitz", "two lobe components"),
+    ("lambert+fresnel", "need a lobe"),
+    ("lambert+lambert", "two diffuse"),
+])
+def test_bad_model_names_list_the_valid_ones(bad, needle):
+    with pytest.raises(brdffit.ModelError) as err:
+        brdffit.model(bad)
+    assert needle in str(err.value)
+    if "unknown" in needle or "two" in needle:
+        assert "torrance-sparrow" in str(err.value) and "v-groove" in str(err.value)
+    assert isinstance(err.value, ValueError)
+
+
+def test_blinn_by_hand_at_one_geometry():
+    ti, to, po = 30.0, 50.0, 180.0
+    L = np.array([math.sin(math.radians(ti)), 0, math.cos(math.radians(ti))])
+    E = np.array([math.sin(math.radians(to)) * math.cos(math.radians(po)), 0, math.cos(math.radians(to))])
+    H = (L + E) / np.linalg.norm(L + E)
+    nh, eh, nl, ne = H[2], E @ H, L[2], E[2]
+    p = PARAMS["blinn"]
+    d = (p["c3"] ** 2 / (nh**2 * (p["c3"] ** 2 - 1) + 1)) ** 2
+    g = min(1, 2 * nh * ne / eh, 2 * nh * nl / eh)
+    gg = math.sqrt(p["n"] ** 2 + eh**2 - 1)
+    f = 0.5 * (gg - eh) ** 2 / (gg + eh) ** 2 * (1 + (eh * (gg + eh) - 1) ** 2 / (eh * (gg - eh) + 1) ** 2)
+    intensity = p["kd"] / math.pi * nl + p["ks"] * d * g * f / ne
+    geom = Geometry.from_degrees(ti, 0.0, to, po)
+    m = brdffit.model("blinn")
+    assert float(m.intensity(p, geom)) == pytest.approx(intensity, rel=1e-13)
+    assert float(m.brdf(p, geom)) == pytest.approx(intensity / nl, rel=1e-13)
+
+
+@pytest.mark.parametrize("name", ["torrance-sparrow", "blinn", "lambert+gaussian+v-groove+schlick"])
+def test_facet_models_are_reciprocal(name):
+    m = brdffit.model(name)
+    p = PARAMS.get(name, dict(kd=0.3, ks=1.0, c2=5.0, n=1.5))
+    ti, pi, to, po = _random_geometry(jax.random.PRNGKey(0), (2000,))
+    fwd = m.brdf(p, Geometry.from_degrees(ti, pi, to, po))
+    back = m.brdf(p, Geometry.from_degrees(to, po, ti, pi))
+    np.testing.assert_allclose(fwd, back, rtol=1e-12)
+
+
+def test_phong_forms_are_not_reciprocal():
+    m = brdffit.model("blinn-phong")
+    fwd = m.brdf(PARAMS["blinn-phong"], Geometry.from_degrees(20.0, 0.0, 60.0, 180.0))
+    back = m.brdf(PARAMS["blinn-phong"], Geometry.from_degrees(60.0, 180.0, 20.0, 0.0))
+    assert abs(float(fwd) / float(back) - 1) > 0.1
+
+
+def test_phong_lobe_peaks_at_the_mirror_direction_and_blinn_phong_at_h_equals_n():
+    for name in ("phong", "blinn-phong"):
+        m = brdffit.model(name)
+        p = dict(PARAMS[name], kd=0.0)
+        to = np.linspace(0.0, 89.0, 891)
+        i = m.intensity(p, Geometry.from_degrees(40.0, 0.0, to, 180.0))
+        assert to[int(jnp.argmax(i))] == pytest.approx(40.0)
+        assert float(jnp.max(i)) == pytest.approx(0.8, rel=1e-12)  # peak = ks: D = 1 there
+
+
+EXTREME_ANGLES = [(0.0, 0.0, 0.0, 0.0), (30.0, 0.0, 30.0, 180.0), (89.999, 0.0, 89.999, 180.0),
+                  (89.999, 0.0, 0.0, 0.0), (0.0, 0.0, 89.999, 0.0), (89.999, 0.0, 89.999, 0.0),
+                  (70.0, 0.0, 89.999, 90.0), (45.0, 10.0, 45.0, 190.0)]
+EXTREME_PARAMS = {
+    "phong": [dict(kd=0.0, ks=1.0, shininess=0.0), dict(kd=1.0, ks=0.0, shininess=1e5)],
+    "blinn-phong": [dict(kd=0.0, ks=1.0, shininess=0.0), dict(kd=1.0, ks=1e3, shininess=1e5)],
+    "torrance-sparrow": [dict(kd=0.0, ks=1.0, c2=1e-6, n=1.0), dict(kd=1.0, ks=1.0, c2=1e4, n=1e6),
+                         dict(kd=0.5, ks=1.0, c2=3.0, n=1 + 1e-9)],
+    "blinn": [dict(kd=0.0, ks=1.0, c3=1e-6, n=1.0), dict(kd=1.0, ks=1.0, c3=1.0, n=1e6),
+              dict(kd=0.5, ks=1.0, c3=0.35, n=1 + 1e-9)],
+}
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+@pytest.mark.parametrize("name", list(EXTREME_PARAMS))
+def test_values_and_gradients_finite_at_the_extremes(name, dtype):
+    m = brdffit.model(name)
+    ang = np.array(EXTREME_ANGLES, dtype=np.float64).T
+    geom = Geometry.from_degrees(*ang).astype(dtype)
+    for p in EXTREME_PARAMS[name]:
+        p = {k: jnp.asarray(v, dtype) for k, v in p.items()}
+        for quantity in (m.brdf, m.intensity):
+            value = quantity(p, geom)
+            assert value.dtype == dtype and np.all(np.isfinite(value)), (name, p, value)
+            grads = jax.jacfwd(quantity)(p, geom)
+            for k, g in grads.items():
+                assert np.all(np.isfinite(g)), (name, k, p)
+            for field in ("n_dot_l", "n_dot_e", "n_dot_h", "e_dot_h"):
+                dg = jax.grad(lambda x: jnp.sum(quantity(p, geom.__class__(**{**vars(geom), field: x}))))(
+                    getattr(geom, field))
+                assert np.all(np.isfinite(dg)), (name, field, p)
+
+
+def test_intensity_is_brdf_times_cos_theta_i_and_grazing_limits_are_finite():
+    m = brdffit.model("blinn")
+    p = PARAMS["blinn"]
+    ti, pi, to, po = _random_geometry(jax.random.PRNGKey(1), (500,))
+    g = Geometry.from_degrees(ti, pi, to, po)
+    np.testing.assert_allclose(m.intensity(p, g), m.brdf(p, g) * g.n_dot_l, rtol=1e-12)
+    # As N.E -> 0 the masking G cancels 1/(N.E): the intensity tends to a finite limit.
+    near = [m.intensity(p, Geometry.from_degrees(60.0, 0.0, 90.0 - eps, 180.0)) for eps in (1e-3, 1e-6, 1e-9)]
+    assert np.all(np.isfinite(near)) and abs(float(near[2]) - float(near[1])) < 1e-5 * abs(float(near[1]))
+
+
+def test_jit_and_vmap_agree_with_eager():
+    m = brdffit.model("torrance-sparrow")
+    p = PARAMS["torrance-sparrow"]
+    ang = _random_geometry(jax.random.PRNGKey(2), (4, 50))
+    eager = m.brdf(p, Geometry.from_degrees(*ang))
+    jitted = jax.jit(lambda p, *a: m.brdf(p, Geometry.from_degrees(*a)))(p, *ang)
+    batched_params = {k: jnp.full((4,), v) for k, v in p.items()}
+    vmapped = jax.vmap(lambda p, *a: m.brdf(p, Geometry.from_degrees(*a)))(batched_params, *ang)
+    np.testing.assert_allclose(jitted, eager, rtol=1e-14)
+    np.testing.assert_allclose(vmapped, eager, rtol=1e-14)
+
+
+def test_float32_on_request_matches_float64():
+    m = brdffit.model("blinn")
+    ang = _random_geometry(jax.random.PRNGKey(3), (200,))
+    g64 = Geometry.from_degrees(*ang)
+    p32 = {k: jnp.float32(v) for k, v in PARAMS["blinn"].items()}
+    out32 = m.brdf(p32, g64.astype(jnp.float32))
+    assert out32.dtype == jnp.float32
+    np.testing.assert_allclose(out32, m.brdf(PARAMS["blinn"], g64), rtol=2e-5)
+
+
+def test_geometry_conventions():
+    g = Geometry.from_degrees(30.0, 0.0, 30.0, 180.0)  # mirror direction: H = N
+    assert float(g.n_dot_h) == pytest.approx(1.0, abs=1e-15)
+    assert float(g.e_dot_h) == pytest.approx(math.cos(math.radians(30.0)), rel=1e-14)
+    h = brdffit.half_vector(brdffit.direction(30.0, 0.0), brdffit.direction(60.0, 180.0))
+    assert float(jnp.linalg.norm(h)) == pytest.approx(1.0, rel=1e-15)
+    assert float(brdffit.direction(89.999, 0.0)[2]) == pytest.approx(math.sin(math.radians(0.001)), rel=1e-15)
