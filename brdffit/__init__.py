@@ -9,20 +9,28 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
-from ._fresnel import fresnel as fresnel
-from ._geometry import Geometry as Geometry, direction as direction, half_vector as half_vector
-from ._models import (
+__version__ = "0.1.0"
+
+from ._fresnel import fresnel as fresnel  # noqa: E402
+from ._geometry import Geometry as Geometry, direction as direction, half_vector as half_vector  # noqa: E402
+from ._io import load as load, save as save  # noqa: E402
+from ._materials import MATERIALS as MATERIALS, Material as Material, matched_widths as matched_widths  # noqa: E402
+from ._measurements import (  # noqa: E402
+    MeasurementError as MeasurementError,
+    Measurements as Measurements,
+    MeasurementWarning as MeasurementWarning,
+)
+from ._models import (  # noqa: E402
     COMPONENTS as COMPONENTS,
     PRESETS as PRESETS,
     Model as Model,
     ModelError as ModelError,
     model as model,
 )
-from ._parameters import Parameter as Parameter
-from ._phong import d_phong as d_phong, phong_lobe as phong_lobe
-from ._schlick import schlick as schlick
-from ._torrance_sparrow import d_gaussian as d_gaussian
-from ._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz
-from ._v_groove import g_v_groove as g_v_groove
-
-__version__ = "0.1.0"
+from ._parameters import Parameter as Parameter  # noqa: E402
+from ._phong import d_phong as d_phong, phong_lobe as phong_lobe  # noqa: E402
+from ._schlick import schlick as schlick  # noqa: E402
+from ._synth import synthesize as synthesize  # noqa: E402
+from ._torrance_sparrow import d_gaussian as d_gaussian  # noqa: E402
+from ._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz  # noqa: E402
+from ._v_groove import g_v_groove as g_v_groove  # noqa: E402
