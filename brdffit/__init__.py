@@ -34,3 +34,5 @@ from ._synth import synthesize as synthesize  # noqa: E402
 from ._torrance_sparrow import d_gaussian as d_gaussian  # noqa: E402
 from ._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz  # noqa: E402
 from ._v_groove import g_v_groove as g_v_groove  # noqa: E402
+from ._lsq import fit as fit, fit_many as fit_many  # noqa: E402
+from ._results import FitError as FitError, FitResult as FitResult, ParameterEstimate as ParameterEstimate  # noqa: E402

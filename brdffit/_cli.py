@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 def _cmd_demo(args) -> int:
@@ -23,6 +24,75 @@ def _cmd_synth(args) -> int:
     path = save(m, args.output)
     print(f"wrote {len(m)} samples of {args.material} ({m.metadata['model']}, {args.pattern}) to {path}")
     return 0
+
+
+def _enable_compilation_cache() -> None:
+    """JAX's persistent compilation cache, so a second ``brdffit fit`` does not compile again."""
+    import os
+    from pathlib import Path
+
+    import jax
+
+    path = os.environ.get("BRDFFIT_CACHE_DIR") or str(Path.home() / ".cache" / "brdffit" / "jax")
+    jax.config.update("jax_compilation_cache_dir", path)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+
+
+def _parse_fix(items: list[str]) -> dict[str, float]:
+    fixed = {}
+    for item in items or []:
+        name, sep, value = item.partition("=")
+        try:
+            if not sep or not name.strip():
+                raise ValueError
+            fixed[name.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"--fix {item!r}: expected NAME=VALUE with a number, e.g. --fix n=1.8") from None
+    return fixed
+
+
+def _write_json(path: str, payload) -> None:
+    import json
+
+    from ._io import write_atomic
+
+    write_atomic(path, json.dumps(payload, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+    print(f"wrote {path}")
+
+
+def _cmd_fit(args) -> int:
+    from ._io import load
+    from ._lsq import fit, fit_many
+
+    _enable_compilation_cache()
+    fixed = _parse_fix(args.fix)
+    ms = [load(f) for f in args.files]
+    options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight)
+    if args.method == "mcmc":
+        from ._mcmc import fit_mcmc
+
+        results = [fit_mcmc(m, args.model, seed=args.seed, resume=args.resume,
+                            checkpoint=(f"{args.report}/chain_{i}.h5" if args.report else None),
+                            progress=not args.quiet, **options) for i, m in enumerate(ms)]
+    elif len(ms) == 1:
+        results = [fit(ms[0], args.model, **options)]
+    else:
+        from tqdm import tqdm
+
+        with tqdm(total=len(ms), desc="fitting", unit="problem", disable=args.quiet) as bar:
+            results = fit_many(ms, args.model, progress=bar.update, **options)
+    for r in results:
+        print(f"{r.source}:\n{r.summary()}")
+    payload = results[0].to_json() if len(results) == 1 else {"fits": [r.to_json() for r in results]}
+    if args.json:
+        _write_json(args.json, payload)
+    if args.report:
+        from ._report import write_fit_report
+
+        for m, r in zip(ms, results):
+            print(f"report: {write_fit_report(m, r, args.report if len(ms) == 1 else f'{args.report}/{Path(m.source).stem}')}")
+    return 0 if all(r.converged for r in results) else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,6 +117,23 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--quantity", default="brdf", choices=["brdf", "intensity"])
     synth.add_argument("--channels", action="store_true", help="R, G, B variants")
     synth.set_defaults(func=_cmd_synth)
+
+    fitp = sub.add_parser("fit", help="fit a model to one or more measurement files",
+                          epilog="example: brdffit fit data_synthetic/mgo_blinn_in-plane.csv --model blinn "
+                                 "--json out/fit.json --report out/fit")
+    fitp.add_argument("files", nargs="+", help="measurement files (.csv, .astm, .binary); several are fitted as one batch")
+    fitp.add_argument("--model", required=True, help="preset (phong, blinn-phong, torrance-sparrow, blinn) or components")
+    fitp.add_argument("--method", default="lsq", choices=["lsq", "mcmc"])
+    fitp.add_argument("--residual", choices=["absolute", "relative", "log"], default=None,
+                      help="default: absolute (chi^2) when the file has sigma, else relative")
+    fitp.add_argument("--cosine-weight", action="store_true", help="weight residuals by cos(theta_i)")
+    fitp.add_argument("--fix", action="append", metavar="NAME=VALUE", help="hold a parameter fixed (repeatable)")
+    fitp.add_argument("--seed", type=int, default=0, help="MCMC seed")
+    fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")
+    fitp.add_argument("--json", help="write the result as JSON here")
+    fitp.add_argument("--report", help="write a report folder here")
+    fitp.add_argument("--quiet", action="store_true", help="no progress bar")
+    fitp.set_defaults(func=_cmd_fit)
     return parser
 
 

@@ -186,23 +186,34 @@ class Model(eqx.Module):
         d = self.lobe.distribution(params, geom)
         return d if self.fresnel is None else d * self.fresnel.reflectance(params, geom)
 
+    def linear_basis(self, params: Params, geom: Geometry, quantity: str = "brdf") -> dict[str, Array]:
+        """The model is linear in kd and ks: value = sum over k of params[k] * basis[k].
+
+        ``params`` needs only the nonlinear parameters. Used to solve kd and ks
+        exactly for fixed roughness and n (variable projection).
+        """
+        if quantity not in ("brdf", "intensity"):
+            raise ValueError(f"quantity must be 'brdf' or 'intensity', not {quantity!r}")
+        basis = {}
+        if self.diffuse is not None:
+            basis["kd"] = jnp.full(geom.shape, 1.0 / math.pi, jnp.result_type(geom.n_dot_l)) * (
+                geom.n_dot_l if quantity == "intensity" else 1.0)
+        if self.lobe is not None:
+            atten = self._brdf_attenuation(geom) if quantity == "brdf" else self._intensity_attenuation(geom)
+            basis["ks"] = self._specular_factor(params, geom) * atten
+        return basis
+
+    def evaluate(self, params: Params, geom: Geometry, quantity: str = "brdf") -> Array:
+        basis = self.linear_basis(params, geom, quantity)
+        return sum(params[k] * b for k, b in basis.items())
+
     def brdf(self, params: Params, geom: Geometry) -> Array:
         """f(L, E) in 1/sr."""
-        total = jnp.zeros(geom.shape, dtype=jnp.result_type(geom.n_dot_h))
-        if self.diffuse is not None:
-            total = total + params["kd"] / math.pi
-        if self.lobe is not None:
-            total = total + params["ks"] * self._specular_factor(params, geom) * self._brdf_attenuation(geom)
-        return total
+        return self.evaluate(params, geom, "brdf")
 
     def intensity(self, params: Params, geom: Geometry) -> Array:
         """I(L, E) = f (N.L): Blinn's intensity per unit irradiance at normal incidence."""
-        total = jnp.zeros(geom.shape, dtype=jnp.result_type(geom.n_dot_h))
-        if self.diffuse is not None:
-            total = total + params["kd"] / math.pi * geom.n_dot_l
-        if self.lobe is not None:
-            total = total + params["ks"] * self._specular_factor(params, geom) * self._intensity_attenuation(geom)
-        return total
+        return self.evaluate(params, geom, "intensity")
 
     def _brdf_attenuation(self, geom: Geometry) -> Array:
         """What multiplies D F in the BRDF: G/(N.E N.L) for facet lobes, G/(N.L) for Phong lobes."""

@@ -34,17 +34,17 @@ KD = Parameter("kd", 0.0, 1.0, 0.5, "diffuse albedo (Lambert), 0..1", linear=Tru
 KS = Parameter("ks", 0.0, math.inf, 1.0, "specular scale (dimensionless)", linear=True)
 SHININESS = Parameter(
     "shininess", 0.0, math.inf, 20.0, "Phong exponent: larger is shinier",
-    starts=(2.0, 8.0, 30.0, 120.0, 500.0),
+    starts=(1.0, 3.0, 8.0, 20.0, 50.0, 130.0, 350.0, 1000.0),
 )
 C2 = Parameter(
     "c2", 0.0, math.inf, 3.428, "Gaussian facet sharpness (rad^-1): larger is shinier; sd of alpha = 1/(c2 sqrt 2)",
-    open_lower=True, starts=(0.8, 2.0, 4.0, 10.0, 30.0),
+    open_lower=True, starts=(0.7, 1.2, 2.0, 3.4, 6.0, 10.0, 18.0, 30.0),
 )
 C3 = Parameter(
     "c3", 0.0, 1.0, 0.35, "Trowbridge-Reitz eccentricity: 0 mirror, 1 diffuse (= GGX alpha)",
-    open_lower=True, starts=(0.05, 0.15, 0.35, 0.6, 0.9),
+    open_lower=True, starts=(0.03, 0.07, 0.15, 0.25, 0.35, 0.5, 0.7, 0.9),
 )
 N = Parameter(
     "n", 1.0, math.inf, 1.5, "relative refractive index (real)",
-    starts=(1.3, 1.8, 3.0, 20.0),
+    starts=(1.1, 1.3, 1.6, 2.0, 3.0, 8.0, 50.0),
 )

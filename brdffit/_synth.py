@@ -56,13 +56,15 @@ def synthesize(
     seed: int = 0,
     quantity: str = "brdf",
     channels: bool = False,
+    params: dict[str, float] | None = None,
 ) -> Measurements:
     """Measurements of a material card under ``model`` with the documented noise model.
 
     ``pattern``: 'in-plane' (incidence 10, 30, 50, 70 degrees; viewing -85..85 in
     1-degree steps on both sides of the normal) or 'hemisphere' (``samples``
     stratified pairs). ``channels=True`` makes R, G, B variants (kd, ks scaled
-    by CHANNEL_TINTS). The true parameters go into the metadata.
+    by CHANNEL_TINTS). ``params`` overrides some of the card's true parameters
+    (e.g. ``{"c3": 0.05}``). The true parameters go into the metadata.
     """
     if pattern not in PATTERNS:
         raise ValueError(f"unknown pattern {pattern!r}; choose one of: {', '.join(PATTERNS)}")
@@ -76,6 +78,10 @@ def synthesize(
     angles = in_plane_angles() if pattern == "in-plane" else hemisphere_angles(samples, rng)
     geom = Geometry.from_degrees(*angles)
     truth = card.params(m.components_form)
+    unknown = set(params or {}) - set(truth)
+    if unknown:
+        raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; it has {', '.join(truth)}")
+    truth.update({k: float(v) for k, v in (params or {}).items()})
     labels = tuple(CHANNEL_TINTS) if channels else (None,)
     values, sigmas = [], []
     for label in labels:

@@ -1,0 +1,489 @@
+"""Least-squares fits with optimistix: variable projection, multi-start, honest uncertainties, batches.
+
+Nonlinear parameters (roughness, n) are fitted in an unconstrained space
+(brdffit._transforms); kd and ks enter linearly and are solved exactly, within
+their bounds, for every trial of the nonlinear ones (variable projection,
+Golub & Pereyra 1973). Every start of a small grid over roughness and n is
+solved at once (vmap); the best converged one wins. For the 'absolute' and
+'relative' residuals that is the optimum; the 'log' residual is not linear in
+kd, ks, so a joint Levenberg-Marquardt polish over all parameters follows.
+
+Batches of problems are vmapped, chunked, and sharded over every JAX device
+with jax.sharding (the batch axis split across a one-dimensional mesh).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import itertools
+import math
+from typing import Mapping, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jax.sharding import NamedSharding, PartitionSpec
+
+from ._measurements import Measurements
+from ._models import Model, model as make_model
+from ._problem import Data, common_quantity, pack, padded_length
+from ._residuals import check_kind, default_kind, residual
+from ._results import FitError, FitResult, ParameterEstimate
+from ._transforms import Transform
+
+MAX_STEPS = 200
+_RESULT_MESSAGES = {
+    "max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
+    "nonlinear_max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
+    "nonlinear_divergence": "the solver diverged; try --residual log or fix n",
+    "nonfinite": "non-finite residuals appeared; check the data for zeros with the log residual, or fix n",
+    "singular": "a singular linear system; a parameter is not determined: fix it with --fix",
+    "nonfinite_input": "non-finite input; check the data",
+}
+_RESULT_NAMES = list(optx.RESULTS._name_to_item)
+
+
+class Spec(eqx.Module):
+    """Everything static about a fit: one compilation per Spec and array shape."""
+
+    model: Model = eqx.field(static=True)
+    kind: str = eqx.field(static=True)
+    quantity: str = eqx.field(static=True)
+    nonlinear: tuple[tuple[str, Transform], ...] = eqx.field(static=True)
+    linear: tuple[tuple[str, float, float], ...] = eqx.field(static=True)
+    fixed: tuple[str, ...] = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+
+    @property
+    def free_names(self) -> tuple[str, ...]:
+        order = self.model.param_names
+        free = {n for n, _ in self.nonlinear} | {n for n, _, _ in self.linear}
+        return tuple(n for n in order if n in free)
+
+
+def _bounded_linear_lsq(a, b, lower, upper):
+    """argmin ||a beta - b|| with lower <= beta <= upper, for k <= 2 columns, by enumerating active sets.
+
+    The unconstrained optimum on each face of the box is a candidate; the
+    cheapest feasible candidate is the bounded optimum (the problem is convex).
+    Worked on the 2x2 Gram matrix in closed form, so each candidate is a few flops.
+    """
+    k = a.shape[1]
+    if k == 0:
+        return jnp.zeros((0,), a.dtype)
+    gram = a.T @ a
+    h = a.T @ b
+    ridge = 1e-13 * jnp.trace(gram) + jnp.finfo(a.dtype).tiny
+    g = gram + ridge * jnp.eye(k, dtype=a.dtype)
+    lo, hi = jnp.array(lower, a.dtype), jnp.array(upper, a.dtype)
+    candidates = []
+    for pattern in itertools.product(("free", "lower", "upper"), repeat=k):
+        if any(p == "upper" and not math.isfinite(upper[i]) for i, p in enumerate(pattern)):
+            continue
+        pinned = [lower[i] if p == "lower" else upper[i] for i, p in enumerate(pattern) if p != "free"]
+        free = [i for i, p in enumerate(pattern) if p == "free"]
+        if len(free) == k == 2:
+            det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
+            beta = jnp.stack([g[1, 1] * h[0] - g[0, 1] * h[1], g[0, 0] * h[1] - g[1, 0] * h[0]]) / det
+        elif len(free) == 1:
+            i = free[0]
+            rest = [j for j in range(k) if j != i]
+            rhs = h[i] - sum(g[i, j] * v for j, v in zip(rest, pinned))
+            solved = rhs / g[i, i]
+            beta = jnp.stack([solved if j == i else jnp.asarray(pinned[0], a.dtype) for j in range(k)])
+        else:
+            beta = jnp.asarray(pinned, a.dtype)
+        candidates.append(beta)
+    betas = jnp.stack(candidates)
+    tol = 1e-12 * (1.0 + jnp.abs(betas))
+    feasible = jnp.all((betas >= lo - tol) & (betas <= hi + tol), axis=1)
+    betas = jnp.clip(betas, lo, hi)
+    costs = jnp.einsum("ci,ij,cj->c", betas, gram, betas) - 2.0 * betas @ h
+    return betas[jnp.argmin(jnp.where(feasible, costs, jnp.inf))]
+
+
+def _natural(spec: Spec, u, fixed):
+    return {**fixed, **{n: tr.to_natural(u[i]) for i, (n, tr) in enumerate(spec.nonlinear)}}
+
+
+def _projected(spec: Spec, data: Data, fixed, u):
+    """Nonlinear parameters -> (all parameters with kd, ks solved exactly, weighted linear residual)."""
+    params = _natural(spec, u, fixed)
+    basis = spec.model.linear_basis(params, data.geometry, spec.quantity)
+    offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
+    w = data.weight / data.linear_divisor
+    names = [n for n, _, _ in spec.linear]
+    if names:
+        cols = jnp.stack([basis[n] for n in names], axis=1)
+        beta = _bounded_linear_lsq(cols * w[:, None], (data.y - offset) * w,
+                                   [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear])
+        params.update({n: beta[i] for i, n in enumerate(names)})
+        fit = offset + cols @ beta
+    else:
+        fit = offset
+    return params, w * (data.y - fit)
+
+
+def _full_residual(spec: Spec, data: Data, params):
+    f = spec.model.evaluate(params, data.geometry, spec.quantity)
+    return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
+
+
+def _solver(spec: Spec):
+    return optx.LevenbergMarquardt(rtol=spec.rtol, atol=spec.rtol)
+
+
+N_REFINE = 3  # LM runs from this many of the best grid points
+
+
+def _solve_one(spec: Spec, data: Data, fixed, starts):
+    """One problem: grid of starts -> LM from the best few (vmapped) -> best -> polish (log) -> Jacobian."""
+    q = len(spec.nonlinear)
+    if q:
+        def projected_cost(u):
+            r = _projected(spec, data, fixed, u)[1]
+            return jnp.sum(r * r)
+
+        def refine(u0):
+            sol = optx.least_squares(lambda u, _: _projected(spec, data, fixed, u)[1], _solver(spec), u0,
+                                     max_steps=spec.max_steps, throw=False)
+            return sol.value, sol.result._value, projected_cost(sol.value), sol.stats["num_steps"]
+
+        grid_costs = jax.vmap(projected_cost)(starts)
+        grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
+        k = min(N_REFINE, starts.shape[0])
+        _, best_starts = jax.lax.top_k(-grid_costs, k)
+        us, codes, costs, steps = jax.vmap(refine)(starts[best_starts])
+        ok = (codes == 0) & jnp.isfinite(costs)
+        finite_costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+        best = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, costs, jnp.inf)), jnp.argmin(finite_costs))
+        u, code, cost1, n_steps = us[best], codes[best], costs[best], steps[best]
+        agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))
+    else:
+        u = jnp.zeros((0,), data.y.dtype)
+        code, n_steps, agree = jnp.array(0), jnp.array(0), jnp.array(1)
+    params, _ = _projected(spec, data, fixed, u)
+    names = spec.free_names
+    theta = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
+
+    if spec.kind == "log" and names:
+        transforms = _transforms(spec)
+        z0 = jnp.stack([transforms[n].to_unconstrained(theta[i]) for i, n in enumerate(names)])
+
+        def unpack(z):
+            return {**fixed, **{n: transforms[n].to_natural(z[i]) for i, n in enumerate(names)}}
+
+        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, unpack(z)), _solver(spec), z0,
+                                 max_steps=spec.max_steps, throw=False)
+        polished = unpack(sol.value)
+        theta = jnp.stack([polished[n] for n in names])
+        code = jnp.where(code == 0, sol.result._value, code)
+        n_steps = n_steps + sol.stats["num_steps"]
+
+    def with_free(th):
+        return {**fixed, **{n: th[i] for i, n in enumerate(names)}}
+
+    def natural_residual(th):
+        return _full_residual(spec, data, with_free(th))
+
+    r = natural_residual(theta)
+    jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
+    fitted = spec.model.evaluate(with_free(theta), data.geometry, spec.quantity)
+    return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted)
+
+
+def _transforms(spec: Spec) -> dict[str, Transform]:
+    out = {n: tr for n, tr in spec.nonlinear}
+    out.update({n: Transform(lo, hi) for n, lo, hi in spec.linear})
+    return out
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _solve_batch(spec: Spec, data: Data, fixed, starts):
+    return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts))(data, fixed)
+
+
+# --- set-up outside jit ----------------------------------------------------------------------
+
+
+def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
+               max_steps: int, rtol: float) -> Spec:
+    unknown = set(fixed) | set(bounds)
+    unknown -= set(m.param_names)
+    if unknown:
+        raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
+                         f"its parameters are {', '.join(m.param_names)}")
+    nonlinear, linear = [], []
+    for p in m.parameters:
+        if p.name in fixed:
+            if not p.contains(float(fixed[p.name])):
+                raise ValueError(f"fixed {p.name} = {fixed[p.name]} is outside its domain "
+                                 f"[{p.lower}, {p.upper}]")
+            continue
+        lo, hi = bounds.get(p.name, (p.lower, p.upper))
+        lo, hi = max(float(lo), p.lower), min(float(hi), p.upper)
+        if not lo < hi:
+            raise ValueError(f"bounds for {p.name} ({lo}, {hi}) are empty within its domain [{p.lower}, {p.upper}]")
+        if p.linear:
+            linear.append((p.name, lo, hi))
+        else:
+            nonlinear.append((p.name, Transform(lo, hi)))
+    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol)
+
+
+def _start_grid(m: Model, spec: Spec) -> np.ndarray:
+    """z-space starts: the product of each free nonlinear parameter's start values, moved inside its bounds."""
+    params = {p.name: p for p in m.parameters}
+    axes = []
+    for name, tr in spec.nonlinear:
+        vals = [v for v in params[name].starts if tr.lower < v < tr.upper]
+        if not vals:  # user bounds exclude every default start: spread starts over the bounded range
+            hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
+            vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
+        axes.append([float(tr.to_unconstrained(v)) for v in vals])
+    return np.array(list(itertools.product(*axes)) if axes else [[]], dtype=float)
+
+
+def _to32(tree):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x, np.float32), tree)
+
+
+def _mesh_sharding():
+    devices = jax.devices()
+    mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch")), len(devices)
+
+
+def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
+               chunk_size: int, dtype, progress=None) -> list[dict]:
+    starts = jnp.asarray(_start_grid(spec.model, spec), dtype=dtype)
+    sharding, n_dev = _mesh_sharding()
+    out: list[dict] = []
+    length = padded_length(max(len(m) for m in ms))
+    # every chunk has the same size (a multiple of the device count), so all share one compilation
+    chunk = -(-min(chunk_size, len(ms)) // n_dev) * n_dev
+    for lo in range(0, len(ms), chunk):
+        part = list(ms[lo:lo + chunk])
+        n_real = len(part)
+        part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
+        data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype)
+        fixed_arr = {k: jnp.full((len(part),), v, dtype=dtype) for k, v in fixed.items()}
+        if n_dev > 1:
+            data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
+        if dtype == jnp.float32:
+            # single precision end to end: with x64 on, optimistix's own constants would promote to float64
+            with jax.enable_x64(False):
+                raw = jax.device_get(_solve_batch(spec, *_to32((data, fixed_arr, starts))))
+        else:
+            raw = jax.device_get(_solve_batch(spec, data, fixed_arr, starts))
+        out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
+        if progress is not None:
+            progress(n_real)
+    return out
+
+
+# --- results --------------------------------------------------------------------------------
+
+
+def _t_quantile_975(dof: int) -> float:
+    """Student t 97.5 % quantile by the Cornish-Fisher expansion (error < 1e-3 for dof >= 3)."""
+    z = 1.959963984540054
+    if dof <= 0:
+        return math.inf
+    v = float(dof)
+    return z + (z**3 + z) / (4 * v) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * v**2) + (
+        3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
+
+
+def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance from J by SVD (pseudo-inverse); also the singular values (for identifiability)."""
+    if jac.shape[1] == 0:
+        return np.zeros((0, 0)), np.zeros(0)
+    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    tiny = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, dtype=bool)
+    inv = np.where(tiny, 1.0 / np.where(tiny, s, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (vt.T * np.where(np.isfinite(inv), inv, 0.0)) @ vt * scale
+        # directions with no information: infinite variance on the parameters they touch
+        undetermined = (np.abs(vt[~tiny]) > 1e-6).any(axis=0) if (~tiny).any() else np.zeros(jac.shape[1], bool)
+    cov[undetermined, :] = np.inf
+    cov[:, undetermined] = np.inf
+    return cov, s
+
+
+POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
+
+
+def _scale_of(value: float, tr: Transform) -> float:
+    """How far the value is from 'nothing': its distance from a finite lower bound (n - 1, c3, kd), else |value|."""
+    return max(value - tr.lower if math.isfinite(tr.lower) else abs(value), 1e-300)
+
+
+def _describe_code(code: int) -> str:
+    name = _RESULT_NAMES[code] if 0 <= code < len(_RESULT_NAMES) else str(code)
+    return _RESULT_MESSAGES.get(name, f"optimistix reported {name!r}")
+
+
+def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], n_starts: int) -> FitResult:
+    names = spec.free_names
+    n = len(m)
+    r = raw["residual"][:n]  # padding sits after the real samples
+    jac = raw["jacobian"][:n]
+    theta = raw["theta"]
+    rss = float(np.sum(r * r))
+    k = len(names)
+    dof = n - k
+    has_sigma = m.sigma is not None and spec.kind == "absolute"
+    scale = 1.0 if has_sigma else (rss / dof if dof > 0 else math.inf)
+    cov, singular_values = _covariance(jac, scale)
+    transforms = _transforms(spec)
+    t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
+    notes: list[str] = []
+    estimates: dict[str, ParameterEstimate] = {}
+    finite = bool(np.all(np.isfinite(theta))) and math.isfinite(rss)
+    for name in spec.model.param_names:
+        if name in fixed:
+            estimates[name] = ParameterEstimate(float(fixed[name]), None, None, fixed=True)
+            continue
+        i = names.index(name)
+        value = float(theta[i])
+        var = float(cov[i, i]) if cov.size else math.nan
+        se = math.sqrt(var) if math.isfinite(var) and var >= 0 else None
+        tr = transforms[name]
+        side = tr.at_bound(value)
+        note = None
+        ci = None
+        if se is not None:
+            ci = (max(value - t * se, tr.lower), min(value + t * se, tr.upper))
+        if side is not None:
+            bound = tr.lower if side == "lower" else tr.upper
+            note = f"{name} sits at its {side} bound {bound:g}: the interval is one-sided"
+            notes.append(note)
+        elif se is None or se > POORLY_DETERMINED * _scale_of(value, tr):
+            what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
+            note = f"{name} is {what} by these data"
+            if name == "n" and value > 10:
+                note += ": for a metal F is nearly 1 except at grazing angles, so only a lower bound is meaningful; " \
+                        "grazing-angle samples (theta above 80 degrees) would constrain it"
+            notes.append(note)
+        estimates[name] = ParameterEstimate(value, se, ci, note=note)
+    code = int(raw["code"])
+    converged = finite and code == 0
+    if not finite:
+        message = "the fit produced non-finite values; check the data (zeros with the log residual?) or fix n"
+    elif code != 0:
+        message = _describe_code(code)
+    else:
+        message = (f"converged in {int(raw['steps'])} steps; {int(raw['agree'])} of the "
+                   f"{min(N_REFINE, n_starts)} best of {n_starts} grid starts reached the same optimum")
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sd = np.sqrt(np.diag(cov))
+        corr = cov / np.outer(sd, sd)
+    y = m.values_of(spec.quantity)
+    diff = y - raw["fitted"][:n]
+    rmse = float(np.sqrt(np.mean(diff**2)))
+    rmse_rel = float(np.sqrt(np.mean((diff / np.where(y != 0, y, 1.0)) ** 2)))
+    if has_sigma:
+        aic, bic = rss + 2 * k, rss + k * math.log(n)
+    else:
+        aic = n * math.log(max(rss, 1e-300) / n) + 2 * k
+        bic = n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
+    return FitResult(
+        model=spec.model.name, method="lsq", converged=converged, message=message, estimates=estimates,
+        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, cost=0.5 * rss, aic=aic, bic=bic,
+        chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
+        correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
+        source=m.source,
+        extra={"components": spec.model.components_form, "singular_values": singular_values.tolist(),
+               "n_starts": n_starts, "steps": int(raw["steps"]), "fixed": dict(fixed),
+               "metadata": dict(m.metadata)},
+    )
+
+
+# --- public API -----------------------------------------------------------------------------
+
+
+def _parse_options(model, residual, fixed, bounds, ms: Sequence[Measurements]):
+    m = make_model(model)
+    has_sigma = all(x.sigma is not None for x in ms)
+    kind = check_kind(residual) if residual is not None else default_kind(has_sigma)
+    return m, kind, dict(fixed or {}), dict(bounds or {})
+
+
+def fit_many(
+    measurements: Sequence[Measurements],
+    model: str | Model,
+    *,
+    residual: str | None = None,
+    fixed: Mapping[str, float] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    cosine_weight: bool = False,
+    max_steps: int = MAX_STEPS,
+    rtol: float = 1e-10,
+    chunk_size: int = 2048,
+    dtype=jnp.float64,
+    throw: bool = False,
+    progress=None,
+) -> list[FitResult]:
+    """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
+
+    Problems may have different sample counts (they are padded with zero
+    weight). ``chunk_size`` bounds memory; each chunk's batch axis is split
+    over all JAX devices. Returns one FitResult per problem, in order.
+    """
+    ms = list(measurements)
+    if not ms:
+        return []
+    m, kind, fixed, bounds = _parse_options(model, residual, fixed, bounds, ms)
+    if dtype in ("float32", np.float32):
+        dtype = jnp.float32
+    elif dtype in ("float64", np.float64):
+        dtype = jnp.float64
+    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol)
+    raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, progress)
+    n_starts = len(_start_grid(m, spec))
+    results = [_result(spec, x, raw, fixed, n_starts) for x, raw in zip(ms, raws)]
+    if dtype == jnp.float32:
+        results = [_float32_check(r) for r in results]
+    if throw:
+        failed = [f"{r.source}: {r.message}" for r in results if not r.converged]
+        if failed:
+            raise FitError("; ".join(failed))
+    return results
+
+
+def _float32_check(r: FitResult) -> FitResult:
+    """A float32 fit says when single precision limits it (stderr below float32 resolution)."""
+    eps = float(np.finfo(np.float32).eps)
+    weak = [k for k, e in r.estimates.items() if not e.fixed and e.stderr is not None
+            and e.stderr < 30 * eps * abs(e.value)]
+    if not weak:
+        return r
+    msg = (f"float32: the statistical uncertainty of {', '.join(weak)} is below ~30 float32 ulps; "
+           "rounding limits this fit — refit in float64 for the last digits")
+    return r.replace(warnings=r.warnings + (msg,))
+
+
+def fit(
+    measurements: Measurements,
+    model: str | Model,
+    method: str = "lsq",
+    **options,
+) -> FitResult:
+    """Fit one measurement set. ``method``: 'lsq' (here) or 'mcmc' (brdffit._mcmc).
+
+    Options for 'lsq': residual ('absolute' | 'relative' | 'log'; default absolute when the
+    data have sigma, else relative), fixed {name: value}, bounds {name: (lo, hi)},
+    cosine_weight, max_steps, rtol, dtype, throw.
+    """
+    if method == "lsq":
+        return fit_many([measurements], model, **options)[0]
+    if method == "mcmc":
+        from ._mcmc import fit_mcmc
+
+        return fit_mcmc(measurements, model, **options)
+    raise ValueError(f"unknown method {method!r}; choose 'lsq' or 'mcmc'")

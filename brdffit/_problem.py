@@ -1,0 +1,66 @@
+"""Measurements packed into padded, batched arrays for the jitted solvers."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from ._geometry import Geometry
+from ._measurements import Measurements
+from ._residuals import scales
+
+PAD_MULTIPLE = 128  # sample counts are padded up to this, so nearby sizes share one compilation
+
+
+class Data(eqx.Module):
+    """One problem (or a batch, with a leading axis): cosines, values, residual scales, weights."""
+
+    n_dot_l: Array
+    n_dot_e: Array
+    n_dot_h: Array
+    e_dot_h: Array
+    l_dot_e: Array
+    y: Array
+    divisor: Array  # residual divisor of the chosen kind (sigma, |y| + eps, ...)
+    linear_divisor: Array  # divisor for the variable-projection stage (relative for the log residual)
+    weight: Array  # 0 on padding; cos(theta_i) when cosine weighting is on, else 1
+    eps: Array  # the log residual's offset
+
+    @property
+    def geometry(self) -> Geometry:
+        return Geometry(self.n_dot_l, self.n_dot_e, self.n_dot_h, self.e_dot_h, self.l_dot_e)
+
+
+def common_quantity(ms: Sequence[Measurements]) -> str:
+    quantities = {m.quantity for m in ms}
+    return quantities.pop() if len(quantities) == 1 else "brdf"
+
+
+def padded_length(n: int) -> int:
+    return max(PAD_MULTIPLE, -(-n // PAD_MULTIPLE) * PAD_MULTIPLE)
+
+
+def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bool = False,
+         length: int | None = None, dtype=jnp.float64) -> Data:
+    """Stack problems of possibly different sizes into (B, N) arrays padded with weight 0."""
+    n = length or padded_length(max(len(m) for m in ms))
+    rows = []
+    for m in ms:
+        g = m.geometry()
+        y = m.values_of(quantity)
+        sigma = m.sigma_of(quantity)
+        divisor, eps = scales(kind, y, sigma)
+        linear_divisor, _ = scales("relative", y, None) if kind == "log" else (divisor, eps)
+        weight = np.asarray(g.n_dot_l) if cosine_weight else np.ones(len(m))
+        fields = [np.asarray(g.n_dot_l), np.asarray(g.n_dot_e), np.asarray(g.n_dot_h), np.asarray(g.e_dot_h),
+                  np.asarray(g.l_dot_e), y, divisor, linear_divisor, weight]
+        pad = n - len(m)
+        # padding: a harmless geometry (normal incidence and view), value 1, weight 0
+        fill = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0]
+        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps)])
+    cols = [np.stack(c) for c in zip(*rows)]
+    return Data(*(jnp.asarray(c, dtype=dtype) for c in cols))

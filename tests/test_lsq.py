@@ -1,0 +1,189 @@
+"""Least-squares fits: recovery of known parameters, agreement with scipy, honest uncertainty and failure."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit._lsq import _bounded_linear_lsq
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT / "data_synthetic"
+
+
+def _within(result, name, truth, rel, interval=True):
+    e = result.estimates[name]
+    assert abs(e.value - truth) <= rel * truth, (name, e.value, truth)
+    if interval:
+        assert e.ci95[0] <= truth <= e.ci95[1], (name, e.ci95, truth)
+
+
+def test_blinn_recovers_mgo_c3_and_n():
+    r = brdffit.fit(brdffit.load(DATA / "mgo_blinn_in-plane.csv"), "blinn")
+    assert r.converged and r.residual == "absolute"
+    for name, truth in dict(c3=0.35, n=1.8).items():
+        _within(r, name, truth, 0.02)
+    for name, truth in dict(kd=0.6, ks=1.0).items():
+        _within(r, name, truth, 0.02, interval=False)
+    assert 0.8 < r.chi2_dof < 1.2  # sigma in the file is the true noise
+
+
+def test_torrance_sparrow_recovers_mgo_c2():
+    r = brdffit.fit(brdffit.load(DATA / "mgo_torrance-sparrow_in-plane.csv"), "torrance-sparrow")
+    assert r.converged
+    _within(r, "c2", 3.428, 0.02)
+    _within(r, "n", 1.8, 0.02)
+
+
+def test_aluminium_gives_c3_and_flags_n():
+    r = brdffit.fit(brdffit.load(DATA / "aluminium_blinn_in-plane.csv"), "blinn")
+    assert r.converged
+    _within(r, "c3", 0.35, 0.02)
+    assert "poorly determined" in r.estimates["n"].note and "lower bound" in r.estimates["n"].note
+    assert any("n is poorly determined" in w for w in r.warnings)
+    assert r.estimates["c3"].note is None
+
+
+@pytest.mark.parametrize("c3", [0.05, 0.2, 0.5, 0.95])
+def test_converges_from_default_starts_with_ten_percent_noise(c3):
+    m = brdffit.synthesize("mgo", pattern="in-plane", noise=0.10, seed=int(c3 * 100), params={"c3": c3})
+    r = brdffit.fit(m, "blinn")
+    assert r.converged, r.message
+    e = r.estimates["c3"]
+    assert abs(e.value - c3) <= 3 * e.stderr and abs(e.value - c3) < 0.1 * c3
+
+
+def test_same_optimum_as_scipy_least_squares():
+    from scipy.optimize import least_squares
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    from numpy_models import blinn_brdf, cosines
+
+    m = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
+    cos = cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
+    ref = least_squares(lambda p: (m.brdf - blinn_brdf(p, cos)) / m.sigma, [0.5, 1.0, 0.3, 1.5], method="trf",
+                        bounds=([0, 0, 1e-6, 1], [1, np.inf, 1, np.inf]), xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    r = brdffit.fit(m, "blinn")
+    np.testing.assert_allclose([r.params[k] for k in ("kd", "ks", "c3", "n")], ref.x, rtol=1e-6)
+    # the covariance is (J^T J)^-1 for a chi^2 fit
+    cov = np.linalg.inv(ref.jac.T @ ref.jac)
+    np.testing.assert_allclose([r.stderr[k] for k in ("kd", "ks", "c3", "n")], np.sqrt(np.diag(cov)), rtol=1e-4)
+
+
+def test_linear_model_stderr_is_exact():
+    m = brdffit.synthesize("mgo", model="lambert", pattern="hemisphere", samples=300, noise=0.05, seed=3)
+    r = brdffit.fit(m, "lambert")
+    basis = np.full(len(m), 1 / math.pi)
+    w = basis / m.sigma
+    kd_hat = np.sum(w * m.brdf / m.sigma) / np.sum(w * w)
+    assert r.params["kd"] == pytest.approx(kd_hat, rel=1e-12)
+    assert r.stderr["kd"] == pytest.approx(1 / math.sqrt(np.sum(w * w)), rel=1e-10)
+
+
+def test_bounded_linear_solver_matches_scipy_lsq_linear():
+    from scipy.optimize import lsq_linear
+
+    rng = np.random.default_rng(0)
+    for trial in range(40):
+        a = rng.normal(size=(30, 2))
+        b = rng.normal(size=30) * 3
+        lo, hi = [0.0, 0.0], [1.0, math.inf]
+        got = np.asarray(_bounded_linear_lsq(a, b, lo, hi))
+        want = lsq_linear(a, b, bounds=(lo, hi), tol=1e-14).x
+        assert np.sum((a @ got - b) ** 2) <= np.sum((a @ want - b) ** 2) * (1 + 1e-9) + 1e-12, trial
+        np.testing.assert_allclose(got, want, atol=1e-7)
+
+
+def test_fit_many_matches_single_fits_with_different_sizes():
+    ms = [brdffit.synthesize("mgo", pattern="hemisphere", samples=n, seed=n) for n in (150, 400, 90)]
+    batch = brdffit.fit_many(ms, "blinn")
+    for m, b in zip(ms, batch):
+        single = brdffit.fit(m, "blinn")
+        assert b.n_samples == len(m)
+        for k in single.params:
+            assert b.params[k] == pytest.approx(single.params[k], rel=1e-7)
+
+
+def test_sharded_batch_on_two_cpu_devices(tmp_path):
+    script = tmp_path / "sharded.py"
+    script.write_text(
+        "import json, sys, jax, brdffit\n"
+        "assert len(jax.devices()) == 2, jax.devices()\n"
+        "ms = [brdffit.synthesize('mgo', pattern='hemisphere', samples=n, seed=n) for n in (120, 200, 160)]\n"
+        "rs = brdffit.fit_many(ms, 'blinn', chunk_size=2)\n"
+        "json.dump([r.params for r in rs], open(sys.argv[1], 'w'))\n"
+    )
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
+    out = tmp_path / "p.json"
+    subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=600)
+    sharded = json.loads(out.read_text())
+    for n, params in zip((120, 200, 160), sharded):
+        single = brdffit.fit(brdffit.synthesize("mgo", pattern="hemisphere", samples=n, seed=n), "blinn").params
+        for k in single:
+            assert params[k] == pytest.approx(single[k], rel=1e-7)
+
+
+def test_step_limit_is_reported_not_hidden():
+    m = brdffit.load(DATA / "mgo_blinn_in-plane.csv")
+    r = brdffit.fit(m, "blinn", max_steps=2)
+    assert not r.converged and "step limit" in r.message
+    assert all(math.isfinite(v) for v in r.params.values())
+    with pytest.raises(brdffit.FitError, match="step limit"):
+        brdffit.fit(m, "blinn", max_steps=2, throw=True)
+    assert r.to_json()["converged"] is False
+
+
+def test_fixed_parameters_and_bounds():
+    m = brdffit.load(DATA / "mgo_blinn_in-plane.csv")
+    r = brdffit.fit(m, "blinn", fixed={"n": 1.8})
+    assert r.params["n"] == 1.8 and r.estimates["n"].fixed and r.n_params == 3
+    _within(r, "c3", 0.35, 0.02)
+    b = brdffit.fit(m, "blinn", bounds={"c3": (0.4, 0.9)})
+    assert b.params["c3"] == pytest.approx(0.4, rel=1e-5)
+    assert "c3 sits at its lower bound 0.4" in b.estimates["c3"].note
+    with pytest.raises(ValueError, match="no parameter"):
+        brdffit.fit(m, "blinn", fixed={"shininess": 3.0})
+    with pytest.raises(ValueError, match="outside its domain"):
+        brdffit.fit(m, "blinn", fixed={"c3": 1.5})
+
+
+@pytest.mark.parametrize("kind", ["relative", "log"])
+def test_other_residuals_recover_mgo(kind):
+    r = brdffit.fit(brdffit.load(DATA / "mgo_blinn_hemisphere.csv"), "blinn", residual=kind)
+    assert r.converged and r.residual == kind
+    for name, truth in dict(c3=0.35, n=1.8).items():
+        _within(r, name, truth, 0.02)
+
+
+def test_float32_fit_on_request():
+    m = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
+    r32 = brdffit.fit(m, "blinn", dtype="float32")
+    r64 = brdffit.fit(m, "blinn")
+    for k in r64.params:
+        assert r32.params[k] == pytest.approx(r64.params[k], rel=2e-3)
+
+
+def test_cli_fit_json_and_exit_codes(tmp_path):
+    from brdffit._cli import main
+
+    out = tmp_path / "fit.json"
+    assert main(["fit", str(DATA / "mgo_blinn_in-plane.csv"), "--model", "blinn", "--json", str(out), "--quiet"]) == 0
+    j = json.loads(out.read_text())
+    assert {"model", "method", "converged", "n_samples", "params", "rmse", "aic", "bic"} <= set(j)
+    assert j["model"] == "blinn" and j["method"] == "lsq" and j["n_samples"] == 684
+    assert set(j["params"]["c3"]) >= {"value", "stderr", "ci95"}
+    two = tmp_path / "two.json"
+    files = [str(DATA / "mgo_blinn_in-plane.csv"), str(DATA / "glass_blinn_in-plane.csv")]
+    assert main(["fit", *files, "--model", "blinn", "--json", str(two), "--quiet"]) == 0
+    assert [f["source"] for f in json.loads(two.read_text())["fits"]] == files
+    assert main(["fit", str(DATA / "mgo_blinn_in-plane.csv"), "--model", "blinn", "--fix", "n"]) == 2
+    bad = tmp_path / "bad.csv"
+    bad.write_text("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,x\n")
+    assert main(["fit", str(bad), "--model", "blinn", "--json", str(tmp_path / "no.json")]) == 2
+    assert not (tmp_path / "no.json").exists()
