@@ -99,7 +99,7 @@ class FitResult:
         if self.correlation is not None:
             out["correlation"] = {"names": list(self.correlation_names),
                                   "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]}
-        out.update({k: v for k, v in self.extra.items() if k not in out})
+        out.update({k: v for k, v in self.extra.items() if k not in out and not k.startswith("_")})
         return out
 
     def to_json_text(self) -> str:

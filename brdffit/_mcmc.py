@@ -1,0 +1,252 @@
+"""Posterior fits with emcee's affine-invariant ensemble sampler.
+
+References:
+    Foreman-Mackey, D., Hogg, D. W., Lang, D. & Goodman, J. (2013). emcee: the
+    MCMC hammer. PASP 125, 306-312.
+    Goodman, J. & Weare, J. (2010). Ensemble samplers with affine invariance.
+    Comm. App. Math. Comp. Sci. 5(1), 65-80.
+
+The log-probability is jitted and vmapped over walkers (emcee's
+``vectorize=True``), converted to NumPy once per call. Walkers start in a
+small ball around the least-squares optimum. The chain runs until it is
+longer than ``tau_factor`` integrated autocorrelation times and tau has
+settled (changed by < 1 %), up to ``max_steps``; burn-in is 2 tau_max and
+thinning tau_min / 2 (emcee's documented recipe).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+from typing import Mapping
+
+import emcee
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._lsq import _full_residual, _make_spec, fit_many
+from ._measurements import Measurements
+from ._models import model as make_model
+from ._priors import Prior, priors_for
+from ._problem import pack
+from ._residuals import check_kind, default_kind
+from ._results import FitError, FitResult, ParameterEstimate
+
+CHECK_EVERY = 250
+
+
+def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, n: int):
+    lows = jnp.array([priors[k].space_bounds[0] for k in names])
+    highs = jnp.array([priors[k].space_bounds[1] for k in names])
+    params_names = [k for k in names if k != "noise"]
+
+    def one(u):
+        inside = jnp.all((u >= lows) & (u <= highs))
+        safe = jnp.where(inside, u, 0.5 * (lows + highs))
+        params = {**fixed, **{k: priors[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
+        r = _full_residual(spec, data, params)
+        chi2 = jnp.sum(r * r)
+        if infer_noise:
+            s = priors["noise"].to_natural(safe[names.index("noise")])
+            ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
+        else:
+            ll = -0.5 * chi2
+        return jnp.where(inside & jnp.isfinite(ll), ll, -jnp.inf)
+
+    batched = jax.jit(jax.vmap(one))
+    return lambda walkers: np.asarray(batched(jnp.asarray(walkers))), params_names
+
+
+def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
+    if path is None:
+        if resume:
+            raise ValueError("--resume needs a checkpoint: give --report DIR (or checkpoint=PATH)")
+        return None, 0
+    p = Path(path)
+    if resume and not p.exists():
+        raise ValueError(f"{p}: no checkpoint to resume from")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    backend = emcee.backends.HDFBackend(str(p))
+    if resume:
+        done = backend.iteration
+        if backend.shape != (n_walkers, ndim):
+            raise ValueError(f"{p}: the checkpoint has {backend.shape} walkers x dims, this fit needs {(n_walkers, ndim)}")
+        return backend, done
+    backend.reset(n_walkers, ndim)
+    return backend, 0
+
+
+def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
+    centre, spread = [], []
+    for k in names:
+        lo, hi = priors[k].space_bounds
+        if k == "noise":
+            value = math.sqrt(2 * lsq.cost / max(lsq.n_samples - lsq.n_params, 1))
+            c, s = priors[k].to_space(max(value, 1e-300)), 0.01
+        else:
+            e = lsq.estimates[k]
+            c = priors[k].to_space(e.value)
+            se = e.stderr if e.stderr is not None and math.isfinite(e.stderr) else 1e-3 * max(abs(e.value), 1e-3)
+            s = 0.1 * abs(priors[k].to_space(e.value + se) - c)  # a tenth of the lsq standard error, mapped
+        width = hi - lo
+        centre.append(min(max(c, lo + 1e-3 * width), hi - 1e-3 * width))
+        spread.append(min(max(s, 1e-8 * width), 1e-2 * width))
+    centre, spread = np.array(centre), np.array(spread)
+    ball = centre + spread * rng.standard_normal((n_walkers, len(names)))
+    lo = np.array([priors[k].space_bounds[0] for k in names])
+    hi = np.array([priors[k].space_bounds[1] for k in names])
+    return np.clip(ball, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+
+
+def _run(sampler, state, done, max_steps, tau_factor, progress):
+    """Sample in blocks until N > tau_factor * tau and tau has settled, or max_steps."""
+    from tqdm import tqdm
+
+    old_tau = np.inf
+    converged, tau = False, None
+    with tqdm(total=max_steps, initial=done, desc="mcmc", unit="step", disable=not progress, leave=False) as bar:
+        while sampler.iteration < max_steps:
+            block = min(CHECK_EVERY, max_steps - sampler.iteration)
+            state = sampler.run_mcmc(state, block, progress=False)
+            bar.update(block)
+            tau = sampler.get_autocorr_time(tol=0)
+            if np.all(np.isfinite(tau)) and np.all(sampler.iteration > tau_factor * tau) and np.all(
+                    np.abs(old_tau - tau) < 0.01 * tau):
+                converged = True
+                break
+            old_tau = tau
+    return converged, np.asarray(tau)
+
+
+def _summary(chain_space: np.ndarray, natural: np.ndarray, names, priors, tau, acceptance):
+    """Per-parameter posterior summary in natural units, with one-sided bounds where the posterior piles up."""
+    import arviz as az  # imported here: ArviZ is slow to import and chatty
+
+    out = {}
+    for i, k in enumerate(names):
+        x = natural[..., i].reshape(-1)
+        q = np.quantile(x, [0.025, 0.05, 0.16, 0.5, 0.84, 0.95, 0.975])
+        u = chain_space[..., i].reshape(-1)
+        lo, hi = priors[k].space_bounds
+        bound = None
+        u_q = np.quantile(u, [0.025, 0.975])
+        spread = u_q[1] - u_q[0]
+        # piled against a bound: the 95 % interval ends closer to the bound than a tenth of its own width
+        at_upper, at_lower = hi - u_q[1] < 0.1 * spread, u_q[0] - lo < 0.1 * spread
+        if at_upper and not at_lower:
+            bound = {"side": "lower", "value": float(q[1]),
+                     "text": f"{k} > {q[1]:.4g} at 95 % (the posterior runs to the prior's upper bound {priors[k].upper:g})"}
+        elif at_lower and not at_upper:
+            bound = {"side": "upper", "value": float(q[5]),
+                     "text": f"{k} < {q[5]:.4g} at 95 % (the posterior runs to the prior's lower bound {priors[k].lower:g})"}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ess = float(az.ess(np.ascontiguousarray(natural[..., i].T)))  # (walkers, draws)
+        out[k] = {"mean": float(x.mean()), "median": float(q[3]), "std": float(x.std(ddof=1)),
+                  "q2.5": float(q[0]), "q16": float(q[2]), "q84": float(q[4]), "q97.5": float(q[6]),
+                  "ess": ess, "tau": float(tau[i]), "acceptance": float(acceptance), "prior": priors[k].describe(),
+                  "one_sided": bound}
+    return out
+
+
+def fit_mcmc(
+    measurements: Measurements,
+    model,
+    *,
+    residual: str | None = None,
+    fixed: Mapping[str, float] | None = None,
+    priors: Mapping[str, Prior | tuple] | None = None,
+    cosine_weight: bool = False,
+    seed: int = 0,
+    n_walkers: int | None = None,
+    max_steps: int = 20000,
+    tau_factor: float = 50.0,
+    checkpoint: str | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    throw: bool = False,
+    lsq: FitResult | None = None,
+) -> FitResult:
+    """Sample the posterior of ``model``'s parameters given ``measurements``.
+
+    Likelihood: Gaussian on the chosen residuals (brdffit._residuals); with
+    sigma in the file and the absolute residual, sigma is the noise; otherwise
+    a noise scale 'noise' is inferred jointly. Priors: brdffit._priors, per
+    parameter, overridable with ``priors``. The returned FitResult has
+    method 'mcmc', medians as values, posterior std as stderr, 95 % intervals
+    (one-sided where the posterior piles against a prior bound), and in
+    ``extra`` the posterior summary, the diagnostics and the least-squares
+    result it started from. ``result.extra['_samples']`` holds the thinned
+    samples (natural units) for plots; it is not written to JSON.
+    """
+    m = make_model(model)
+    fixed = dict(fixed or {})
+    kind = check_kind(residual) if residual is not None else default_kind(measurements.sigma is not None)
+    lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight)[0]
+    spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0)
+    infer_noise = not (kind == "absolute" and measurements.sigma is not None)
+    names = list(spec.free_names) + (["noise"] if infer_noise else [])
+    prior = priors_for(names, priors)
+    data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight))
+    fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
+    log_prob, param_names = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, len(measurements))
+    ndim = len(names)
+    n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
+    rng = np.random.default_rng(seed)
+    backend, done = _backend(checkpoint, resume, n_walkers, ndim)
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
+                                    parameter_names=None)
+    sampler._random = np.random.mtrand.RandomState(seed)  # emcee draws its moves from this
+    state = None if done else _initial_ball(lsq, names, prior, n_walkers, rng)
+    converged, tau = _run(sampler, state if state is not None else sampler.get_last_sample(), done, max_steps,
+                          tau_factor, progress)
+    n_steps = sampler.iteration
+    tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else float(n_steps)
+    burn = int(min(2 * tau_max, n_steps // 2))
+    thin = max(1, int(0.5 * np.min(tau))) if np.all(np.isfinite(tau)) else 1
+    chain = sampler.get_chain(discard=burn, thin=thin)  # (draws, walkers, ndim) in sampling space
+    natural = np.stack([np.asarray(prior[k].to_natural(chain[..., i])) for i, k in enumerate(names)], axis=-1)
+    acceptance = float(np.mean(sampler.acceptance_fraction))
+    summary = _summary(chain, natural, names, prior, tau, acceptance)
+    estimates, notes = {}, []
+    for k in m.param_names:
+        if k in fixed:
+            estimates[k] = ParameterEstimate(float(fixed[k]), None, None, fixed=True)
+            continue
+        s = summary[k]
+        if s["one_sided"]:
+            b = s["one_sided"]
+            ci = (b["value"], prior[k].upper) if b["side"] == "lower" else (prior[k].lower, b["value"])
+            notes.append(b["text"])
+            estimates[k] = ParameterEstimate(s["median"], s["std"], ci, note=b["text"])
+        else:
+            estimates[k] = ParameterEstimate(s["median"], s["std"], (s["q2.5"], s["q97.5"]))
+    if converged:
+        message = (f"converged: {n_steps} steps x {n_walkers} walkers, longer than {tau_factor:g} autocorrelation "
+                   f"times (tau_max {tau_max:.1f}); acceptance {acceptance:.2f}")
+    else:
+        message = (f"NOT converged: the chain reached max_steps = {max_steps} before it was {tau_factor:g} "
+                   f"autocorrelation times long (tau_max {tau_max:.1f}); raise max_steps or continue with --resume")
+        warnings.warn(message, RuntimeWarning, stacklevel=2)
+    if not 0.15 <= acceptance <= 0.7:
+        notes.append(f"acceptance fraction {acceptance:.2f} is outside 0.15-0.7: the sampler is mixing poorly")
+    flat = natural.reshape(-1, ndim)
+    corr = np.corrcoef(flat.T) if ndim > 1 else np.ones((1, 1))
+    diagnostics = {"n_steps": n_steps, "n_walkers": n_walkers, "burn": burn, "thin": thin, "tau_max": tau_max,
+                   "tau_factor": tau_factor, "acceptance": acceptance, "converged": converged,
+                   "ess_min": float(min(s["ess"] for s in summary.values())), "seed": seed,
+                   "noise_inferred": infer_noise}
+    result = FitResult(
+        model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
+        n_samples=lsq.n_samples, residual=kind, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
+        bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
+        warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source,
+        extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,
+               "lsq": lsq.to_json(), "priors": {k: prior[k].describe() for k in names},
+               "_samples": flat, "_sample_names": tuple(names), "_chain": chain},
+    )
+    if throw and not result.converged:
+        raise FitError(message)
+    return result

@@ -1,0 +1,101 @@
+"""Posterior fits with emcee, tested statistically with fixed seeds."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit import Prior
+
+
+def test_linear_gaussian_posterior_matches_the_analytic_one():
+    # kd and ks are linear with c3 and n fixed; flat priors far from the data: the posterior is
+    # Gaussian with mean (A^T W A)^-1 A^T W y and covariance (A^T W A)^-1.
+    m = brdffit.synthesize("mgo", model="lambert+trowbridge-reitz", pattern="hemisphere", samples=300, noise=0.05,
+                           seed=21)
+    r = brdffit.fit(m, "lambert+trowbridge-reitz", method="mcmc", fixed={"c3": 0.35}, seed=1,
+                    priors={"ks": Prior("uniform", 0.0, 10.0)})
+    geom = m.geometry()
+    basis = brdffit.model("lambert+trowbridge-reitz").linear_basis({"c3": 0.35}, geom, "brdf")
+    a = np.stack([np.asarray(basis["kd"]), np.asarray(basis["ks"])], axis=1) / m.sigma[:, None]
+    cov = np.linalg.inv(a.T @ a)
+    mean = cov @ a.T @ (m.brdf / m.sigma)
+    post = r.extra["posterior"]
+    samples = r.extra["_samples"]
+    assert r.converged
+    for i, k in enumerate(("kd", "ks")):
+        sd = math.sqrt(cov[i, i])
+        assert abs(post[k]["mean"] - mean[i]) < 0.1 * sd, k
+        assert abs(post[k]["std"] / sd - 1) < 0.08, k
+    rho = cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])
+    assert abs(np.corrcoef(samples.T)[0, 1] - rho) < 0.05
+    assert 0.2 < r.extra["diagnostics"]["acceptance"] < 0.8
+    assert r.extra["diagnostics"]["n_steps"] > 50 * r.extra["diagnostics"]["tau_max"]
+
+
+def test_mgo_posterior_contains_the_truth():
+    m = brdffit.load("data_synthetic/mgo_blinn_in-plane.csv")
+    r = brdffit.fit(m, "blinn", method="mcmc", seed=2)
+    assert r.converged and r.method == "mcmc"
+    for k, truth in dict(c3=0.35, n=1.8).items():
+        lo, hi = r.ci95[k]
+        assert lo < truth < hi, (k, lo, hi)
+    lsq = r.extra["lsq"]["params"]
+    # for a well-determined, nearly Gaussian posterior, LSQ stderr and posterior std agree
+    for k in ("kd", "ks", "c3", "n"):
+        assert r.stderr[k] == pytest.approx(lsq[k]["stderr"], rel=0.15)
+    assert r.to_json()["diagnostics"]["ess_min"] > 100
+    assert "_samples" not in r.to_json()
+
+
+def test_aluminium_posterior_on_n_is_one_sided():
+    m = brdffit.synthesize("aluminium", pattern="in-plane", noise=0.05, seed=1)
+    r = brdffit.fit(m, "blinn", method="mcmc", seed=3)
+    n = r.extra["posterior"]["n"]
+    assert n["one_sided"] is not None and n["one_sided"]["side"] == "lower"
+    assert n["one_sided"]["value"] < 200 and "n >" in r.estimates["n"].note
+    assert r.ci95["n"][1] == pytest.approx(1e4)  # up to the prior's upper bound
+    assert r.extra["posterior"]["c3"]["one_sided"] is None
+
+
+def test_noise_scale_is_inferred_without_sigma():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=300, noise=0.03, floor=0.0, seed=5)
+    exact = brdffit.synthesize("mgo", pattern="hemisphere", samples=300, noise=0.0, floor=0.0, seed=5)
+    realized = np.std((m.value - exact.value) / m.value)  # the relative noise this draw actually has
+    r = brdffit.fit(m.replace(sigma=None), "blinn", method="mcmc", residual="relative", seed=4)
+    post = r.extra["posterior"]["noise"]
+    assert r.extra["diagnostics"]["noise_inferred"]
+    assert post["median"] == pytest.approx(realized, rel=0.03)
+    assert abs(post["median"] - 0.03) < 3 * post["std"]
+
+
+def test_chain_limit_gives_converged_false_and_resume_continues(tmp_path):
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=200, seed=6)
+    path = tmp_path / "chain.h5"
+    with pytest.warns(RuntimeWarning, match="NOT converged"):
+        short = brdffit.fit(m, "blinn", method="mcmc", seed=5, max_steps=250, checkpoint=str(path))
+    assert not short.converged and "max_steps = 250" in short.message
+    assert short.to_json()["converged"] is False
+    import emcee
+
+    first = emcee.backends.HDFBackend(str(path), read_only=True).get_chain()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        more = brdffit.fit(m, "blinn", method="mcmc", seed=5, max_steps=500, checkpoint=str(path), resume=True)
+    assert more.extra["diagnostics"]["n_steps"] == 500
+    again = emcee.backends.HDFBackend(str(path), read_only=True).get_chain()
+    np.testing.assert_array_equal(again[:250], first)
+    with pytest.raises(ValueError, match="no checkpoint"):
+        brdffit.fit(m, "blinn", method="mcmc", checkpoint=str(tmp_path / "none.h5"), resume=True)
+
+
+def test_prior_overrides_are_checked():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=100, seed=7)
+    with pytest.raises(ValueError, match="not fitted"):
+        brdffit.fit(m, "blinn", method="mcmc", priors={"c2": ("uniform", 0.1, 10)})
+    with pytest.raises(ValueError, match="lower must be below upper"):
+        Prior("uniform", 1.0, 0.5)
+    p = Prior("reflectance", 1.0, 1e4)
+    assert float(p.to_natural(p.to_space(200.0))) == pytest.approx(200.0, rel=1e-12)
