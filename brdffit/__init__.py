@@ -38,3 +38,5 @@ from ._lsq import fit as fit, fit_many as fit_many  # noqa: E402
 from ._results import FitError as FitError, FitResult as FitResult, ParameterEstimate as ParameterEstimate  # noqa: E402
 from ._mcmc import fit_mcmc as fit_mcmc  # noqa: E402
 from ._priors import DEFAULT_PRIORS as DEFAULT_PRIORS, Prior as Prior  # noqa: E402
+from ._compare import Comparison as Comparison, compare as compare  # noqa: E402
+from ._select import Selection as Selection, candidates as candidates, select as select  # noqa: E402

@@ -95,6 +95,35 @@ def _cmd_fit(args) -> int:
     return 0 if all(r.converged for r in results) else 1
 
 
+def _cmd_compare(args) -> int:
+    from ._compare import compare
+    from ._io import load
+
+    _enable_compilation_cache()
+    m = load(args.file)
+    comparison = compare(m, [x for x in args.models.split(",") if x.strip()], residual=args.residual)
+    print(comparison.summary())
+    if args.json:
+        _write_json(args.json, comparison.to_json())
+    if args.report:
+        from ._report import write_comparison_report
+
+        print(f"report: {write_comparison_report(m, comparison, args.report)}")
+    return 0
+
+
+def _cmd_select(args) -> int:
+    from ._io import load
+    from ._select import select
+
+    _enable_compilation_cache()
+    selection = select(load(args.file), tolerance=args.tolerance, max_theta=args.max_theta)
+    print(selection.summary())
+    if args.json:
+        _write_json(args.json, selection.to_json())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="brdffit", description="Fit reflectance models to goniometric measurements.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -134,6 +163,27 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--report", help="write a report folder here")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
     fitp.set_defaults(func=_cmd_fit)
+
+    comp = sub.add_parser("compare", help="fit several models to one file and compare them",
+                          epilog="example: brdffit compare data_synthetic/mgo_blinn_in-plane.csv "
+                                 "--models phong,blinn-phong,torrance-sparrow,blinn --report out/compare")
+    comp.add_argument("file")
+    comp.add_argument("--models", default="phong,blinn-phong,torrance-sparrow,blinn",
+                      help="comma-separated presets or component forms")
+    comp.add_argument("--residual", choices=["absolute", "relative", "log"], default=None)
+    comp.add_argument("--json")
+    comp.add_argument("--report")
+    comp.set_defaults(func=_cmd_compare)
+
+    sel = sub.add_parser("select", help="choose the cheapest model that is accurate enough for a scene",
+                         epilog="example: brdffit select data_synthetic/aluminium_blinn_in-plane.csv --tolerance 0.01 "
+                                "--max-theta 60")
+    sel.add_argument("file")
+    sel.add_argument("--tolerance", type=float, default=0.01,
+                     help="allowed relative RMSE above the best candidate's (default 0.01)")
+    sel.add_argument("--max-theta", type=float, default=None, help="the scene's largest theta_i and theta_o (degrees)")
+    sel.add_argument("--json")
+    sel.set_defaults(func=_cmd_select)
     return parser
 
 

@@ -3,8 +3,9 @@
 Nonlinear parameters (roughness, n) are fitted in an unconstrained space
 (brdffit._transforms); kd and ks enter linearly and are solved exactly, within
 their bounds, for every trial of the nonlinear ones (variable projection,
-Golub & Pereyra 1973). Every start of a small grid over roughness and n is
-solved at once (vmap); the best converged one wins. For the 'absolute' and
+Golub & Pereyra 1973). The projected cost is evaluated on a grid of starts over
+roughness and n (vmapped), Levenberg-Marquardt runs from the best few, and the
+best converged one wins. For the 'absolute' and
 'relative' residuals that is the optimum; the 'log' residual is not linear in
 kd, ks, so a joint Levenberg-Marquardt polish over all parameters follows.
 
@@ -157,7 +158,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts):
         grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
         k = min(N_REFINE, starts.shape[0])
         _, best_starts = jax.lax.top_k(-grid_costs, k)
-        us, codes, costs, steps = jax.vmap(refine)(starts[best_starts])
+        us, codes, costs, steps = jax.lax.map(refine, starts[best_starts])
         ok = (codes == 0) & jnp.isfinite(costs)
         finite_costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
         best = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, costs, jnp.inf)), jnp.argmin(finite_costs))
@@ -205,6 +206,13 @@ def _transforms(spec: Spec) -> dict[str, Transform]:
 @functools.partial(jax.jit, static_argnums=0)
 def _solve_batch(spec: Spec, data: Data, fixed, starts):
     return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts))(data, fixed)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _solve_single(spec: Spec, data: Data, fixed, starts):
+    """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
+    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
+    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts))
 
 
 # --- set-up outside jit ----------------------------------------------------------------------
@@ -274,12 +282,13 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         fixed_arr = {k: jnp.full((len(part),), v, dtype=dtype) for k, v in fixed.items()}
         if n_dev > 1:
             data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
+        solve = _solve_single if len(part) == 1 else _solve_batch
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = jax.device_get(_solve_batch(spec, *_to32((data, fixed_arr, starts))))
+                raw = jax.device_get(solve(spec, *_to32((data, fixed_arr, starts))))
         else:
-            raw = jax.device_get(_solve_batch(spec, data, fixed_arr, starts))
+            raw = jax.device_get(solve(spec, data, fixed_arr, starts))
         out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
         if progress is not None:
             progress(n_real)

@@ -95,3 +95,124 @@ def seed_comparison(path: str | Path, material_name: str = "mgo", angles: Sequen
             polar_in_plane(ax, curves, theta_i, title=f"{card.name}: incidence {theta_i:g}°")
         fig.suptitle("Phong-type vs facet models in the plane of incidence (intensity, normal up)")
         return save(fig, path)
+
+
+def _predict(model: Model, params: Mapping[str, float], geom: Geometry, quantity: str) -> np.ndarray:
+    return np.asarray(model.evaluate(params, geom, quantity))
+
+
+def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 200) -> list[Path]:
+    """Data and fitted models against viewing angle in the plane of incidence, one panel per incidence angle.
+
+    ``results`` is a list of FitResult; with ``samples`` (posterior draws of the first result)
+    a 95 % posterior predictive band of the mean is drawn around it.
+    """
+    plane = m.in_plane()
+    angles = plane.incidence_angles if len(plane) else np.array([])
+    if len(angles) == 0:
+        return predicted_vs_measured(m, results, path)
+    q = results[0].quantity
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(angles), figsize=(3.6 * len(angles), 3.2), squeeze=False, sharey=True)
+        v = np.linspace(-85, 85, 341)
+        for ax, ti in zip(axes[0], angles):
+            part = plane.at_incidence(ti)
+            ax.semilogy(part.signed_theta_o, part.values_of(q), ".", ms=3, color="k", label="data")
+            geom = in_plane_geometry(ti, v)
+            for r in results:
+                mod = model(r.extra.get("components", r.model))
+                ax.semilogy(v, _predict(mod, r.params, geom, q), color=COLOURS.get(mod.name), label=r.model)
+            if samples is not None:
+                mod = model(results[0].extra.get("components", results[0].model))
+                rng = np.random.default_rng(0)
+                draws = samples[rng.choice(len(samples), size=min(n_draws, len(samples)), replace=False)]
+                fixed = {k: e.value for k, e in results[0].estimates.items() if e.fixed}
+                curves = [_predict(mod, {**fixed, **{k: d[i] for i, k in enumerate(sample_names) if k != "noise"}},
+                                   geom, q) for d in draws]
+                lo, hi = np.percentile(curves, [2.5, 97.5], axis=0)
+                ax.fill_between(v, lo, hi, color="tab:blue", alpha=0.3, lw=0, label="95 % posterior band")
+            ax.axvline(ti, ls=":", color="0.5", lw=0.8)
+            ax.set_title(f"θi = {ti:g}°")
+            ax.set_xlabel("viewing angle θo (°, + mirror side)")
+        axes[0][0].set_ylabel(q + (" (1/sr)" if q == "brdf" else ""))
+        axes[0][-1].legend()
+        return save(fig, path)
+
+
+def predicted_vs_measured(m, results, path) -> list[Path]:
+    q = results[0].quantity
+    y = m.values_of(q)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(4, 4))
+        for r in results:
+            mod = model(r.extra.get("components", r.model))
+            ax.loglog(y, _predict(mod, r.params, m.geometry(), q), ".", ms=2, label=r.model,
+                      color=COLOURS.get(mod.name))
+        lim = [max(y.min(), 1e-6), y.max()]
+        ax.plot(lim, lim, "k--", lw=0.8)
+        ax.set_xlabel("measured")
+        ax.set_ylabel("model")
+        ax.legend()
+        return save(fig, path)
+
+
+def residual_map(m, result, path) -> list[Path]:
+    """Relative residuals over (theta_i, theta_o): where in the domain the model misses."""
+    q = result.quantity
+    mod = model(result.extra.get("components", result.model))
+    y = m.values_of(q)
+    rel = (y - _predict(mod, result.params, m.geometry(), q)) / np.where(y > 0, y, 1.0)
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(4.4, 3.6))
+        lim = float(np.percentile(np.abs(rel), 98)) or 1.0
+        sc = ax.scatter(m.theta_i, m.theta_o, c=rel, cmap="RdBu_r", vmin=-lim, vmax=lim, s=6)
+        fig.colorbar(sc, ax=ax, label="(data - model) / data")
+        ax.set_xlabel("θi (°)")
+        ax.set_ylabel("θo (°)")
+        ax.set_title(f"{result.model}: relative residuals")
+        return save(fig, path)
+
+
+def trace_plot(chain: np.ndarray, names, path) -> list[Path]:
+    """Walkers' traces (sampling space, after burn-in and thinning), one row per parameter."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(names), 1, figsize=(7, 1.4 * len(names)), sharex=True, squeeze=False)
+        for i, (ax, k) in enumerate(zip(axes[:, 0], names)):
+            ax.plot(chain[:, :, i], color="k", alpha=0.15, lw=0.5)
+            ax.set_ylabel(k)
+        axes[-1, 0].set_xlabel("draw (thinned)")
+        return save(fig, path)
+
+
+def corner_plot(samples: np.ndarray, names, path, truths=None) -> list[Path]:
+    import corner
+
+    with plt.rc_context(STYLE):
+        fig = corner.corner(samples, labels=list(names), quantiles=[0.025, 0.5, 0.975], show_titles=True,
+                            title_fmt=".4g", truths=truths)
+        return save(fig, path)
+
+
+def residuals_by_incidence(m, results, path) -> list[Path]:
+    """Relative residuals against the signed viewing angle, one panel per incidence angle, every model."""
+    plane = m.in_plane()
+    angles = plane.incidence_angles
+    q = results[0].quantity
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, max(len(angles), 1), figsize=(3.6 * max(len(angles), 1), 3.0), squeeze=False,
+                                 sharey=True)
+        for ax, ti in zip(axes[0], angles):
+            part = plane.at_incidence(ti)
+            y = part.values_of(q)
+            order = np.argsort(part.signed_theta_o)
+            for r in results:
+                mod = model(r.extra.get("components", r.model))
+                rel = (y - _predict(mod, r.params, part.geometry(), q)) / np.where(y > 0, y, 1.0)
+                ax.plot(part.signed_theta_o[order], rel[order], lw=1, label=r.model, color=COLOURS.get(mod.name))
+            ax.axhline(0, color="k", lw=0.6)
+            ax.axvline(ti, ls=":", color="0.5", lw=0.8)
+            ax.set_title(f"θi = {ti:g}°")
+            ax.set_xlabel("θo (°, + mirror side)")
+        axes[0][0].set_ylabel("(data - model) / data")
+        axes[0][-1].legend()
+        return save(fig, path)

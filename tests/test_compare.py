@@ -1,0 +1,112 @@
+"""Comparison and selection: Phong vs Torrance-Sparrow residuals, identifiability, the cheapest model."""
+
+import json
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit._select import candidates
+
+DATA = "data_synthetic"
+# ns per sample as measured once on the development machine (brdffit._compare.evaluation_cost_ns);
+# fixed here so that selection tests do not depend on timing noise.
+COSTS = {
+    "lambert": 0.5, "blinn-phong-lobe": 4.3, "lambert+blinn-phong-lobe": 4.6, "phong-lobe": 4.9,
+    "lambert+phong-lobe": 4.9, "trowbridge-reitz": 1.7, "lambert+trowbridge-reitz": 2.2,
+    "trowbridge-reitz+schlick": 1.9, "lambert+trowbridge-reitz+schlick": 2.3, "trowbridge-reitz+fresnel": 2.8,
+    "lambert+trowbridge-reitz+fresnel": 2.95, "trowbridge-reitz+v-groove": 1.9, "lambert+trowbridge-reitz+v-groove": 2.0,
+    "trowbridge-reitz+v-groove+schlick": 2.4, "lambert+trowbridge-reitz+v-groove+schlick": 2.8,
+    "trowbridge-reitz+v-groove+fresnel": 3.1, "lambert+trowbridge-reitz+v-groove+fresnel": 3.2,
+    **{f: 10.0 + 0.3 * f.count("+") for f in candidates() if "gaussian" in f},
+}
+
+
+def test_candidates_cover_the_presets_and_their_subsets():
+    c = candidates()
+    assert len(c) == len(set(c)) == 29 and set(COSTS) == set(c)
+    for preset in brdffit.PRESETS.values():
+        assert preset in c
+    assert "trowbridge-reitz+v-groove" in c and "lambert+gaussian+v-groove+schlick" in c
+
+
+@pytest.fixture(scope="module")
+def mgo_comparison():
+    m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv")
+    return m, brdffit.compare(m, ["phong", "blinn-phong", "torrance-sparrow", "blinn"])
+
+
+def test_compare_shows_where_phong_fails(mgo_comparison):
+    m, c = mgo_comparison
+    j = c.to_json()
+    assert [row["model"] for row in j["models"]] == ["phong", "blinn-phong", "torrance-sparrow", "blinn"]
+    for row in j["models"]:
+        assert {"model", "rmse", "rmse_rel", "aic", "bic", "n_params", "cost_ns_per_sample"} <= set(row)
+        assert row["cost_ns_per_sample"] > 0
+    assert j["best_aic"] == "blinn"
+    rows = {row["model"]: row for row in j["models"]}
+    phong, blinn = rows["phong"]["residuals_by_incidence"], rows["blinn"]["residuals_by_incidence"]
+    # at 30 degrees the two are closer than at 70, where Phong fails by far
+    assert phong["70"]["rmse_rel"] > 5 * blinn["70"]["rmse_rel"]
+    assert phong["70"]["rmse_rel"] / blinn["70"]["rmse_rel"] > phong["10"]["rmse_rel"] / blinn["10"]["rmse_rel"]
+    # Phong's peak stays at the mirror direction; the data's (and Blinn's) moves off it, towards grazing
+    assert phong["70"]["peak_model_deg"] == 70 and phong["70"]["peak_data_deg"] > 80
+    assert abs(blinn["70"]["peak_model_deg"] - blinn["70"]["peak_data_deg"]) <= 2
+    assert 0.8 < rows["blinn"]["chi2_dof"] < 1.2 and rows["phong"]["chi2_dof"] > 50
+
+
+def test_comparison_report_and_cli(tmp_path, mgo_comparison):
+    m, c = mgo_comparison
+    from brdffit._report import write_comparison_report
+
+    page = write_comparison_report(m, c, tmp_path / "rep")
+    text = page.read_text()
+    assert "data:image/png;base64" in text and "blinn" in text
+    assert (tmp_path / "rep" / "figures" / "residuals.svg").exists()
+    assert json.loads((tmp_path / "rep" / "compare.json").read_text())["best_aic"] == "blinn"
+
+
+def test_identifiability_in_words():
+    al = brdffit.fit(brdffit.load(f"{DATA}/aluminium_blinn_in-plane.csv"), "blinn")
+    lines = brdffit._compare.identifiability(al)
+    assert any("n is poorly determined" in l and "grazing" in l for l in lines)
+    # a few samples around one specular peak cannot separate the diffuse from the specular part
+    m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv").at_incidence(30.0)
+    sparse = m.select(np.abs(m.signed_theta_o - 38) <= 6)
+    r = brdffit.fit(sparse, "blinn", fixed={"n": 1.8, "c3": 0.35})
+    lines = brdffit._compare.identifiability(r)
+    assert any(l.startswith("kd and ks trade off") and "far from the specular peak" in l for l in lines), lines
+    good = brdffit.fit(brdffit.load(f"{DATA}/mgo_blinn_hemisphere.csv"), "blinn")
+    assert brdffit._compare.identifiability(good) == [
+        "all parameters are determined by these data (no strong correlations, no flags)"]
+
+
+def test_select_drops_fresnel_for_aluminium():
+    s = brdffit.select(brdffit.load(f"{DATA}/aluminium_blinn_in-plane.csv"), tolerance=0.005, costs=COSTS)
+    assert "fresnel" not in s.selected and "schlick" not in s.selected
+    assert "trowbridge-reitz" in s.selected
+    j = s.to_json()
+    assert j["selected"] == s.selected and len(j["candidates"]) == 29
+    status = {row["model"]: row for row in j["candidates"]}
+    assert status["lambert+trowbridge-reitz+v-groove+fresnel"]["status"] == "not needed"
+    assert status["lambert"]["status"] == "too inaccurate"
+
+
+def test_select_keeps_fresnel_for_mgo_at_70_degrees():
+    m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv").at_incidence(70.0)
+    s = brdffit.select(m, tolerance=0.002, costs=COSTS)
+    assert "fresnel" in s.selected or "schlick" in s.selected
+    assert s.selected.endswith("v-groove+fresnel") or s.selected.endswith("v-groove+schlick")
+
+
+def test_blinn_phong_data_do_not_select_a_facet_model():
+    m = brdffit.synthesize("mgo", model="blinn-phong", pattern="in-plane", seed=9)
+    s = brdffit.select(m, tolerance=0.002, costs=COSTS)
+    assert "blinn-phong-lobe" in s.selected
+    assert not any(x in s.selected for x in ("gaussian", "trowbridge-reitz"))
+
+
+def test_select_rejects_an_empty_scene():
+    m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv")
+    with pytest.raises(ValueError, match="only 0 samples"):
+        brdffit.select(m.at_incidence(70.0), max_theta=60.0, costs=COSTS)
