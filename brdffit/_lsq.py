@@ -58,6 +58,7 @@ class Spec(eqx.Module):
     fixed: tuple[str, ...] = eqx.field(static=True)
     max_steps: int = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
+    refine: int = eqx.field(static=True, default=3)
 
     @property
     def free_names(self) -> tuple[str, ...]:
@@ -111,10 +112,10 @@ def _natural(spec: Spec, u, fixed):
     return {**fixed, **{n: tr.to_natural(u[i]) for i, (n, tr) in enumerate(spec.nonlinear)}}
 
 
-def _projected(spec: Spec, data: Data, fixed, u):
+def _projected(spec: Spec, data: Data, geom, fixed, u):
     """Nonlinear parameters -> (all parameters with kd, ks solved exactly, weighted linear residual)."""
     params = _natural(spec, u, fixed)
-    basis = spec.model.linear_basis(params, data.geometry, spec.quantity)
+    basis = spec.model.linear_basis(params, geom, spec.quantity)
     offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
     w = data.weight / data.linear_divisor
     names = [n for n, _, _ in spec.linear]
@@ -129,8 +130,8 @@ def _projected(spec: Spec, data: Data, fixed, u):
     return params, w * (data.y - fit)
 
 
-def _full_residual(spec: Spec, data: Data, params):
-    f = spec.model.evaluate(params, data.geometry, spec.quantity)
+def _full_residual(spec: Spec, data: Data, geom, params):
+    f = spec.model.evaluate(params, geom, spec.quantity)
     return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
 
 
@@ -138,25 +139,23 @@ def _solver(spec: Spec):
     return optx.LevenbergMarquardt(rtol=spec.rtol, atol=spec.rtol)
 
 
-N_REFINE = 3  # LM runs from this many of the best grid points
-
-
 def _solve_one(spec: Spec, data: Data, fixed, starts):
     """One problem: grid of starts -> LM from the best few (vmapped) -> best -> polish (log) -> Jacobian."""
     q = len(spec.nonlinear)
+    geom = data.geometry  # once per problem, outside the solver loops
     if q:
         def projected_cost(u):
-            r = _projected(spec, data, fixed, u)[1]
+            r = _projected(spec, data, geom, fixed, u)[1]
             return jnp.sum(r * r)
 
         def refine(u0):
-            sol = optx.least_squares(lambda u, _: _projected(spec, data, fixed, u)[1], _solver(spec), u0,
+            sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1], _solver(spec), u0,
                                      max_steps=spec.max_steps, throw=False)
             return sol.value, sol.result._value, projected_cost(sol.value), sol.stats["num_steps"]
 
         grid_costs = jax.vmap(projected_cost)(starts)
         grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
-        k = min(N_REFINE, starts.shape[0])
+        k = min(spec.refine, starts.shape[0])
         _, best_starts = jax.lax.top_k(-grid_costs, k)
         us, codes, costs, steps = jax.lax.map(refine, starts[best_starts])
         ok = (codes == 0) & jnp.isfinite(costs)
@@ -167,7 +166,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts):
     else:
         u = jnp.zeros((0,), data.y.dtype)
         code, n_steps, agree = jnp.array(0), jnp.array(0), jnp.array(1)
-    params, _ = _projected(spec, data, fixed, u)
+    params, _ = _projected(spec, data, geom, fixed, u)
     names = spec.free_names
     theta = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
 
@@ -178,7 +177,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts):
         def unpack(z):
             return {**fixed, **{n: transforms[n].to_natural(z[i]) for i, n in enumerate(names)}}
 
-        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, unpack(z)), _solver(spec), z0,
+        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, geom, unpack(z)), _solver(spec), z0,
                                  max_steps=spec.max_steps, throw=False)
         polished = unpack(sol.value)
         theta = jnp.stack([polished[n] for n in names])
@@ -189,11 +188,11 @@ def _solve_one(spec: Spec, data: Data, fixed, starts):
         return {**fixed, **{n: th[i] for i, n in enumerate(names)}}
 
     def natural_residual(th):
-        return _full_residual(spec, data, with_free(th))
+        return _full_residual(spec, data, geom, with_free(th))
 
     r = natural_residual(theta)
     jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
-    fitted = spec.model.evaluate(with_free(theta), data.geometry, spec.quantity)
+    fitted = spec.model.evaluate(with_free(theta), geom, spec.quantity)
     return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted)
 
 
@@ -219,7 +218,7 @@ def _solve_single(spec: Spec, data: Data, fixed, starts):
 
 
 def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
-               max_steps: int, rtol: float) -> Spec:
+               max_steps: int, rtol: float, refine: int = 3) -> Spec:
     unknown = set(fixed) | set(bounds)
     unknown -= set(m.param_names)
     if unknown:
@@ -240,7 +239,9 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
             linear.append((p.name, lo, hi))
         else:
             nonlinear.append((p.name, Transform(lo, hi)))
-    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol)
+    if refine < 1:
+        raise ValueError(f"refine must be >= 1, not {refine}")
+    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine)
 
 
 def _start_grid(m: Model, spec: Spec) -> np.ndarray:
@@ -388,7 +389,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         message = _describe_code(code)
     else:
         message = (f"converged in {int(raw['steps'])} steps; {int(raw['agree'])} of the "
-                   f"{min(N_REFINE, n_starts)} best of {n_starts} grid starts reached the same optimum")
+                   f"{min(spec.refine, n_starts)} best of {n_starts} grid starts reached the same optimum")
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
@@ -433,6 +434,7 @@ def fit_many(
     cosine_weight: bool = False,
     max_steps: int = MAX_STEPS,
     rtol: float = 1e-10,
+    refine: int = 3,
     chunk_size: int = 2048,
     dtype=jnp.float64,
     throw: bool = False,
@@ -441,7 +443,8 @@ def fit_many(
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
     Problems may have different sample counts (they are padded with zero
-    weight). ``chunk_size`` bounds memory; each chunk's batch axis is split
+    weight). ``refine`` is how many of the best grid starts Levenberg-Marquardt
+    runs from (1 is about twice as fast; 3 guards against a start in the wrong basin). ``chunk_size`` bounds memory; each chunk's batch axis is split
     over all JAX devices. Returns one FitResult per problem, in order.
     """
     ms = list(measurements)
@@ -452,7 +455,7 @@ def fit_many(
         dtype = jnp.float32
     elif dtype in ("float64", np.float64):
         dtype = jnp.float64
-    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol)
+    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine)
     raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, progress)
     n_starts = len(_start_grid(m, spec))
     results = [_result(spec, x, raw, fixed, n_starts) for x, raw in zip(ms, raws)]
@@ -487,7 +490,7 @@ def fit(
 
     Options for 'lsq': residual ('absolute' | 'relative' | 'log'; default absolute when the
     data have sigma, else relative), fixed {name: value}, bounds {name: (lo, hi)},
-    cosine_weight, max_steps, rtol, dtype, throw.
+    cosine_weight, max_steps, rtol, refine, dtype, throw.
     """
     if method == "lsq":
         return fit_many([measurements], model, **options)[0]

@@ -38,6 +38,7 @@ CHECK_EVERY = 250
 
 
 def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, n: int):
+    geom = jax.tree_util.tree_map(np.asarray, data.geometry)  # constants of the jitted log-probability
     lows = jnp.array([priors[k].space_bounds[0] for k in names])
     highs = jnp.array([priors[k].space_bounds[1] for k in names])
     params_names = [k for k in names if k != "noise"]
@@ -46,7 +47,7 @@ def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_
         inside = jnp.all((u >= lows) & (u <= highs))
         safe = jnp.where(inside, u, 0.5 * (lows + highs))
         params = {**fixed, **{k: priors[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
-        r = _full_residual(spec, data, params)
+        r = _full_residual(spec, data, geom, params)
         chi2 = jnp.sum(r * r)
         if infer_noise:
             s = priors["noise"].to_natural(safe[names.index("noise")])

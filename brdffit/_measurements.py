@@ -93,7 +93,9 @@ class Measurements:
 
     @property
     def cos_theta_i(self) -> np.ndarray:
-        return np.asarray(Geometry.from_degrees(self.theta_i, self.phi_i, self.theta_o, self.phi_o).n_dot_l)
+        """cos(theta_i) as the models compute it (accurate near 90 degrees)."""
+        rad, comp = np.radians(self.theta_i), np.radians(90.0 - self.theta_i)
+        return np.where(self.theta_i <= 45.0, np.cos(rad), np.sin(comp))
 
     @property
     def brdf(self) -> np.ndarray:

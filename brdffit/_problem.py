@@ -17,13 +17,16 @@ PAD_MULTIPLE = 128  # sample counts are padded up to this, so nearby sizes share
 
 
 class Data(eqx.Module):
-    """One problem (or a batch, with a leading axis): cosines, values, residual scales, weights."""
+    """One problem (or a batch, with a leading axis): angles, values, residual scales, weights.
 
-    n_dot_l: Array
-    n_dot_e: Array
-    n_dot_h: Array
-    e_dot_h: Array
-    l_dot_e: Array
+    The cosines are computed from the angles inside the jitted solver, so
+    packing a batch is plain NumPy work.
+    """
+
+    theta_i: Array
+    phi_i: Array
+    theta_o: Array
+    phi_o: Array
     y: Array
     divisor: Array  # residual divisor of the chosen kind (sigma, |y| + eps, ...)
     linear_divisor: Array  # divisor for the variable-projection stage (relative for the log residual)
@@ -32,7 +35,7 @@ class Data(eqx.Module):
 
     @property
     def geometry(self) -> Geometry:
-        return Geometry(self.n_dot_l, self.n_dot_e, self.n_dot_h, self.e_dot_h, self.l_dot_e)
+        return Geometry.from_degrees(self.theta_i, self.phi_i, self.theta_o, self.phi_o)
 
 
 def common_quantity(ms: Sequence[Measurements]) -> str:
@@ -50,17 +53,15 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
     n = length or padded_length(max(len(m) for m in ms))
     rows = []
     for m in ms:
-        g = m.geometry()
         y = m.values_of(quantity)
         sigma = m.sigma_of(quantity)
         divisor, eps = scales(kind, y, sigma)
         linear_divisor, _ = scales("relative", y, None) if kind == "log" else (divisor, eps)
-        weight = np.asarray(g.n_dot_l) if cosine_weight else np.ones(len(m))
-        fields = [np.asarray(g.n_dot_l), np.asarray(g.n_dot_e), np.asarray(g.n_dot_h), np.asarray(g.e_dot_h),
-                  np.asarray(g.l_dot_e), y, divisor, linear_divisor, weight]
+        weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))
+        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight]
         pad = n - len(m)
-        # padding: a harmless geometry (normal incidence and view), value 1, weight 0
-        fill = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0]
+        # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
+        fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0]
         rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps)])
     cols = [np.stack(c) for c in zip(*rows)]
     return Data(*(jnp.asarray(c, dtype=dtype) for c in cols))
