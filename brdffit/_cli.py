@@ -124,6 +124,19 @@ def _cmd_select(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from ._bench import pareto_plot, run, to_markdown
+
+    results = run(quick=args.quick)
+    print(to_markdown(results))
+    if args.json:
+        _write_json(args.json, results)
+    if args.plot:
+        for p in pareto_plot(results, args.plot):
+            print(f"wrote {p}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="brdffit", description="Fit reflectance models to goniometric measurements.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -184,6 +197,13 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument("--max-theta", type=float, default=None, help="the scene's largest theta_i and theta_o (degrees)")
     sel.add_argument("--json")
     sel.set_defaults(func=_cmd_select)
+
+    bench = sub.add_parser("bench", help="measure speed against accuracy, brdffit against scipy, lmfit and NumPy",
+                           epilog="example: brdffit bench --json out/bench.json --plot out/pareto")
+    bench.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test, not a measurement")
+    bench.add_argument("--json")
+    bench.add_argument("--plot", help="write the Pareto plot (time vs parameter error) here (PNG and SVG)")
+    bench.set_defaults(func=_cmd_bench)
     return parser
 
 

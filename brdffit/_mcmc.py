@@ -16,6 +16,7 @@ thinning tau_min / 2 (emcee's documented recipe).
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from pathlib import Path
@@ -37,27 +38,42 @@ from ._results import FitError, FitResult, ParameterEstimate
 CHECK_EVERY = 250
 
 
-def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, n: int):
-    geom = jax.tree_util.tree_map(np.asarray, data.geometry)  # constants of the jitted log-probability
-    lows = jnp.array([priors[k].space_bounds[0] for k in names])
-    highs = jnp.array([priors[k].space_bounds[1] for k in names])
-    params_names = [k for k in names if k != "noise"]
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
+def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walkers, data, geom, fixed):
+    """Log posterior (up to a constant) for a batch of walkers; jitted once per model, priors and shapes."""
+    prior = dict(zip(names, priors))
+    lows = jnp.array([p.space_bounds[0] for p in priors])
+    highs = jnp.array([p.space_bounds[1] for p in priors])
+    n = jnp.sum(data.weight > 0)
 
     def one(u):
         inside = jnp.all((u >= lows) & (u <= highs))
         safe = jnp.where(inside, u, 0.5 * (lows + highs))
-        params = {**fixed, **{k: priors[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
+        params = {**fixed, **{k: prior[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
         r = _full_residual(spec, data, geom, params)
         chi2 = jnp.sum(r * r)
         if infer_noise:
-            s = priors["noise"].to_natural(safe[names.index("noise")])
+            s = prior["noise"].to_natural(safe[names.index("noise")])
             ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
         else:
             ll = -0.5 * chi2
         return jnp.where(inside & jnp.isfinite(ll), ll, -jnp.inf)
 
-    batched = jax.jit(jax.vmap(one))
-    return lambda walkers: np.asarray(batched(jnp.asarray(walkers))), params_names
+    return jax.vmap(one)(walkers)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
+def _log_prob_flat(spec, names, priors, infer_noise, treedef, walkers, *leaves):
+    """The same with the data passed as flat arrays: a cheaper dispatch on every one of emcee's calls."""
+    data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
+    return _log_prob_batch.__wrapped__(spec, names, priors, infer_noise, walkers, data, geom, fixed)
+
+
+def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool):
+    """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
+    leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
+    static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, treedef)
+    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, *leaves))
 
 
 def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
@@ -192,7 +208,7 @@ def fit_mcmc(
     prior = priors_for(names, priors)
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
-    log_prob, param_names = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, len(measurements))
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise)
     ndim = len(names)
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     rng = np.random.default_rng(seed)

@@ -62,8 +62,7 @@ def test_converges_from_default_starts_with_ten_percent_noise(c3):
 def test_same_optimum_as_scipy_least_squares():
     from scipy.optimize import least_squares
 
-    sys.path.insert(0, str(ROOT / "bench"))
-    from numpy_models import blinn_brdf, cosines
+    from brdffit._numpy_reference import blinn_brdf, cosines
 
     m = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
     cos = cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)

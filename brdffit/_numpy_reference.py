@@ -1,4 +1,4 @@
-"""The same models written in plain NumPy, for the scipy and lmfit peers (and the throughput baseline)."""
+"""The blinn and blinn-phong models in plain NumPy: the peers' side of the benchmarks and cross-checks."""
 
 import numpy as np
 
