@@ -134,7 +134,7 @@ def _problems(count: int, samples: int = 200):
 def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     """Many problems of 200 samples in one vmapped solve, against a scipy loop over some of them."""
     all_ms = _problems(max(counts))
-    chunk = 2048
+    chunk = 256  # the default: a vmapped batch advances in lockstep, so smaller chunks waste fewer steps
     rows = []
     for count in counts:
         ms = all_ms[:count]

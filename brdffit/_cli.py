@@ -8,10 +8,10 @@ from pathlib import Path
 
 
 def _cmd_demo(args) -> int:
-    from ._plots import seed_comparison
+    from ._demo import run_demo
 
-    for path in seed_comparison(f"{args.out}/seed_comparison", args.material):
-        print(f"wrote {path}")
+    _enable_compilation_cache()
+    run_demo(args.data, args.out, quick=args.quick)
     return 0
 
 
@@ -140,10 +140,11 @@ def _cmd_bench(args) -> int:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="brdffit", description="Fit reflectance models to goniometric measurements.")
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="evaluate the four presets at 30 and 70 degrees and save the seed's comparison plot",
-                          epilog="example: brdffit demo --out out/demo")
+    demo = sub.add_parser("demo", help="the main job on the shipped data: fits, posteriors, comparison, reports",
+                          epilog="example: brdffit demo --data data_synthetic --out out/demo")
+    demo.add_argument("--data", default="data_synthetic", help="folder of the shipped data (default data_synthetic)")
     demo.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    demo.add_argument("--material", default="mgo", help="material card: aluminium, mgo or glass")
+    demo.add_argument("--quick", action="store_true", help="shorter chains (for tests)")
     demo.set_defaults(func=_cmd_demo)
 
     synth = sub.add_parser("synth", help="synthesize measurements of a material card",

@@ -139,7 +139,7 @@ def _solver(spec: Spec):
     return optx.LevenbergMarquardt(rtol=spec.rtol, atol=spec.rtol)
 
 
-def _solve_one(spec: Spec, data: Data, fixed, starts):
+def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     """One problem: grid of starts -> LM from the best few (vmapped) -> best -> polish (log) -> Jacobian."""
     q = len(spec.nonlinear)
     geom = data.geometry  # once per problem, outside the solver loops
@@ -148,20 +148,33 @@ def _solve_one(spec: Spec, data: Data, fixed, starts):
             r = _projected(spec, data, geom, fixed, u)[1]
             return jnp.sum(r * r)
 
-        def refine(u0):
+        def refine(u0, steps):
             sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1], _solver(spec), u0,
-                                     max_steps=spec.max_steps, throw=False)
+                                     max_steps=steps, throw=False)
             return sol.value, sol.result._value, projected_cost(sol.value), sol.stats["num_steps"]
 
         grid_costs = jax.vmap(projected_cost)(starts)
         grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
-        k = min(spec.refine, starts.shape[0])
-        _, best_starts = jax.lax.top_k(-grid_costs, k)
-        us, codes, costs, steps = jax.lax.map(refine, starts[best_starts])
-        ok = (codes == 0) & jnp.isfinite(costs)
+        # the best grid point within each group of the last parameter's values (n, when it is
+        # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
+        best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
+        # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
+        # vmapped batch in lockstep for max_steps), then the best one continues to convergence.
+        short = min(REFINE_STEPS, spec.max_steps)
+        us, codes, costs, steps = jax.lax.map(lambda u0: refine(u0, short), starts[best_starts])
         finite_costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
-        best = jnp.where(jnp.any(ok), jnp.argmin(jnp.where(ok, costs, jnp.inf)), jnp.argmin(finite_costs))
+        ok = (codes == 0) & jnp.isfinite(costs)
+        best = jnp.argmin(finite_costs)  # lowest cost wins, converged or not: it then continues below
         u, code, cost1, n_steps = us[best], codes[best], costs[best], steps[best]
+        if spec.max_steps > short:
+            u2, code2, cost2, steps2 = refine(u, spec.max_steps - short)
+            resumed = code != 0
+            u = jnp.where(resumed, u2, u)
+            code = jnp.where(resumed, code2, code)
+            cost1 = jnp.where(resumed, cost2, cost1)
+            n_steps = n_steps + jnp.where(resumed, steps2, 0)
+            ok = ok.at[best].set(code == 0)
+            costs = costs.at[best].set(cost1)
         agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))
     else:
         u = jnp.zeros((0,), data.y.dtype)
@@ -203,15 +216,15 @@ def _transforms(spec: Spec) -> dict[str, Transform]:
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _solve_batch(spec: Spec, data: Data, fixed, starts):
-    return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts))(data, fixed)
+def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
+    return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts, groups))(data, fixed)
 
 
 @functools.partial(jax.jit, static_argnums=0)
-def _solve_single(spec: Spec, data: Data, fixed, starts):
+def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
     """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
-    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts))
+    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups))
 
 
 # --- set-up outside jit ----------------------------------------------------------------------
@@ -237,6 +250,8 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
             raise ValueError(f"bounds for {p.name} ({lo}, {hi}) are empty within its domain [{p.lower}, {p.upper}]")
         if p.linear:
             linear.append((p.name, lo, hi))
+        elif p.name == "n":
+            nonlinear.append((p.name, Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")))
         else:
             nonlinear.append((p.name, Transform(lo, hi)))
     if refine < 1:
@@ -244,8 +259,9 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
     return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine)
 
 
-def _start_grid(m: Model, spec: Spec) -> np.ndarray:
-    """z-space starts: the product of each free nonlinear parameter's start values, moved inside its bounds."""
+def _start_grid(m: Model, spec: Spec) -> tuple[np.ndarray, np.ndarray]:
+    """z-space starts (the product of each free nonlinear parameter's start values, inside its bounds),
+    and for each start its group: which of ``spec.refine`` contiguous ranges of the last parameter it is in."""
     params = {p.name: p for p in m.parameters}
     axes = []
     for name, tr in spec.nonlinear:
@@ -254,11 +270,17 @@ def _start_grid(m: Model, spec: Spec) -> np.ndarray:
             hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
             vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
         axes.append([float(tr.to_unconstrained(v)) for v in vals])
-    return np.array(list(itertools.product(*axes)) if axes else [[]], dtype=float)
+    if not axes:
+        return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)
+    grid = np.array(list(itertools.product(*axes)), dtype=float)
+    last = len(axes[-1])
+    groups = (np.tile(np.arange(last), len(grid) // last) * min(spec.refine, last)) // last
+    return grid, groups.astype(np.int32)
 
 
 def _to32(tree):
-    return jax.tree_util.tree_map(lambda x: np.asarray(x, np.float32), tree)
+    return jax.tree_util.tree_map(lambda x: np.asarray(x, np.float32) if np.issubdtype(np.asarray(x).dtype, np.floating)
+                                  else x, tree)
 
 
 def _mesh_sharding():
@@ -269,7 +291,8 @@ def _mesh_sharding():
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, progress=None) -> list[dict]:
-    starts = jnp.asarray(_start_grid(spec.model, spec), dtype=dtype)
+    grid, groups = _start_grid(spec.model, spec)
+    starts, groups = jnp.asarray(grid, dtype=dtype), jnp.asarray(groups)
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
@@ -287,9 +310,9 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = jax.device_get(solve(spec, *_to32((data, fixed_arr, starts))))
+                raw = jax.device_get(solve(spec, *_to32((data, fixed_arr, starts)), groups))
         else:
-            raw = jax.device_get(solve(spec, data, fixed_arr, starts))
+            raw = jax.device_get(solve(spec, data, fixed_arr, starts, groups))
         out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
         if progress is not None:
             progress(n_real)
@@ -325,6 +348,9 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     return cov, s
 
 
+N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
+REFINE_STEPS = 32  # steps of each start's first run; the best continues up to max_steps
+CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
 
 
@@ -372,6 +398,9 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         if side is not None:
             bound = tr.lower if side == "lower" else tr.upper
             note = f"{name} sits at its {side} bound {bound:g}: the interval is one-sided"
+            if name == "n" and side == "upper" and bound == N_WORKING_MAX:
+                note += (" (brdffit's working maximum for n: beyond it F0 > 0.9996). The data only bound n from below, "
+                         "as for a metal, whose F is nearly 1; grazing-angle samples would constrain it")
             notes.append(note)
         elif se is None or se > POORLY_DETERMINED * _scale_of(value, tr):
             what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
@@ -381,6 +410,9 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
                         "grazing-angle samples (theta above 80 degrees) would constrain it"
             notes.append(note)
         estimates[name] = ParameterEstimate(value, se, ci, note=note)
+    if has_sigma and dof > 0 and rss / dof > CHI2_DOF_WARNING:
+        notes.append(f"chi^2/dof = {rss / dof:.3g}: the model does not describe the data within their sigma "
+                     "(a missing component, outliers, or sigma underestimated); the stated uncertainties are too small")
     code = int(raw["code"])
     converged = finite and code == 0
     if not finite:
@@ -388,8 +420,10 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     elif code != 0:
         message = _describe_code(code)
     else:
-        message = (f"converged in {int(raw['steps'])} steps; {int(raw['agree'])} of the "
-                   f"{min(spec.refine, n_starts)} best of {n_starts} grid starts reached the same optimum")
+        message = f"converged in {int(raw['steps'])} steps"
+        if spec.nonlinear:
+            message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
+                        f"points in each range of {spec.nonlinear[-1][0]}) reached the same optimum")
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
@@ -435,7 +469,7 @@ def fit_many(
     max_steps: int = MAX_STEPS,
     rtol: float = 1e-10,
     refine: int = 3,
-    chunk_size: int = 2048,
+    chunk_size: int = 256,
     dtype=jnp.float64,
     throw: bool = False,
     progress=None,
@@ -457,7 +491,7 @@ def fit_many(
         dtype = jnp.float64
     spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine)
     raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, progress)
-    n_starts = len(_start_grid(m, spec))
+    n_starts = len(_start_grid(m, spec)[0])
     results = [_result(spec, x, raw, fixed, n_starts) for x, raw in zip(ms, raws)]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]

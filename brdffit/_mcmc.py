@@ -137,6 +137,21 @@ def _run(sampler, state, done, max_steps, tau_factor, progress):
     return converged, np.asarray(tau)
 
 
+def _piles_against(u: np.ndarray, bound: float, upper: bool, bins: int = 20) -> bool:
+    """Whether the posterior's density (in sampling space) at a prior bound is at least half its peak.
+
+    A histogram from the far 0.5 % quantile to the bound: the bin touching the
+    bound holding >= half the fullest bin's count means the mode is at the
+    bound, so a symmetric interval would mislead and a one-sided bound is right.
+    """
+    far = np.quantile(u, 0.005 if upper else 0.995)
+    if far == bound:
+        return True
+    counts, _ = np.histogram(u, bins=np.linspace(min(far, bound), max(far, bound), bins + 1))
+    edge = counts[-1] if upper else counts[0]
+    return bool(edge >= 0.5 * counts.max())
+
+
 def _summary(chain_space: np.ndarray, natural: np.ndarray, names, priors, tau, acceptance):
     """Per-parameter posterior summary in natural units, with one-sided bounds where the posterior piles up."""
     import arviz as az  # imported here: ArviZ is slow to import and chatty
@@ -148,10 +163,7 @@ def _summary(chain_space: np.ndarray, natural: np.ndarray, names, priors, tau, a
         u = chain_space[..., i].reshape(-1)
         lo, hi = priors[k].space_bounds
         bound = None
-        u_q = np.quantile(u, [0.025, 0.975])
-        spread = u_q[1] - u_q[0]
-        # piled against a bound: the 95 % interval ends closer to the bound than a tenth of its own width
-        at_upper, at_lower = hi - u_q[1] < 0.1 * spread, u_q[0] - lo < 0.1 * spread
+        at_upper, at_lower = _piles_against(u, hi, upper=True), _piles_against(u, lo, upper=False)
         if at_upper and not at_lower:
             bound = {"side": "lower", "value": float(q[1]),
                      "text": f"{k} > {q[1]:.4g} at 95 % (the posterior runs to the prior's upper bound {priors[k].upper:g})"}

@@ -4,9 +4,14 @@
     only lower finite:       x = lower + exp(z)        (kd >= 0 as ks, c2 > 0, n = 1 + exp(z))
     only upper finite:       x = upper - exp(-z)
     unbounded:               x = z
+    n ('reflectance'):       F0 = ((n-1)/(n+1))^2 = F0(lower) + (F0(upper) - F0(lower)) (1 + sin z) / 2
 
-A parameter at a bound is approached, not reached (z -> +-inf); the fit
-reports it "at its bound" when it gets within a relative 1e-6 of one.
+The refractive index is fitted through the normal-incidence reflectance F0,
+the scale the data see, with MINUIT's sine map: the bounds are reached at a
+finite z where dx/dz = 0, so a metal whose optimum is n -> infinity (F0 -> 1)
+converges at the working upper bound instead of crawling towards it. The
+other maps approach their bounds only as z -> +-inf; the fit reports a
+parameter "at its bound" when it gets within a relative 1e-6 of one.
 """
 
 from __future__ import annotations
@@ -18,17 +23,30 @@ import jax
 import jax.numpy as jnp
 
 
+def _f0(n: float) -> float:
+    return ((n - 1.0) / (n + 1.0)) ** 2
+
+
 @dataclasses.dataclass(frozen=True)
 class Transform:
     lower: float
     upper: float
+    kind: str = "auto"  # or "reflectance" (for n: needs 1 <= lower < upper < inf)
 
     def __post_init__(self):
         if not self.lower < self.upper:
             raise ValueError(f"bounds ({self.lower}, {self.upper}): lower must be below upper")
+        if self.kind == "reflectance" and not (self.lower >= 1.0 and math.isfinite(self.upper)):
+            raise ValueError(f"a reflectance transform needs 1 <= lower and a finite upper, got ({self.lower}, {self.upper})")
 
     def to_natural(self, z):
         lo, hi = self.lower, self.upper
+        if self.kind == "reflectance":
+            f_lo, f_hi = _f0(lo), _f0(hi)
+            f = f_lo + (f_hi - f_lo) * 0.5 * (1.0 + jnp.sin(z))
+            zero = f <= 0
+            root = jnp.where(zero, 0.0, jnp.sqrt(jnp.where(zero, 1.0, f)))  # finite gradient at F0 = 0
+            return (1.0 + root) / (1.0 - root)
         if math.isfinite(lo) and math.isfinite(hi):
             return lo + (hi - lo) * jax.nn.sigmoid(z)
         if math.isfinite(lo):
@@ -41,6 +59,10 @@ class Transform:
         """Inverse map; x is first pulled a relative 1e-9 inside the bounds so z stays finite."""
         lo, hi = self.lower, self.upper
         x = jnp.asarray(x, dtype=float)
+        if self.kind == "reflectance":
+            f_lo, f_hi = _f0(lo), _f0(hi)
+            t = jnp.clip((((x - 1.0) / (x + 1.0)) ** 2 - f_lo) / (f_hi - f_lo), 0.0, 1.0)
+            return jnp.arcsin(2.0 * t - 1.0)
         if math.isfinite(lo) and math.isfinite(hi):
             span = hi - lo
             t = jnp.clip((x - lo) / span, 1e-9, 1 - 1e-9)

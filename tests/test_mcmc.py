@@ -51,7 +51,9 @@ def test_mgo_posterior_contains_the_truth():
 
 
 def test_aluminium_posterior_on_n_is_one_sided():
-    m = brdffit.synthesize("aluminium", pattern="in-plane", noise=0.05, seed=1)
+    # at 10 % noise the in-plane data cannot see F's dip near grazing: only a lower bound on n remains
+    # (at 2-5 % noise the same pattern bounds n on both sides; see the notes in the README)
+    m = brdffit.synthesize("aluminium", pattern="in-plane", noise=0.10, seed=1)
     r = brdffit.fit(m, "blinn", method="mcmc", seed=3)
     n = r.extra["posterior"]["n"]
     assert n["one_sided"] is not None and n["one_sided"]["side"] == "lower"

@@ -1,0 +1,50 @@
+"""The main job on the shipped data: aluminium and MgO fitted by least squares and MCMC, Phong vs
+Torrance-Sparrow compared, the cheapest adequate model chosen, every report linked from one page."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+
+from ._io import load, write_atomic
+
+
+def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=print) -> Path:
+    from ._compare import compare
+    from ._lsq import fit
+    from ._mcmc import fit_mcmc
+    from ._plots import seed_comparison
+    from ._report import write_comparison_report, write_fit_report
+    from ._select import select
+
+    data_dir, out = Path(data_dir), Path(out)
+    if not data_dir.is_dir():
+        raise ValueError(f"{data_dir}: no such folder (the shipped data live in data_synthetic/)")
+    links: list[tuple[str, Path]] = []
+    figs = seed_comparison(out / "seed_comparison", "mgo")
+    say(f"seed comparison plot: {figs[0]}")
+    links.append(("the seed's comparison: four presets at 30° and 70° incidence (MgO card)", figs[0]))
+    max_steps = 3000 if quick else 20000
+    for material in ("aluminium", "mgo"):
+        m = load(data_dir / f"{material}_blinn_in-plane.csv")
+        lsq = fit(m, "blinn")
+        say(lsq.summary())
+        links.append((f"{material}: least squares", write_fit_report(m, lsq, out / f"{material}_lsq")))
+        post = fit_mcmc(m, "blinn", lsq=lsq, seed=0, max_steps=max_steps, progress=not quick,
+                        checkpoint=str(out / f"{material}_mcmc" / "chain.h5"))
+        say(post.summary())
+        links.append((f"{material}: posterior (MCMC)", write_fit_report(m, post, out / f"{material}_mcmc")))
+    mgo = load(data_dir / "mgo_blinn_in-plane.csv")
+    comparison = compare(mgo, ["phong", "blinn-phong", "torrance-sparrow", "blinn"])
+    say(comparison.summary())
+    links.append(("MgO: Phong vs Torrance-Sparrow vs Blinn", write_comparison_report(mgo, comparison, out / "compare_mgo")))
+    al = load(data_dir / "aluminium_blinn_in-plane.csv")
+    selection = select(al, tolerance=0.005)
+    say(selection.summary())
+    write_atomic(out / "select_aluminium.json", __import__("json").dumps(selection.to_json(), indent=2))
+    items = "".join(f'<li><a href="{html.escape(str(p.relative_to(out)))}">{html.escape(t)}</a></li>' for t, p in links)
+    index = write_atomic(out / "index.html", "<!doctype html><meta charset='utf-8'><title>brdffit demo</title>"
+                         f"<h1>brdffit demo</h1><ul>{items}</ul><p>Selected for aluminium (tolerance 0.005): "
+                         f"<code>{html.escape(selection.selected)}</code></p>")
+    say(f"all reports: {index}")
+    return index

@@ -1,0 +1,90 @@
+"""Fits of extreme materials: they converge to the truth within the reported uncertainty, or they
+say in words what is wrong. Never a NaN presented as an answer."""
+
+import json
+import math
+import zlib
+
+import numpy as np
+import pytest
+
+import brdffit
+
+
+def _assert_honest(r, truth, names):
+    text = json.dumps(r.to_json())
+    assert "NaN" not in text and "Infinity" not in text
+    assert all(math.isfinite(v) for v in r.params.values())
+    if not r.converged:
+        assert r.message and "nan" not in r.message.lower()
+        return "failed in words"
+    verdicts = []
+    for k in names:
+        e = r.estimates[k]
+        flagged = e.note is not None or any(k in w for w in r.warnings) or any("chi^2/dof" in w for w in r.warnings)
+        within = e.stderr is not None and abs(e.value - truth[k]) <= 4 * e.stderr
+        assert within or flagged, (k, e, truth[k], r.warnings)
+        verdicts.append("within" if within else "flagged")
+    return verdicts
+
+
+CASES = {
+    "near mirror c3 = 0.02": dict(material="glass", params={"c3": 0.02}, pattern="in-plane", noise=0.02),
+    "near diffuse c3 = 0.98": dict(material="mgo", params={"c3": 0.98}, pattern="hemisphere", samples=800, noise=0.02),
+    "n = 1.0001": dict(material="mgo", params={"n": 1.0001}, pattern="hemisphere", samples=800, noise=0.02),
+    "n = 1000": dict(material="aluminium", params={"n": 1000.0}, pattern="in-plane", noise=0.02),
+    "20 samples": dict(material="mgo", pattern="hemisphere", samples=20, noise=0.02),
+    "30 % noise": dict(material="mgo", pattern="hemisphere", samples=800, noise=0.30),
+}
+
+
+@pytest.mark.parametrize("case", list(CASES))
+def test_extreme_materials_are_fitted_or_fail_in_words(case):
+    kw = dict(CASES[case])
+    m = brdffit.synthesize(kw.pop("material"), seed=zlib.crc32(case.encode()) % 1000, **kw)
+    truth = {k: float(m.metadata[f"true_{k}"]) for k in ("kd", "ks", "c3", "n")}
+    r = brdffit.fit(m, "blinn")
+    _assert_honest(r, truth, ("c3", "n"))
+
+
+def test_eight_decades_of_dynamic_range():
+    m = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.01, "kd": 1e-7, "ks": 10.0}, floor=1e-12, seed=3)
+    assert m.value.max() / m.value.min() > 1e8
+    truth = {k: float(m.metadata[f"true_{k}"]) for k in ("kd", "ks", "c3", "n")}
+    for residual in ("absolute", "log"):
+        r = brdffit.fit(m, "blinn", residual=residual)
+        assert r.converged, r.message
+        assert _assert_honest(r, truth, ("kd", "c3", "n"))
+
+
+def test_data_only_near_grazing():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=4000, seed=4)
+    grazing = m.select((m.theta_i >= 75) & (m.theta_o >= 75))
+    assert 20 < len(grazing) < 200
+    truth = {"c3": 0.35, "n": 1.8}
+    _assert_honest(brdffit.fit(grazing, "blinn"), truth, ("c3", "n"))
+
+
+def test_gross_outliers_are_reported():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=600, seed=5)
+    value = m.value.copy()
+    value[::100] *= 20.0  # six gross outliers
+    bad = m.replace(value=value)
+    r = brdffit.fit(bad, "blinn")
+    assert any("chi^2/dof" in w and "outliers" in w for w in r.warnings)
+    _assert_honest(r, {"c3": 0.35, "n": 1.8}, ("c3", "n"))
+
+
+def test_float32_says_when_it_is_not_enough():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=20000, noise=1e-5, floor=1e-9, seed=6)
+    r = brdffit.fit(m, "blinn", dtype="float32")
+    assert any("float32" in w and "float64" in w for w in r.warnings)
+    r64 = brdffit.fit(m, "blinn")
+    assert not any("float32" in w for w in r64.warnings)
+    assert r64.params["c3"] == pytest.approx(0.35, rel=1e-4)
+
+
+def test_nan_input_never_becomes_an_answer():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=50, seed=7)
+    with pytest.raises(brdffit.MeasurementError, match="not finite"):
+        m.replace(value=np.where(np.arange(50) == 3, np.nan, m.value))
