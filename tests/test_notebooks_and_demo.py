@@ -1,0 +1,37 @@
+"""The notebooks run (quickly) and the main job writes its reports."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_notebooks_execute_in_quick_mode():
+    pytest.importorskip("nbclient")
+    env = dict(os.environ, BRDFFIT_QUICK="1")
+    out = subprocess.run([sys.executable, str(ROOT / "notebooks" / "build.py"), "--check"], cwd=ROOT, env=env,
+                         capture_output=True, text=True, timeout=900)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert out.stdout.count("checked") == 3
+    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):  # stored with their outputs
+        cells = json.loads(nb.read_text())["cells"]
+        assert any(c.get("outputs") for c in cells if c["cell_type"] == "code"), nb.name
+
+
+def test_demo_writes_every_report(tmp_path):
+    from brdffit._demo import run_demo
+
+    lines = []
+    index = run_demo(ROOT / "data_synthetic", tmp_path, quick=True, say=lines.append)
+    text = index.read_text()
+    for folder in ("aluminium_lsq", "aluminium_mcmc", "mgo_lsq", "mgo_mcmc", "compare_mgo"):
+        assert f"{folder}/report.html" in text and (tmp_path / folder / "report.html").exists()
+    selection = json.loads((tmp_path / "select_aluminium.json").read_text())
+    assert selection["selected"] in text  # (which model wins is tested with fixed costs in test_compare)
+    assert [c["status"] for c in selection["candidates"]].count("selected") == 1
+    assert any("all reports" in line for line in lines)
