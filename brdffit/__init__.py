@@ -40,3 +40,4 @@ from ._mcmc import fit_mcmc as fit_mcmc  # noqa: E402
 from ._priors import DEFAULT_PRIORS as DEFAULT_PRIORS, Prior as Prior  # noqa: E402
 from ._compare import Comparison as Comparison, compare as compare  # noqa: E402
 from ._select import Selection as Selection, candidates as candidates, select as select  # noqa: E402
+from ._export import to_mitsuba_dict as to_mitsuba_dict, to_mitsuba_xml as to_mitsuba_xml, to_plain_json as to_plain_json  # noqa: E402

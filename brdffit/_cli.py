@@ -87,6 +87,16 @@ def _cmd_fit(args) -> int:
     payload = results[0].to_json() if len(results) == 1 else {"fits": [r.to_json() for r in results]}
     if args.json:
         _write_json(args.json, payload)
+    if args.export:
+        from ._export import to_mitsuba_xml, to_plain_json
+        from ._io import write_atomic
+        import json
+
+        if len(results) != 1:
+            raise ValueError("--export takes one file's fit; give one measurement file")
+        text = to_mitsuba_xml(results[0]) if args.export.endswith(".xml") else json.dumps(to_plain_json(results[0]), indent=2)
+        write_atomic(args.export, text)
+        print(f"wrote {args.export}")
     if args.report:
         from ._report import write_fit_report
 
@@ -175,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")
     fitp.add_argument("--json", help="write the result as JSON here")
     fitp.add_argument("--report", help="write a report folder here")
+    fitp.add_argument("--export", help="renderer export: a .xml path writes a Mitsuba 3 BSDF, any other a plain JSON")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
     fitp.set_defaults(func=_cmd_fit)
 

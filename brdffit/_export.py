@@ -1,0 +1,73 @@
+"""Fitted parameters for renderers: plain JSON and a Mitsuba 3 BSDF (dictionary and XML).
+
+Mapping (blinn and its component forms; Walter et al. 2007 for GGX):
+    brdffit:  f = kd/pi + ks D3 G_vgroove F / (N.E N.L),   D3 = pi c3^2 D_GGX(alpha = c3)
+    Mitsuba:  f = R_d/pi + s D_GGX G_smith F / (4 N.E N.L) (roughconductor, distribution 'ggx')
+so alpha = c3 and the specular scale s = 4 pi c3^2 ks; with a real eta = n and k = 0 the
+conductor's Fresnel is the dielectric one brdffit fits. The sum of the two lobes is a
+``blendbsdf`` with weight 1/2 and both parts doubled. Expected difference: Mitsuba uses Smith
+shadowing, not the V-groove G. Measured (Mitsuba 3.9, scalar_rgb, the MgO fit, at the mirror
+direction): -0.06 % at 10 degrees, -0.7 % at 30, -11 % at 60, and at grazing -46 % for
+(70, 80) and -75 % for (80, 85) degrees: Smith's G falls faster towards grazing.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+
+from ._models import model as make_model
+from ._results import FitResult
+
+
+def to_mitsuba_dict(result: FitResult) -> dict:
+    """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit of blinn or a trowbridge-reitz form."""
+    m = make_model(result.extra.get("components", result.model))
+    if m.lobe is None or m.lobe.name != "trowbridge-reitz":
+        raise ValueError(f"Mitsuba export needs a trowbridge-reitz (GGX) lobe; {m.components_form} has "
+                         f"{m.lobe.name if m.lobe else 'none'}")
+    p = result.params
+    c3 = p["c3"]
+    spec = {"type": "roughconductor", "distribution": "ggx", "alpha": c3,
+            "eta": {"type": "spectrum", "value": p.get("n", 1e4) if m.fresnel else 1e4},
+            "k": {"type": "spectrum", "value": 0.0},
+            "specular_reflectance": {"type": "spectrum", "value": 4 * math.pi * c3 * c3 * p["ks"]}}
+    if m.diffuse is None:
+        return spec
+    spec["specular_reflectance"]["value"] *= 2
+    return {"type": "blendbsdf", "weight": 0.5,
+            "bsdf_0": {"type": "diffuse", "reflectance": {"type": "spectrum", "value": 2 * p["kd"]}},
+            "bsdf_1": spec}
+
+
+def to_mitsuba_xml(result: FitResult) -> str:
+    """The same BSDF as Mitsuba 3 scene XML (a <bsdf> element)."""
+    def element(tag_id, d):
+        el = ET.Element("bsdf", {"type": d["type"]})
+        if tag_id:
+            el.set("id", tag_id)
+        for k, v in d.items():
+            if k == "type":
+                continue
+            if isinstance(v, dict) and v.get("type") in ("spectrum", "rgb"):
+                ET.SubElement(el, "spectrum", {"name": k, "value": repr(float(v["value"]))})
+            elif isinstance(v, dict):
+                el.append(element(None, v))
+            elif isinstance(v, str):
+                ET.SubElement(el, "string", {"name": k, "value": v})
+            else:
+                ET.SubElement(el, "float", {"name": k, "value": repr(float(v))})
+        return el
+
+    root = element("fitted", to_mitsuba_dict(result))
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode")
+
+
+def to_plain_json(result: FitResult) -> dict:
+    """Renderer-neutral: the parameters, the model's component form, and the GGX mapping when there is one."""
+    out = {"model": result.extra.get("components", result.model), "params": result.params,
+           "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (DESIGN.md)"}
+    if "c3" in result.params:
+        out["ggx"] = {"alpha": result.params["c3"], "specular_scale": 4 * math.pi * result.params["c3"] ** 2 * result.params["ks"]}
+    return out
