@@ -304,12 +304,13 @@ def run(quick: bool = False) -> dict:
     out = {"machine": machine(), "quick": quick}
     out["single_fit"] = bench_single_fit(500 if quick else 2000, 2 if quick else 7)
     out["sizes"] = bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5)
-    out["batched"] = bench_batched((16, 32) if quick else (1000, 3000, 10000), 4 if quick else 100)
+    out["batched"] = bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100)
     out["model_choice"] = bench_model_choice(1 if quick else 5)
     out["throughput"] = bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15)
     out["mcmc"] = bench_mcmc(300 if quick else 3000)
-    out["chain_length"] = bench_chain_length((250, 500) if quick else (500, 1000, 2000, 5000), 1000 if quick else 40000)
-    out["cli"] = bench_cli_cache()
+    out["chain_length"] = bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000)
+    if not quick:  # two fresh processes: too slow for the smoke test
+        out["cli"] = bench_cli_cache()
     return out
 
 
