@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from . import _numpy_reference as ref
-from ._compare import evaluation_cost_ns  # noqa: F401  (re-exported for the bench scripts)
 from ._lsq import fit, fit_many
 from ._synth import synthesize
 

@@ -15,7 +15,6 @@ with jax.sharding (the batch axis split across a one-dimensional mesh).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import itertools
 import math

@@ -38,9 +38,8 @@ from ._results import FitError, FitResult, ParameterEstimate
 CHECK_EVERY = 250
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3))
 def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walkers, data, geom, fixed):
-    """Log posterior (up to a constant) for a batch of walkers; jitted once per model, priors and shapes."""
+    """Log posterior (up to a constant) for a batch of walkers."""
     prior = dict(zip(names, priors))
     lows = jnp.array([p.space_bounds[0] for p in priors])
     highs = jnp.array([p.space_bounds[1] for p in priors])
@@ -64,9 +63,10 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walker
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
 def _log_prob_flat(spec, names, priors, infer_noise, treedef, walkers, *leaves):
-    """The same with the data passed as flat arrays: a cheaper dispatch on every one of emcee's calls."""
+    """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
+    emcee's many calls cheaper to dispatch than passing the pytrees."""
     data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
-    return _log_prob_batch.__wrapped__(spec, names, priors, infer_noise, walkers, data, geom, fixed)
+    return _log_prob_batch(spec, names, priors, infer_noise, walkers, data, geom, fixed)
 
 
 def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool):

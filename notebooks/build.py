@@ -4,7 +4,6 @@ python notebooks/build.py            # full run (a few minutes), outputs saved i
 BRDFFIT_QUICK=1 python notebooks/build.py --check   # what the test does: execute each, quick, save nothing
 """
 
-import os
 import sys
 from pathlib import Path
 
