@@ -13,7 +13,7 @@ def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=pri
     from ._compare import compare
     from ._lsq import fit
     from ._mcmc import fit_mcmc
-    from ._plots import seed_comparison
+    from ._plots import render_spheres, seed_comparison
     from ._report import write_comparison_report, write_fit_report
     from ._select import select
 
@@ -25,15 +25,19 @@ def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=pri
     say(f"seed comparison plot: {figs[0]}")
     links.append(("the seed's comparison: four presets at 30° and 70° incidence (MgO card)", figs[0]))
     max_steps = 3000 if quick else 20000
+    fits = {}
     for material in ("aluminium", "mgo"):
         m = load(data_dir / f"{material}_blinn_in-plane.csv")
-        lsq = fit(m, "blinn")
+        lsq = fits[material] = fit(m, "blinn")
         say(lsq.summary())
         links.append((f"{material}: least squares", write_fit_report(m, lsq, out / f"{material}_lsq")))
         post = fit_mcmc(m, "blinn", lsq=lsq, seed=0, max_steps=max_steps, progress=not quick,
                         checkpoint=str(out / f"{material}_mcmc" / "chain.h5"))
         say(post.summary())
         links.append((f"{material}: posterior (MCMC)", write_fit_report(m, post, out / f"{material}_mcmc")))
+    spheres = render_spheres(fits, out / "spheres")
+    say(f"rendered spheres: {spheres[0]}")
+    links.append(("the fitted metal and ceramic as spheres, lit perpendicularly and tangentially", spheres[0]))
     mgo = load(data_dir / "mgo_blinn_in-plane.csv")
     comparison = compare(mgo, ["phong", "blinn-phong", "torrance-sparrow", "blinn"])
     say(comparison.summary())

@@ -216,3 +216,46 @@ def residuals_by_incidence(m, results, path) -> list[Path]:
         axes[0][0].set_ylabel("(data - model) / data")
         axes[0][-1].legend()
         return save(fig, path)
+
+
+def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float, size: int = 160) -> np.ndarray:
+    """Radiance of a unit sphere of the material, orthographic view along -z, light in the x-z plane.
+
+    ``light_angle_deg`` is the light's angle from the viewing direction: 0 lights it
+    perpendicularly (from the camera), ~80 tangentially (grazing from the side). Pixels off
+    the sphere or facing away from the light are 0. Value per pixel: brdf (N.L), per unit irradiance.
+    """
+    u = (np.arange(size) + 0.5) / size * 2 - 1
+    x, y = np.meshgrid(u, -u)
+    inside = x * x + y * y < 1
+    z = np.sqrt(np.clip(1 - x * x - y * y, 0, 1))
+    a = math.radians(light_angle_deg)
+    light = np.array([math.sin(a), 0.0, math.cos(a)])
+    n_dot_l = x * light[0] + z * light[2]
+    n_dot_e = z
+    h = light + np.array([0.0, 0.0, 1.0])
+    h /= np.linalg.norm(h)
+    n_dot_h = x * h[0] + z * h[2]
+    lit = inside & (n_dot_l > 0) & (n_dot_e > 0)
+    geom = Geometry(*(np.where(lit, c, 1.0) for c in (n_dot_l, n_dot_e, np.clip(n_dot_h, 0, 1))),
+                    np.full(x.shape, h[2]), np.full(x.shape, light[2]))
+    return np.where(lit, np.asarray(mod.intensity(params, geom)), 0.0)
+
+
+def render_spheres(results, path, angles: Sequence[float] = (0.0, 80.0)) -> list[Path]:
+    """Spheres of each fitted material lit perpendicularly and tangentially (Blinn's metal vs ceramic figure)."""
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(angles), len(results), figsize=(2.4 * len(results), 2.4 * len(angles)),
+                                 squeeze=False)
+        for j, (label, r) in enumerate(results.items()):
+            mod = model(r.extra.get("components", r.model))
+            for i, ang in enumerate(angles):
+                img = sphere_image(mod, r.params, ang)
+                scale = np.percentile(img[img > 0], 99.5) if np.any(img > 0) else 1.0
+                ax = axes[i][j]
+                ax.imshow(np.clip(img / scale, 0, 1) ** (1 / 2.2), cmap="gray", vmin=0, vmax=1)
+                ax.set_xticks([])
+                ax.set_yticks([])
+                ax.grid(False)
+                ax.set_title(f"{label}, light {ang:g}° from view", fontsize=8)
+        return save(fig, path)

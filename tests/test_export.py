@@ -67,3 +67,18 @@ def test_mitsuba_evaluates_close_to_the_fit(mgo_fit):
     assert ratio(10.0, 10.0) == pytest.approx(1.0, abs=0.005)
     assert ratio(30.0, 30.0) == pytest.approx(1.0, abs=0.02)
     assert 0.2 < ratio(80.0, 85.0) < ratio(60.0, 60.0) < 0.95
+
+
+def test_rendered_spheres_show_the_highlight_where_h_equals_n(mgo_fit, tmp_path):
+    from brdffit import _plots
+
+    mod = brdffit.model("blinn")
+    img = _plots.sphere_image(mod, mgo_fit.params, 0.0, size=101)
+    assert img.shape == (101, 101) and np.all(np.isfinite(img)) and img[0, 0] == 0.0
+    assert np.unravel_index(np.argmax(img), img.shape) == (50, 50)  # lit from the camera: peak at the centre
+    side = _plots.sphere_image(mod, mgo_fit.params, 80.0, size=101)
+    assert np.all(side[:, :30] == 0.0)  # the half facing away from a grazing light is dark
+    iy, ix = np.unravel_index(np.argmax(side), side.shape)
+    assert ix > 50  # the highlight moves towards the light, where H = N (x = sin 40 deg of the radius)
+    paths = _plots.render_spheres({"mgo": mgo_fit}, tmp_path / "spheres")
+    assert paths[0].exists() and paths[0].suffix == ".png"
