@@ -67,6 +67,8 @@ def _cmd_fit(args) -> int:
 
     _enable_compilation_cache()
     fixed = _parse_fix(args.fix)
+    if args.export and len(args.files) != 1:
+        raise ValueError("--export takes one file's fit; give one measurement file")
     ms = [load(f) for f in args.files]
     options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight)
     if args.method == "mcmc":
@@ -89,14 +91,14 @@ def _cmd_fit(args) -> int:
         _write_json(args.json, payload)
     if args.export:
         from ._export import to_mitsuba_xml, to_plain_json
-        from ._io import write_atomic
-        import json
 
-        if len(results) != 1:
-            raise ValueError("--export takes one file's fit; give one measurement file")
-        text = to_mitsuba_xml(results[0]) if args.export.endswith(".xml") else json.dumps(to_plain_json(results[0]), indent=2)
-        write_atomic(args.export, text)
-        print(f"wrote {args.export}")
+        if args.export.endswith(".xml"):
+            from ._io import write_atomic
+
+            write_atomic(args.export, to_mitsuba_xml(results[0]))
+            print(f"wrote {args.export}")
+        else:
+            _write_json(args.export, to_plain_json(results[0]))
     if args.report:
         from ._report import write_fit_report
 

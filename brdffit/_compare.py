@@ -65,7 +65,7 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
 
 def identifiability(r: FitResult) -> list[str]:
     """What these data do not determine, in words, and what measurement would."""
-    lines = [w for w in r.warnings]
+    lines = list(r.warnings)
     names = list(r.correlation_names)
     corr = r.correlation
     if corr is not None and len(names) > 1:

@@ -139,7 +139,8 @@ def _solver(spec: Spec):
 
 
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
-    """One problem: grid of starts -> LM from the best few (vmapped) -> best -> polish (log) -> Jacobian."""
+    """One problem: grid of starts -> short LM runs from the best point in each range of the last
+    parameter (lax.map) -> the lowest cost continues -> polish (log residual) -> Jacobian."""
     q = len(spec.nonlinear)
     geom = data.geometry  # once per problem, outside the solver loops
     if q:
@@ -289,8 +290,7 @@ def _mesh_sharding():
 
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
-               chunk_size: int, dtype, progress=None) -> list[dict]:
-    grid, groups = _start_grid(spec.model, spec)
+               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
     starts, groups = jnp.asarray(grid, dtype=dtype), jnp.asarray(groups)
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
@@ -476,9 +476,11 @@ def fit_many(
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
     Problems may have different sample counts (they are padded with zero
-    weight). ``refine`` is how many of the best grid starts Levenberg-Marquardt
-    runs from (1 is about twice as fast; 3 guards against a start in the wrong basin). ``chunk_size`` bounds memory; each chunk's batch axis is split
-    over all JAX devices. Returns one FitResult per problem, in order.
+    weight). ``refine`` is how many starts Levenberg-Marquardt runs from: the best
+    grid point in each of that many ranges of the last nonlinear parameter (n when
+    fitted); 1 is about twice as fast, 3 guards against a start in the wrong basin.
+    ``chunk_size`` bounds memory; each chunk's batch axis is split over all JAX
+    devices. Returns one FitResult per problem, in order.
     """
     ms = list(measurements)
     if not ms:
@@ -489,9 +491,9 @@ def fit_many(
     elif dtype in ("float64", np.float64):
         dtype = jnp.float64
     spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine)
-    raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, progress)
-    n_starts = len(_start_grid(m, spec)[0])
-    results = [_result(spec, x, raw, fixed, n_starts) for x, raw in zip(ms, raws)]
+    grid, groups = _start_grid(m, spec)
+    raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
     if throw:

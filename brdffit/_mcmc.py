@@ -227,7 +227,7 @@ def fit_mcmc(
     backend, done = _backend(checkpoint, resume, n_walkers, ndim)
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
                                     parameter_names=None)
-    sampler._random = np.random.mtrand.RandomState(seed)  # emcee draws its moves from this
+    sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
     state = None if done else _initial_ball(lsq, names, prior, n_walkers, rng)
     converged, tau = _run(sampler, state if state is not None else sampler.get_last_sample(), done, max_steps,
                           tau_factor, progress)

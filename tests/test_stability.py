@@ -21,7 +21,8 @@ def _assert_honest(r, truth, names):
     verdicts = []
     for k in names:
         e = r.estimates[k]
-        flagged = e.note is not None or any(k in w for w in r.warnings) or any("chi^2/dof" in w for w in r.warnings)
+        flagged = e.note is not None or any(w.startswith(f"{k} ") for w in r.warnings) or any(
+            "chi^2/dof" in w for w in r.warnings)
         within = e.stderr is not None and abs(e.value - truth[k]) <= 4 * e.stderr
         assert within or flagged, (k, e, truth[k], r.warnings)
         verdicts.append("within" if within else "flagged")
