@@ -70,7 +70,10 @@ def _cmd_fit(args) -> int:
     if args.export and len(args.files) != 1:
         raise ValueError("--export takes one file's fit; give one measurement file")
     ms = [load(f) for f in args.files]
-    options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight)
+    if args.channel is not None:
+        ms = [m.of_channel(args.channel) for m in ms]
+    per_channel = tuple(x.strip() for x in args.per_channel.split(",") if x.strip())
+    options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight, per_channel=per_channel)
     if args.method == "mcmc":
         from ._mcmc import fit_mcmc
 
@@ -170,7 +173,8 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--floor", type=float, default=1e-4, help="absolute noise floor (default 1e-4)")
     synth.add_argument("--seed", type=int, default=0)
     synth.add_argument("--quantity", default="brdf", choices=["brdf", "intensity"])
-    synth.add_argument("--channels", action="store_true", help="R, G, B variants")
+    synth.add_argument("--channels", choices=["rgb", "spectral"], default=None,
+                       help="R, G, B variants, or one channel per wavelength 400-700 nm (kd tinted, n dispersed)")
     synth.set_defaults(func=_cmd_synth)
 
     fitp = sub.add_parser("fit", help="fit a model to one or more measurement files",
@@ -183,6 +187,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="default: absolute (chi^2) when the file has sigma, else relative")
     fitp.add_argument("--cosine-weight", action="store_true", help="weight residuals by cos(theta_i)")
     fitp.add_argument("--fix", action="append", metavar="NAME=VALUE", help="hold a parameter fixed (repeatable)")
+    fitp.add_argument("--per-channel", default="kd,ks", metavar="NAMES",
+                      help="with several channels in the file: the parameters fitted per channel, the rest shared "
+                           "(default kd,ks; add n for spectral data)")
+    fitp.add_argument("--channel", help="fit only this channel of the file (a label from its channel column)")
     fitp.add_argument("--seed", type=int, default=0, help="MCMC seed")
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")
     fitp.add_argument("--json", help="write the result as JSON here")

@@ -49,7 +49,7 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
     mod = make_model(r.extra.get("components", r.model))
     out = {}
     y_all = m.values_of(r.quantity)
-    f_all = np.asarray(mod.evaluate(r.params, m.geometry(), r.quantity))
+    f_all = np.asarray(mod.evaluate(r.sample_params(m), m.geometry(), r.quantity))
     for ti in m.incidence_angles:
         sel = m.theta_i == ti
         y, f = y_all[sel], f_all[sel]
@@ -58,7 +58,8 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
         if len(part) >= 3:
             v = part.signed_theta_o
             entry["peak_data_deg"] = float(v[np.argmax(part.values_of(r.quantity))])
-            entry["peak_model_deg"] = float(v[np.argmax(np.asarray(mod.evaluate(r.params, part.geometry(), r.quantity)))])
+            f_part = np.asarray(mod.evaluate(r.sample_params(part), part.geometry(), r.quantity))
+            entry["peak_model_deg"] = float(v[np.argmax(f_part)])
         out[f"{ti:g}"] = entry
     return out
 

@@ -16,28 +16,53 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 
+from ._colour import colour_kind
 from ._models import model as make_model
 from ._results import FitResult
 
 
+def _texture(result: FitResult, value_of) -> dict:
+    """A Mitsuba spectrum-valued parameter: one number for a plain fit, 'rgb' for R, G, B channels, a
+    tabulated 'spectrum' [(wavelength, value), ...] for spectral channels. ``value_of(params) -> float``."""
+    if not result.channels:
+        return {"type": "spectrum", "value": float(value_of(result.params))}
+    kind = colour_kind(result.channels)
+    per = {c: float(value_of(result.channel_params(c))) for c in result.channels}
+    if kind == "rgb":
+        return {"type": "rgb", "value": [per[c] for c in sorted(per, key=lambda c: "RGB".index(c.upper()))]}
+    if kind == "spectral":
+        return {"type": "spectrum", "value": sorted((float(c), v) for c, v in per.items())}
+    raise ValueError(f"Mitsuba export of channels {', '.join(result.channels)}: label them R, G, B or by wavelength "
+                     "in nm, or fit one channel (--channel)")
+
+
 def to_mitsuba_dict(result: FitResult) -> dict:
-    """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit of blinn or a trowbridge-reitz form."""
+    """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit of blinn or a trowbridge-reitz form.
+
+    Per-channel fits export 'rgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
     m = make_model(result.extra.get("components", result.model))
     if m.lobe is None or m.lobe.name != "trowbridge-reitz":
         raise ValueError(f"Mitsuba export needs a trowbridge-reitz (GGX) lobe; {m.components_form} has "
                          f"{m.lobe.name if m.lobe else 'none'}")
-    p = result.params
-    c3 = p["c3"]
+    c3 = result.params["c3"]
+    blend = 2.0 if m.diffuse is not None else 1.0  # a blendbsdf of weight 1/2 halves each part
     spec = {"type": "roughconductor", "distribution": "ggx", "alpha": c3,
-            "eta": {"type": "spectrum", "value": p.get("n", 1e4) if m.fresnel else 1e4},
+            "eta": _texture(result, lambda p: p.get("n", 1e4) if m.fresnel else 1e4),
             "k": {"type": "spectrum", "value": 0.0},
-            "specular_reflectance": {"type": "spectrum", "value": 4 * math.pi * c3 * c3 * p["ks"]}}
+            "specular_reflectance": _texture(result, lambda p: blend * 4 * math.pi * c3 * c3 * p["ks"])}
     if m.diffuse is None:
         return spec
-    spec["specular_reflectance"]["value"] *= 2
     return {"type": "blendbsdf", "weight": 0.5,
-            "bsdf_0": {"type": "diffuse", "reflectance": {"type": "spectrum", "value": 2 * p["kd"]}},
+            "bsdf_0": {"type": "diffuse", "reflectance": _texture(result, lambda p: 2 * p["kd"])},
             "bsdf_1": spec}
+
+
+def _xml_value(v: dict) -> tuple[str, str]:
+    if v["type"] == "rgb":
+        return "rgb", ", ".join(repr(float(x)) for x in v["value"])
+    if isinstance(v["value"], list):
+        return "spectrum", ", ".join(f"{w:g}:{x!r}" for w, x in v["value"])
+    return "spectrum", repr(float(v["value"]))
 
 
 def to_mitsuba_xml(result: FitResult) -> str:
@@ -50,7 +75,8 @@ def to_mitsuba_xml(result: FitResult) -> str:
             if k == "type":
                 continue
             if isinstance(v, dict) and v.get("type") in ("spectrum", "rgb"):
-                ET.SubElement(el, "spectrum", {"name": k, "value": repr(float(v["value"]))})
+                tag, text = _xml_value(v)
+                ET.SubElement(el, tag, {"name": k, "value": text})
             elif isinstance(v, dict):
                 el.append(element(None, v))
             elif isinstance(v, str):
@@ -68,6 +94,13 @@ def to_plain_json(result: FitResult) -> dict:
     """Renderer-neutral: the parameters, the model's component form, and the GGX mapping when there is one."""
     out = {"model": result.extra.get("components", result.model), "params": result.params,
            "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (DESIGN.md)"}
+    if result.channels:
+        out["channels"] = {c: result.channel_params(c) for c in result.channels}
     if "c3" in result.params:
-        out["ggx"] = {"alpha": result.params["c3"], "specular_scale": 4 * math.pi * result.params["c3"] ** 2 * result.params["ks"]}
+        scale = lambda p: 4 * math.pi * p["c3"] ** 2 * p["ks"]  # noqa: E731
+        out["ggx"] = {"alpha": result.params["c3"]}
+        if result.channels:
+            out["ggx"]["specular_scale"] = {c: scale(result.channel_params(c)) for c in result.channels}
+        else:
+            out["ggx"]["specular_scale"] = scale(result.params)
     return out

@@ -27,6 +27,7 @@ import numpy as np
 import optimistix as optx
 from jax.sharding import NamedSharding, PartitionSpec
 
+from ._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from ._measurements import Measurements
 from ._models import Model, model as make_model
 from ._problem import Data, common_quantity, pack, padded_length
@@ -58,12 +59,17 @@ class Spec(eqx.Module):
     max_steps: int = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     refine: int = eqx.field(static=True, default=3)
+    channels: Channels = eqx.field(static=True, default=Channels())
+
+    @property
+    def all_names(self) -> tuple[str, ...]:
+        """Every parameter in model order, per-channel ones once per channel ('kd[R]', ...)."""
+        return self.channels.expand(self.model.param_names, self.fixed)
 
     @property
     def free_names(self) -> tuple[str, ...]:
-        order = self.model.param_names
-        free = {n for n, _ in self.nonlinear} | {n for n, _, _ in self.linear}
-        return tuple(n for n in order if n in free)
+        free = {n for n, _ in self.nonlinear} | {e for n, _, _ in self.linear for e in self.channels.names_of(n)}
+        return tuple(n for n in self.all_names if n in free)
 
 
 def _bounded_linear_lsq(a, b, lower, upper):
@@ -112,25 +118,41 @@ def _natural(spec: Spec, u, fixed):
 
 
 def _projected(spec: Spec, data: Data, geom, fixed, u):
-    """Nonlinear parameters -> (all parameters with kd, ks solved exactly, weighted linear residual)."""
+    """Nonlinear parameters -> (all parameters with kd, ks solved exactly, weighted linear residual).
+
+    In a joint fit of several channels kd and ks are solved per channel (the
+    samples of the other channels weighted out): the problem is block-diagonal.
+    """
     params = _natural(spec, u, fixed)
-    basis = spec.model.linear_basis(params, geom, spec.quantity)
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
     offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
     w = data.weight / data.linear_divisor
     names = [n for n, _, _ in spec.linear]
-    if names:
-        cols = jnp.stack([basis[n] for n in names], axis=1)
-        beta = _bounded_linear_lsq(cols * w[:, None], (data.y - offset) * w,
-                                   [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear])
+    if not names:
+        return params, w * (data.y - offset)
+    cols = jnp.stack([basis[n] for n in names], axis=1)
+    lower, upper = [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear]
+    if spec.channels.is_per_channel(names[0]):
+        labels = spec.channels.labels
+        masks = data.channel[None, :] == jnp.arange(len(labels))[:, None]
+        betas = jax.vmap(lambda mk: _bounded_linear_lsq(cols * (w * mk)[:, None], (data.y - offset) * w * mk,
+                                                        lower, upper))(masks)
+        params.update({f"{n}[{c}]": betas[j, i] for i, n in enumerate(names) for j, c in enumerate(labels)})
+        fit = offset + jnp.sum(cols * betas[data.channel], axis=1)
+    else:
+        beta = _bounded_linear_lsq(cols * w[:, None], (data.y - offset) * w, lower, upper)
         params.update({n: beta[i] for i, n in enumerate(names)})
         fit = offset + cols @ beta
-    else:
-        fit = offset
     return params, w * (data.y - fit)
 
 
+def _evaluate(spec: Spec, data: Data, geom, params):
+    """The model at every sample; ``params`` may hold per-channel names."""
+    return spec.model.evaluate(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+
+
 def _full_residual(spec: Spec, data: Data, geom, params):
-    f = spec.model.evaluate(params, geom, spec.quantity)
+    f = _evaluate(spec, data, geom, params)
     return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
 
 
@@ -205,13 +227,13 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
 
     r = natural_residual(theta)
     jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
-    fitted = spec.model.evaluate(with_free(theta), geom, spec.quantity)
+    fitted = _evaluate(spec, data, geom, with_free(theta))
     return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted)
 
 
 def _transforms(spec: Spec) -> dict[str, Transform]:
     out = {n: tr for n, tr in spec.nonlinear}
-    out.update({n: Transform(lo, hi) for n, lo, hi in spec.linear})
+    out.update({e: Transform(lo, hi) for n, lo, hi in spec.linear for e in spec.channels.names_of(n)})
     return out
 
 
@@ -230,13 +252,28 @@ def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
 # --- set-up outside jit ----------------------------------------------------------------------
 
 
+def _check_channels(m: Model, channels: Channels, fixed: Mapping[str, float]) -> None:
+    if not channels.joint:
+        return
+    unknown = set(channels.per_channel) - set(m.param_names)
+    if unknown:
+        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
+                         f"({', '.join(m.param_names)})")
+    linear = [p.name for p in m.parameters if p.linear and p.name not in fixed]
+    split = {n for n in linear if channels.is_per_channel(n)}
+    if split and len(split) < len(linear):
+        raise ValueError(f"{', '.join(sorted(split))} per channel with {', '.join(sorted(set(linear) - split))} shared "
+                         "is not supported: make kd and ks both per-channel (the default), or fix the shared one")
+
+
 def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
-               max_steps: int, rtol: float, refine: int = 3) -> Spec:
+               max_steps: int, rtol: float, refine: int = 3, channels: Channels = Channels()) -> Spec:
     unknown = set(fixed) | set(bounds)
     unknown -= set(m.param_names)
     if unknown:
         raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
                          f"its parameters are {', '.join(m.param_names)}")
+    _check_channels(m, channels, fixed)
     nonlinear, linear = [], []
     for p in m.parameters:
         if p.name in fixed:
@@ -251,20 +288,26 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
         if p.linear:
             linear.append((p.name, lo, hi))
         elif p.name == "n":
-            nonlinear.append((p.name, Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")))
+            tr = Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")
+            nonlinear += [(e, tr) for e in channels.names_of(p.name)]
         else:
-            nonlinear.append((p.name, Transform(lo, hi)))
+            nonlinear += [(e, Transform(lo, hi)) for e in channels.names_of(p.name)]
     if refine < 1:
         raise ValueError(f"refine must be >= 1, not {refine}")
-    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine)
+    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine,
+                channels)
 
 
 def _start_grid(m: Model, spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     """z-space starts (the product of each free nonlinear parameter's start values, inside its bounds),
-    and for each start its group: which of ``spec.refine`` contiguous ranges of the last parameter it is in."""
+    and for each start its group: which of ``spec.refine`` contiguous ranges of the last parameter it is in.
+
+    A per-channel parameter (n per wavelength) starts every channel at the same value: one axis, not one per channel.
+    """
     params = {p.name: p for p in m.parameters}
+    transforms = {base_name(n): tr for n, tr in spec.nonlinear}
     axes = []
-    for name, tr in spec.nonlinear:
+    for name, tr in transforms.items():
         vals = [v for v in params[name].starts if tr.lower < v < tr.upper]
         if not vals:  # user bounds exclude every default start: spread starts over the bounded range
             hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
@@ -273,6 +316,7 @@ def _start_grid(m: Model, spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     if not axes:
         return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)
     grid = np.array(list(itertools.product(*axes)), dtype=float)
+    grid = grid[:, [list(transforms).index(base_name(n)) for n, _ in spec.nonlinear]]
     last = len(axes[-1])
     groups = (np.tile(np.arange(last), len(grid) // last) * min(spec.refine, last)) // last
     return grid, groups.astype(np.int32)
@@ -301,7 +345,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         part = list(ms[lo:lo + chunk])
         n_real = len(part)
         part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
-        data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype)
+        data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype, channels=spec.channels)
         fixed_arr = {k: jnp.full((len(part),), v, dtype=dtype) for k, v in fixed.items()}
         if n_dev > 1:
             data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
@@ -380,7 +424,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     notes: list[str] = []
     estimates: dict[str, ParameterEstimate] = {}
     finite = bool(np.all(np.isfinite(theta))) and math.isfinite(rss)
-    for name in spec.model.param_names:
+    for name in spec.all_names:
         if name in fixed:
             estimates[name] = ParameterEstimate(float(fixed[name]), None, None, fixed=True)
             continue
@@ -397,14 +441,14 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         if side is not None:
             bound = tr.lower if side == "lower" else tr.upper
             note = f"{name} sits at its {side} bound {bound:g}: the interval is one-sided"
-            if name == "n" and side == "upper" and bound == N_WORKING_MAX:
+            if base_name(name) == "n" and side == "upper" and bound == N_WORKING_MAX:
                 note += (" (brdffit's working maximum for n: beyond it F0 > 0.9996). The data only bound n from below, "
                          "as for a metal, whose F is nearly 1; grazing-angle samples would constrain it")
             notes.append(note)
         elif se is None or se > POORLY_DETERMINED * _scale_of(value, tr):
             what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
             note = f"{name} is {what} by these data"
-            if name == "n" and value > 10:
+            if base_name(name) == "n" and value > 10:
                 note += ": for a metal F is nearly 1 except at grazing angles, so only a lower bound is meaningful; " \
                         "grazing-angle samples (theta above 80 degrees) would constrain it"
             notes.append(note)
@@ -422,7 +466,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         message = f"converged in {int(raw['steps'])} steps"
         if spec.nonlinear:
             message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
-                        f"points in each range of {spec.nonlinear[-1][0]}) reached the same optimum")
+                        f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
@@ -440,7 +484,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, cost=0.5 * rss, aic=aic, bic=bic,
         chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
         correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
-        source=m.source,
+        source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
         extra={"components": spec.model.components_form, "singular_values": singular_values.tolist(),
                "n_starts": n_starts, "steps": int(raw["steps"]), "fixed": dict(fixed),
                "metadata": dict(m.metadata)},
@@ -457,6 +501,16 @@ def _parse_options(model, residual, fixed, bounds, ms: Sequence[Measurements]):
     return m, kind, dict(fixed or {}), dict(bounds or {})
 
 
+def channels_of(ms: Sequence[Measurements], per_channel: Sequence[str] = DEFAULT_PER_CHANNEL) -> Channels:
+    """The channels of a joint fit: every problem must have the same channel labels."""
+    labels = {x.channels for x in ms}
+    if len(labels) > 1:
+        raise ValueError("the problems in one batch have different channels (" +
+                         "; ".join(f"{x.source}: {', '.join(x.channels) or 'none'}" for x in ms[:3]) +
+                         "): fit them in separate batches, or one channel at a time")
+    return Channels(labels.pop(), tuple(per_channel))
+
+
 def fit_many(
     measurements: Sequence[Measurements],
     model: str | Model,
@@ -470,6 +524,7 @@ def fit_many(
     refine: int = 3,
     chunk_size: int = 256,
     dtype=jnp.float64,
+    per_channel: Sequence[str] = DEFAULT_PER_CHANNEL,
     throw: bool = False,
     progress=None,
 ) -> list[FitResult]:
@@ -481,6 +536,11 @@ def fit_many(
     fitted); 1 is about twice as fast, 3 guards against a start in the wrong basin.
     ``chunk_size`` bounds memory; each chunk's batch axis is split over all JAX
     devices. Returns one FitResult per problem, in order.
+
+    Data with several channels (a ``channel`` column: R, G, B or wavelengths)
+    are fitted jointly: the parameters in ``per_channel`` (kd and ks by default;
+    add 'n' for spectral data) get one value per channel, named 'kd[R]', the
+    rest (roughness) are shared (brdffit._channels).
     """
     ms = list(measurements)
     if not ms:
@@ -490,7 +550,8 @@ def fit_many(
         dtype = jnp.float32
     elif dtype in ("float64", np.float64):
         dtype = jnp.float64
-    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine)
+    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine,
+                      channels_of(ms, per_channel))
     grid, groups = _start_grid(m, spec)
     raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
     results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
@@ -525,7 +586,7 @@ def fit(
 
     Options for 'lsq': residual ('absolute' | 'relative' | 'log'; default absolute when the
     data have sigma, else relative), fixed {name: value}, bounds {name: (lo, hi)},
-    cosine_weight, max_steps, rtol, refine, dtype, throw.
+    cosine_weight, max_steps, rtol, refine, dtype, per_channel, throw.
     """
     if method == "lsq":
         return fit_many([measurements], model, **options)[0]

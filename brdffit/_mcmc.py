@@ -27,7 +27,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._lsq import _full_residual, _make_spec, fit_many
+from ._channels import DEFAULT_PER_CHANNEL
+from ._lsq import _full_residual, _make_spec, channels_of, fit_many
 from ._measurements import Measurements
 from ._models import model as make_model
 from ._priors import Prior, priors_for
@@ -197,6 +198,7 @@ def fit_mcmc(
     progress: bool = False,
     throw: bool = False,
     lsq: FitResult | None = None,
+    per_channel=DEFAULT_PER_CHANNEL,
 ) -> FitResult:
     """Sample the posterior of ``model``'s parameters given ``measurements``.
 
@@ -208,17 +210,21 @@ def fit_mcmc(
     (one-sided where the posterior piles against a prior bound), and in
     ``extra`` the posterior summary, the diagnostics and the least-squares
     result it started from. ``result.extra['_samples']`` holds the thinned
-    samples (natural units) for plots; it is not written to JSON.
+    samples (natural units) for plots; it is not written to JSON. Several
+    channels are sampled jointly, as in least squares (``per_channel``); a
+    prior given for 'kd' applies to every 'kd[...]'.
     """
     m = make_model(model)
     fixed = dict(fixed or {})
     kind = check_kind(residual) if residual is not None else default_kind(measurements.sigma is not None)
-    lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight)[0]
-    spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0)
+    lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight,
+                          per_channel=per_channel)[0]
+    spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0, channels=channels_of([measurements], per_channel))
     infer_noise = not (kind == "absolute" and measurements.sigma is not None)
     names = list(spec.free_names) + (["noise"] if infer_noise else [])
     prior = priors_for(names, priors)
-    data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight))
+    data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
+                                                             channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
     log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise)
     ndim = len(names)
@@ -240,7 +246,7 @@ def fit_mcmc(
     acceptance = float(np.mean(sampler.acceptance_fraction))
     summary = _summary(chain, natural, names, prior, tau, acceptance)
     estimates, notes = {}, []
-    for k in m.param_names:
+    for k in spec.all_names:
         if k in fixed:
             estimates[k] = ParameterEstimate(float(fixed[k]), None, None, fixed=True)
             continue
@@ -271,7 +277,7 @@ def fit_mcmc(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
         n_samples=lsq.n_samples, residual=kind, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
-        warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source,
+        warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
         extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,
                "lsq": lsq.to_json(), "priors": {k: prior[k].describe() for k in names},
                "_samples": flat, "_sample_names": tuple(names), "_chain": chain},

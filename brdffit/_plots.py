@@ -101,6 +101,38 @@ def _predict(model: Model, params: Mapping[str, float], geom: Geometry, quantity
     return np.asarray(model.evaluate(params, geom, quantity))
 
 
+def _predict_at(r, m) -> np.ndarray:
+    """The fitted model at every sample of ``m`` (each sample in its own channel)."""
+    mod = model(r.extra.get("components", r.model))
+    return _predict(mod, r.sample_params(m), m.geometry(), r.quantity)
+
+
+def channel_colours(labels: Sequence[str]) -> dict[str, object]:
+    """A line colour per channel: its own colour for R, G, B and wavelengths, else matplotlib's cycle."""
+    from ._colour import colour_kind, encode_srgb, to_linear_srgb
+
+    kind = colour_kind(labels)
+    if kind is None:
+        return {c: f"C{i}" for i, c in enumerate(labels)}
+    out = {}
+    for i, c in enumerate(labels):
+        if kind == "rgb":
+            out[c] = {"R": "tab:red", "G": "tab:green", "B": "tab:blue"}[str(c).upper()]
+        else:  # a monochromatic line's hue: that channel alone, scaled into the gamut, at a visible brightness
+            rgb = to_linear_srgb(np.eye(len(labels))[i] * 50.0, labels)
+            rgb = np.clip(rgb - min(rgb.min(), 0.0), 0, None)
+            out[c] = tuple(encode_srgb(0.8 * rgb / max(rgb.max(), 1e-12)))
+    return out
+
+
+def _channel_sets(m, r):
+    """(label, that channel's samples, its parameters, line colour) for each channel; one entry for a plain fit."""
+    if not r.channels:
+        return [(None, m, r.params, None)]
+    colours = channel_colours(r.channels)
+    return [(c, m.select(m.channel == c), r.channel_params(c), colours[c]) for c in r.channels]
+
+
 def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 200) -> list[Path]:
     """Data and fitted models against viewing angle in the plane of incidence, one panel per incidence angle.
 
@@ -115,14 +147,19 @@ def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 2
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, len(angles), figsize=(3.6 * len(angles), 3.2), squeeze=False, sharey=True)
         v = np.linspace(-85, 85, 341)
+        styles = ["-", "--", "-.", ":"]
         for ax, ti in zip(axes[0], angles):
-            part = plane.at_incidence(ti)
-            ax.semilogy(part.signed_theta_o, part.values_of(q), ".", ms=3, color="k", label="data")
+            at = plane.at_incidence(ti)
             geom = in_plane_geometry(ti, v)
-            for r in results:
+            for label, part, _, colour in _channel_sets(at, results[0]):
+                ax.semilogy(part.signed_theta_o, part.values_of(q), ".", ms=3, color=colour or "k",
+                            label="data" + (f" {label}" if label else ""))
+            for j, r in enumerate(results):
                 mod = model(r.extra.get("components", r.model))
-                ax.semilogy(v, _predict(mod, r.params, geom, q), color=COLOURS.get(mod.name), label=r.model)
-            if samples is not None:
+                for label, _, p, colour in _channel_sets(at, r):
+                    ax.semilogy(v, _predict(mod, p, geom, q), styles[j % 4] if label else "-",
+                                color=colour or COLOURS.get(mod.name), label=r.model + (f" {label}" if label else ""))
+            if samples is not None and not results[0].channels:  # per channel, bands would hide the data
                 mod = model(results[0].extra.get("components", results[0].model))
                 rng = np.random.default_rng(0)
                 draws = samples[rng.choice(len(samples), size=min(n_draws, len(samples)), replace=False)]
@@ -145,9 +182,7 @@ def predicted_vs_measured(m, results, path) -> list[Path]:
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(4, 4))
         for r in results:
-            mod = model(r.extra.get("components", r.model))
-            ax.loglog(y, _predict(mod, r.params, m.geometry(), q), ".", ms=2, label=r.model,
-                      color=COLOURS.get(mod.name))
+            ax.loglog(y, _predict_at(r, m), ".", ms=2, label=r.model, color=COLOURS.get(r.model))
         lim = [max(y.min(), 1e-6), y.max()]
         ax.plot(lim, lim, "k--", lw=0.8)
         ax.set_xlabel("measured")
@@ -158,10 +193,8 @@ def predicted_vs_measured(m, results, path) -> list[Path]:
 
 def residual_map(m, result, path) -> list[Path]:
     """Relative residuals over (theta_i, theta_o): where in the domain the model misses."""
-    q = result.quantity
-    mod = model(result.extra.get("components", result.model))
-    y = m.values_of(q)
-    rel = (y - _predict(mod, result.params, m.geometry(), q)) / np.where(y > 0, y, 1.0)
+    y = m.values_of(result.quantity)
+    rel = (y - _predict_at(result, m)) / np.where(y > 0, y, 1.0)
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(4.4, 3.6))
         lim = float(np.percentile(np.abs(rel), 98)) or 1.0
@@ -206,9 +239,8 @@ def residuals_by_incidence(m, results, path) -> list[Path]:
             y = part.values_of(q)
             order = np.argsort(part.signed_theta_o)
             for r in results:
-                mod = model(r.extra.get("components", r.model))
-                rel = (y - _predict(mod, r.params, part.geometry(), q)) / np.where(y > 0, y, 1.0)
-                ax.plot(part.signed_theta_o[order], rel[order], lw=1, label=r.model, color=COLOURS.get(mod.name))
+                rel = (y - _predict_at(r, part)) / np.where(y > 0, y, 1.0)
+                ax.plot(part.signed_theta_o[order], rel[order], lw=1, label=r.model, color=COLOURS.get(r.model))
             ax.axhline(0, color="k", lw=0.6)
             ax.axvline(ti, ls=":", color="0.5", lw=0.8)
             ax.set_title(f"θi = {ti:g}°")
@@ -242,20 +274,113 @@ def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float
     return np.where(lit, np.asarray(mod.intensity(params, geom)), 0.0)
 
 
+def sphere_rgb(r, light_angle_deg: float, size: int = 160) -> np.ndarray:
+    """A sphere of a fit with R, G, B or spectral channels in display sRGB (H, W, 3): one image per channel,
+    converted with colour-science (brdffit._colour), exposed so the brightest 0.5 % of the lit sphere clips."""
+    from ._colour import encode_srgb, to_linear_srgb, to_xyz
+
+    mod = model(r.extra.get("components", r.model))
+    stack = np.stack([sphere_image(mod, r.channel_params(c), light_angle_deg, size) for c in r.channels], axis=-1)
+    y = to_xyz(stack, r.channels)[..., 1]
+    scale = np.percentile(y[y > 0], 99.5) if np.any(y > 0) else 1.0
+    return encode_srgb(to_linear_srgb(stack, r.channels) / scale)
+
+
 def render_spheres(results, path, angles: Sequence[float] = (0.0, 80.0)) -> list[Path]:
-    """Spheres of each fitted material lit perpendicularly and tangentially (Blinn's metal vs ceramic figure)."""
+    """Spheres of each fitted material lit perpendicularly and tangentially (Blinn's metal vs ceramic figure).
+
+    Fits with R, G, B or spectral channels are rendered in colour, the others in grey."""
+    from ._colour import colour_kind
+
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(angles), len(results), figsize=(2.4 * len(results), 2.4 * len(angles)),
                                  squeeze=False)
         for j, (label, r) in enumerate(results.items()):
             mod = model(r.extra.get("components", r.model))
             for i, ang in enumerate(angles):
-                img = sphere_image(mod, r.params, ang)
-                scale = np.percentile(img[img > 0], 99.5) if np.any(img > 0) else 1.0
                 ax = axes[i][j]
-                ax.imshow(np.clip(img / scale, 0, 1) ** (1 / 2.2), cmap="gray", vmin=0, vmax=1)
+                if r.channels and colour_kind(r.channels):
+                    ax.imshow(sphere_rgb(r, ang))
+                else:
+                    img = sphere_image(mod, r.channel_params(r.channels[0]) if r.channels else r.params, ang)
+                    scale = np.percentile(img[img > 0], 99.5) if np.any(img > 0) else 1.0
+                    ax.imshow(np.clip(img / scale, 0, 1) ** (1 / 2.2), cmap="gray", vmin=0, vmax=1)
                 ax.set_xticks([])
                 ax.set_yticks([])
                 ax.grid(False)
                 ax.set_title(f"{label}, light {ang:g}° from view", fontsize=8)
+        return save(fig, path)
+
+
+def hemisphere_map(m, path, bins: int = 4) -> list[Path]:
+    """The data themselves over the viewing hemisphere: one polar panel per incidence angle (or range of them
+    for scattered data), angle = phi_o - phi_i (the mirror direction at 180 degrees), radius = theta_o,
+    colour = log10 of the value."""
+    angles = m.incidence_angles
+    if len(angles) <= 8:
+        groups = [(f"θi = {t:g}°", m.theta_i == t) for t in angles]
+    else:
+        edges = np.quantile(m.theta_i, np.linspace(0, 1, bins + 1))
+        groups = [(f"θi {lo:.0f}–{hi:.0f}°", (m.theta_i >= lo) & ((m.theta_i < hi) | (i == bins - 1)))
+                  for i, (lo, hi) in enumerate(zip(edges[:-1], edges[1:]))]
+    q = m.quantity
+    y = m.values_of(q)
+    positive = y[y > 0]
+    lo, hi = (np.log10(np.percentile(positive, [1, 99.5])) if positive.size else (0.0, 1.0))
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(groups), figsize=(3.0 * len(groups), 3.3), squeeze=False,
+                                 subplot_kw={"projection": "polar"})
+        for ax, (title, sel) in zip(axes[0], groups):
+            rel = np.radians(np.mod(m.phi_o[sel] - m.phi_i[sel], 360.0))
+            with np.errstate(divide="ignore"):
+                c = np.log10(np.where(y[sel] > 0, y[sel], np.nan))
+            sc = ax.scatter(rel, m.theta_o[sel], c=c, s=4, cmap="magma", vmin=lo, vmax=hi)
+            ax.set_rmax(90)
+            ax.set_rticks([30, 60, 90])
+            ax.set_rlabel_position(112)
+            ax.set_title(title)
+        fig.colorbar(sc, ax=axes[0].tolist(), shrink=0.8, label=f"log10 {q}")
+        fig.suptitle("data over the viewing hemisphere (angle φo − φi, radius θo; mirror at 180°)", fontsize=9)
+        return save(fig, path)
+
+
+def channel_parameters(r, path) -> list[Path]:
+    """Each per-channel parameter against its channel (wavelength when spectral), with 95 % intervals."""
+    from ._channels import base_name, channel_of
+    from ._colour import colour_kind
+
+    bases = list(dict.fromkeys(base_name(k) for k in r.params if channel_of(k) is not None))
+    spectral = colour_kind(r.channels) == "spectral"
+    x = np.array([float(c) for c in r.channels]) if spectral else np.arange(len(r.channels))
+    colours = channel_colours(r.channels)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(bases), figsize=(3.2 * len(bases), 2.8), squeeze=False)
+        for ax, b in zip(axes[0], bases):
+            est = [r.estimates[f"{b}[{c}]"] for c in r.channels]
+            v = np.array([e.value for e in est])
+            err = np.array([[e.value - e.ci95[0], e.ci95[1] - e.value] if e.ci95 else [np.nan, np.nan] for e in est]).T
+            ax.plot(x, v, "-", color="0.6", lw=0.8)
+            for i, c in enumerate(r.channels):
+                ax.errorbar(x[i], v[i], yerr=err[:, i:i + 1], fmt="o", ms=4, color=colours[c], capsize=2)
+            ax.set_title(b)
+            if spectral:
+                ax.set_xlabel("wavelength (nm)")
+            else:
+                ax.set_xticks(x, list(r.channels))
+        return save(fig, path)
+
+
+def swatches(rows: Sequence[tuple[str, Sequence[tuple[str, str]]]], path) -> list[Path]:
+    """Colour swatches: rows of (title, [(label, '#rrggbb'), ...])."""
+    width = max(len(items) for _, items in rows)
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(len(rows), 1, figsize=(1.5 * width + 1.0, 1.3 * len(rows)), squeeze=False)
+        for ax, (title, items) in zip(axes[:, 0], rows):
+            for i, (label, colour) in enumerate(items):
+                ax.add_patch(plt.Rectangle((i, 0), 0.9, 1, color=colour))
+                ax.text(i + 0.45, -0.15, f"{label}\n{colour}", ha="center", va="top", fontsize=7)
+            ax.set_xlim(-0.1, width)
+            ax.set_ylim(-0.7, 1.05)
+            ax.set_axis_off()
+            ax.set_title(title, loc="left", fontsize=8)
         return save(fig, path)

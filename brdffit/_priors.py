@@ -19,6 +19,8 @@ from typing import Mapping
 
 import jax.numpy as jnp
 
+from ._channels import base_name
+
 
 @dataclasses.dataclass(frozen=True)
 class Prior:
@@ -77,13 +79,14 @@ DEFAULT_PRIORS: dict[str, Prior] = {
 def priors_for(names, overrides: Mapping[str, Prior | tuple] | None = None) -> dict[str, Prior]:
     """The priors for ``names``, with overrides given as Prior or (kind, lower, upper[, offset])."""
     overrides = dict(overrides or {})
-    unknown = set(overrides) - set(names)
+    unknown = set(overrides) - set(names) - {base_name(n) for n in names}
     if unknown:
         raise ValueError(f"priors given for {', '.join(sorted(unknown))}, which are not fitted; fitted: {', '.join(names)}")
     out = {}
     for n in names:
-        p = overrides.get(n, DEFAULT_PRIORS[n])
+        base = base_name(n)
+        p = overrides.get(n, overrides.get(base, DEFAULT_PRIORS[base]))
         if not isinstance(p, Prior):
-            p = Prior(*p, offset=1.0) if n == "n" and p[0] == "log-uniform" and len(p) == 3 else Prior(*p)
+            p = Prior(*p, offset=1.0) if base == "n" and p[0] == "log-uniform" and len(p) == 3 else Prior(*p)
         out[n] = p
     return out

@@ -9,6 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from ._channels import Channels
 from ._geometry import Geometry
 from ._measurements import Measurements
 from ._residuals import scales
@@ -32,6 +33,7 @@ class Data(eqx.Module):
     linear_divisor: Array  # divisor for the variable-projection stage (relative for the log residual)
     weight: Array  # 0 on padding; cos(theta_i) when cosine weighting is on, else 1
     eps: Array  # the log residual's offset
+    channel: Array  # channel index per sample (0 for a plain fit; brdffit._channels)
 
     @property
     def geometry(self) -> Geometry:
@@ -48,7 +50,7 @@ def padded_length(n: int) -> int:
 
 
 def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bool = False,
-         length: int | None = None, dtype=jnp.float64) -> Data:
+         length: int | None = None, dtype=jnp.float64, channels: Channels = Channels()) -> Data:
     """Stack problems of possibly different sizes into (B, N) arrays padded with weight 0."""
     n = length or padded_length(max(len(m) for m in ms))
     rows = []
@@ -62,6 +64,7 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
         pad = n - len(m)
         # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
         fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0]
-        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps)])
+        index = np.concatenate([channels.index_of(m.channel, len(m)), np.zeros(pad, np.int32)])
+        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps), index])
     cols = [np.stack(c) for c in zip(*rows)]
-    return Data(*(jnp.asarray(c, dtype=dtype) for c in cols))
+    return Data(*(jnp.asarray(c, dtype=dtype) for c in cols[:-1]), jnp.asarray(cols[-1]))

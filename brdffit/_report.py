@@ -112,6 +112,13 @@ def write_fit_report(m, result, folder) -> Path:
                 "data and fitted model" + (" with the 95 % posterior predictive band of the mean" if samples is not None else ""))
     if len(m.in_plane()) < len(m):
         page.figure(_plots.residual_map(m, result, figs / "residual_map"), "relative residuals over (θi, θo)")
+        page.figure(_plots.hemisphere_map(m, figs / "hemisphere"), "the data over the viewing hemisphere")
+    if result.channels:
+        _channels_section(page, result, figs)
+    page.heading("Rendered")
+    page.figure(_plots.render_spheres({result.model: result}, figs / "spheres"),
+                "a sphere of the fitted material lit from the camera (0°) and from the side (80°), as in Blinn's "
+                "metal vs ceramic comparison")
     if result.method == "mcmc":
         page.heading("Least squares and posterior side by side")
         page.table(_lsq_vs_mcmc_table(result))
@@ -127,6 +134,29 @@ def write_fit_report(m, result, folder) -> Path:
         page.figure(_plots.trace_plot(result.extra["_chain"], names, figs / "trace"), "walker traces (sampling space)")
     write_atomic(folder / "fit.json", result.to_json_text())
     return page.write()
+
+
+def _channels_section(page: Page, result, figs: Path) -> None:
+    """Per-channel parameters and, for R, G, B or spectral channels, the colours (colour-science)."""
+    from . import _plots
+    from ._colour import fit_colours
+
+    page.heading("Channels")
+    page.text(f"{len(result.channels)} channels ({', '.join(result.channels)}) fitted jointly: the parameters "
+              "named 'name[channel]' take one value per channel, the others are shared.")
+    page.figure(_plots.channel_parameters(result, figs / "channel_parameters"), "per-channel parameters, 95 % intervals")
+    colours = fit_colours(result)
+    if colours is None:
+        page.text("These channel labels have no colour (label them R, G, B or by wavelength in nm for swatches).")
+        return
+    kinds = [k for k in colours if isinstance(colours[k], dict)]
+    page.text(f"Colours under {colours['illuminant']} for the {colours['observer']}, in {colours['space']} "
+              "(IEC 61966-2-1); R, G, B channels are taken as linear sRGB.")
+    page.table([["", "X, Y, Z", "linear sRGB", "hex", "in gamut"]] + [
+        [k, ", ".join(f"{v:.4f}" for v in colours[k]["xyz"]), ", ".join(f"{v:.4f}" for v in colours[k]["srgb_linear"]),
+         colours[k]["hex"], str(colours[k]["in_gamut"])] for k in kinds])
+    page.figure(_plots.swatches([(k, [("", colours[k]["hex"])]) for k in kinds], figs / "swatches"), "colour swatches")
+    write_atomic(page.folder / "colours.json", json.dumps(colours, indent=2))
 
 
 def write_comparison_report(m, comparison, folder) -> Path:

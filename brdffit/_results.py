@@ -9,6 +9,8 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ._channels import Channels, base_name
+
 
 class FitError(RuntimeError):
     """Raised by ``fit(..., throw=True)`` when a fit did not converge; the message says why and what to try."""
@@ -66,6 +68,7 @@ class FitResult:
     warnings: tuple[str, ...] = ()
     quantity: str = "brdf"
     source: str = ""
+    channels: tuple[str, ...] = ()
     extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
@@ -79,6 +82,22 @@ class FitResult:
     @property
     def ci95(self) -> dict[str, tuple[float, float] | None]:
         return {k: e.ci95 for k, e in self.estimates.items()}
+
+    def channel_params(self, label: str | None = None) -> dict[str, float]:
+        """One channel's parameters under their plain names ('kd', not 'kd[R]'); ``params`` for a plain fit."""
+        if not self.channels:
+            return self.params
+        if label not in self.channels:
+            raise ValueError(f"this fit's channels are {', '.join(self.channels)}, not {label!r}")
+        return Channels(self.channels).of(self.params, label)
+
+    def sample_params(self, m) -> dict[str, Any]:
+        """Parameters for evaluating the model at each sample of ``m`` (per-channel ones as arrays over samples)."""
+        if not self.channels:
+            return self.params
+        channels = Channels(self.channels, tuple({base_name(k) for k in self.params if k != base_name(k)}))
+        index = channels.index_of(m.channel, len(m))
+        return {k: np.asarray(v) for k, v in channels.per_sample(self.params, index).items()}
 
     @property
     def n_params(self) -> int:
@@ -96,6 +115,8 @@ class FitResult:
             "aic": _num(self.aic), "bic": _num(self.bic), "chi2_dof": _num(self.chi2_dof),
             "n_params": self.n_params, "warnings": list(self.warnings), "source": self.source,
         }
+        if self.channels:
+            out["channels"] = list(self.channels)
         if self.correlation is not None:
             out["correlation"] = {"names": list(self.correlation_names),
                                   "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]}

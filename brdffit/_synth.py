@@ -24,6 +24,28 @@ IN_PLANE_VIEWING = np.arange(-85.0, 86.0, 1.0)
 MAX_THETA = 85.0
 # Per-channel variants: kd and ks scaled per channel (a neutral-to-warm tint).
 CHANNEL_TINTS = {"R": 1.0, "G": 0.9, "B": 0.8}
+# Spectral variant: 400-700 nm in 50 nm steps; kd scaled by a smooth yellow tint, ks (a white, dielectric
+# highlight) unscaled, and n with Cauchy dispersion n(l) = n + B (1/l^2 - 1/l0^2) about l0 = 550 nm.
+WAVELENGTHS_NM = tuple(range(400, 701, 50))
+CAUCHY_B_UM2 = 0.01  # um^2: a typical glass or ceramic dispersion (BK7 has 0.0042)
+
+
+def spectral_tint(wavelength_nm: float) -> float:
+    return 0.55 + 0.45 / (1.0 + np.exp(-(wavelength_nm - 520.0) / 30.0))
+
+
+def _channel_params(truth: dict[str, float], kind: str | None, label: str | None) -> dict[str, float]:
+    if kind == "rgb":
+        return {k: v * CHANNEL_TINTS[label] if k in ("kd", "ks") else v for k, v in truth.items()}
+    if kind == "spectral":
+        wl = float(label)
+        p = dict(truth)
+        if "kd" in p:
+            p["kd"] *= spectral_tint(wl)
+        if "n" in p:
+            p["n"] += CAUCHY_B_UM2 * ((1e3 / wl) ** 2 - (1e3 / 550.0) ** 2)
+        return p
+    return dict(truth)
 
 
 def _round_sig(x: np.ndarray, digits: int = 10) -> np.ndarray:
@@ -55,15 +77,17 @@ def synthesize(
     floor: float = 1e-4,
     seed: int = 0,
     quantity: str = "brdf",
-    channels: bool = False,
+    channels: bool | str | None = None,
     params: dict[str, float] | None = None,
 ) -> Measurements:
     """Measurements of a material card under ``model`` with the documented noise model.
 
     ``pattern``: 'in-plane' (incidence 10, 30, 50, 70 degrees; viewing -85..85 in
     1-degree steps on both sides of the normal) or 'hemisphere' (``samples``
-    stratified pairs). ``channels=True`` makes R, G, B variants (kd, ks scaled
-    by CHANNEL_TINTS). ``params`` overrides some of the card's true parameters
+    stratified pairs). ``channels='rgb'`` (or True) makes R, G, B variants (kd, ks
+    scaled by CHANNEL_TINTS); ``'spectral'`` one channel per wavelength in
+    WAVELENGTHS_NM (kd tinted, n dispersed; the true values per channel go into
+    the metadata). ``params`` overrides some of the card's true parameters
     (e.g. ``{"c3": 0.05}``). The true parameters go into the metadata.
     """
     if pattern not in PATTERNS:
@@ -82,11 +106,15 @@ def synthesize(
     if unknown:
         raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; it has {', '.join(truth)}")
     truth.update({k: float(v) for k, v in (params or {}).items()})
-    labels = tuple(CHANNEL_TINTS) if channels else (None,)
-    values, sigmas = [], []
+    kind = "rgb" if channels is True else (channels or None)
+    if kind not in (None, "rgb", "spectral"):
+        raise ValueError(f"channels must be 'rgb' or 'spectral', not {channels!r}")
+    labels = {None: (None,), "rgb": tuple(CHANNEL_TINTS), "spectral": tuple(str(w) for w in WAVELENGTHS_NM)}[kind]
+    values, sigmas, per_channel_truth = [], [], {}
     for label in labels:
-        tint = CHANNEL_TINTS[label] if label else 1.0
-        p = {k: v * tint if k in ("kd", "ks") else v for k, v in truth.items()}
+        p = _channel_params(truth, kind, label)
+        if kind == "spectral":
+            per_channel_truth.update({f"true_{k}[{label}]": f"{v:.10g}" for k, v in p.items() if k in ("kd", "n")})
         f = _round_sig(np.asarray(m.brdf(p, geom) if quantity == "brdf" else m.intensity(p, geom)))
         sigma = np.sqrt((noise * f) ** 2 + floor**2)
         y = f + sigma * rng.standard_normal(f.shape)
@@ -103,11 +131,12 @@ def synthesize(
         "source": f"synthesized by brdffit {__version__}",
         **{f"true_{k_}": f"{v:.10g}" for k_, v in truth.items()},
     }
-    if channels:
+    if kind == "rgb":
         metadata["channel_tints"] = ", ".join(f"{c}={t:g}" for c, t in CHANNEL_TINTS.items())
+    metadata.update(per_channel_truth)
     return Measurements(
         *(np.tile(a, k) for a in angles), value=np.concatenate(values), quantity=quantity,
         sigma=np.concatenate(sigmas) if (noise > 0 or floor > 0) else None,
-        channel=np.repeat(labels, len(angles[0])) if channels else None,
+        channel=np.repeat(labels, len(angles[0])) if kind else None,
         metadata=metadata, source=f"synthetic:{card.name}",
     )

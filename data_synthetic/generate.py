@@ -15,13 +15,19 @@ FILES = [
     ("aluminium_torrance-sparrow_in-plane.csv", "aluminium", "torrance-sparrow", "in-plane", 6),
     ("glass_blinn_in-plane.csv", "glass", "blinn", "in-plane", 7),
     ("mgo_blinn_hemisphere_rgb.csv", "mgo", "blinn", "hemisphere", 8),
+    ("mgo_blinn_hemisphere_spectral.csv", "mgo", "blinn", "hemisphere", 9),
 ]
+SAMPLES = {"mgo_blinn_hemisphere_spectral.csv": 600}  # per channel (7 wavelengths); 2000 elsewhere
+
+
+def _channels(name: str) -> str | None:
+    return "rgb" if name.endswith("_rgb.csv") else "spectral" if name.endswith("_spectral.csv") else None
 
 
 def main(out: Path) -> None:
     for name, material, model, pattern, seed in FILES:
-        m = brdffit.synthesize(material, model=model, pattern=pattern, samples=2000, noise=0.02, floor=1e-4,
-                               seed=seed, channels=name.endswith("_rgb.csv"))
+        m = brdffit.synthesize(material, model=model, pattern=pattern, samples=SAMPLES.get(name, 2000), noise=0.02,
+                               floor=1e-4, seed=seed, channels=_channels(name))
         brdffit.save(m, out / name)
 
 
