@@ -1,5 +1,6 @@
-"""The main job on the shipped data: aluminium and MgO fitted by least squares and MCMC, Phong vs
-Torrance-Sparrow compared, the cheapest adequate model chosen, every report linked from one page."""
+"""The main job on the shipped data: aluminium and MgO fitted by least squares and MCMC, a spectral MgO
+fitted jointly over its wavelengths (with its colour), Phong vs Torrance-Sparrow compared, the cheapest
+adequate model chosen, every report linked from one page."""
 
 from __future__ import annotations
 
@@ -38,6 +39,11 @@ def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=pri
     spheres = render_spheres(fits, out / "spheres")
     say(f"rendered spheres: {spheres[0]}")
     links.append(("the fitted metal and ceramic as spheres, lit perpendicularly and tangentially", spheres[0]))
+    spectral = load(data_dir / "mgo_blinn_hemisphere_spectral.csv")
+    colour_fit = fit(spectral, "blinn", per_channel=("kd", "ks", "n"))
+    say(colour_fit.summary())
+    links.append(("a tinted ceramic measured at 7 wavelengths: shared roughness, kd, ks and n per wavelength, its "
+                  "colour (CIE XYZ, sRGB) and coloured spheres", write_fit_report(spectral, colour_fit, out / "mgo_spectral")))
     mgo = load(data_dir / "mgo_blinn_in-plane.csv")
     comparison = compare(mgo, ["phong", "blinn-phong", "torrance-sparrow", "blinn"])
     say(comparison.summary())

@@ -22,14 +22,16 @@ from ._results import FitResult
 
 
 def _texture(result: FitResult, value_of) -> dict:
-    """A Mitsuba spectrum-valued parameter: one number for a plain fit, 'rgb' for R, G, B channels, a
-    tabulated 'spectrum' [(wavelength, value), ...] for spectral channels. ``value_of(params) -> float``."""
+    """A Mitsuba spectrum-valued parameter: one number for a plain fit, an unbounded 'srgb' texture for R, G, B
+    channels (Mitsuba's plain 'rgb' refuses reflectances above 1, and 2 kd or the GGX scale can be above 1),
+    a tabulated 'spectrum' [(wavelength, value), ...] for spectral channels. ``value_of(params) -> float``."""
     if not result.channels:
         return {"type": "spectrum", "value": float(value_of(result.params))}
     kind = colour_kind(result.channels)
     per = {c: float(value_of(result.channel_params(c))) for c in result.channels}
     if kind == "rgb":
-        return {"type": "rgb", "value": [per[c] for c in sorted(per, key=lambda c: "RGB".index(c.upper()))]}
+        return {"type": "srgb", "color": [per[c] for c in sorted(per, key=lambda c: "RGB".index(c.upper()))],
+                "unbounded": True}
     if kind == "spectral":
         return {"type": "spectrum", "value": sorted((float(c), v) for c, v in per.items())}
     raise ValueError(f"Mitsuba export of channels {', '.join(result.channels)}: label them R, G, B or by wavelength "
@@ -57,12 +59,15 @@ def to_mitsuba_dict(result: FitResult) -> dict:
             "bsdf_1": spec}
 
 
-def _xml_value(v: dict) -> tuple[str, str]:
-    if v["type"] == "rgb":
-        return "rgb", ", ".join(repr(float(x)) for x in v["value"])
-    if isinstance(v["value"], list):
-        return "spectrum", ", ".join(f"{w:g}:{x!r}" for w, x in v["value"])
-    return "spectrum", repr(float(v["value"]))
+def _xml_value(parent, name: str, v: dict) -> None:
+    if v["type"] == "srgb":
+        tex = ET.SubElement(parent, "texture", {"type": "srgb", "name": name})
+        ET.SubElement(tex, "rgb", {"name": "color", "value": ", ".join(repr(float(x)) for x in v["color"])})
+        ET.SubElement(tex, "boolean", {"name": "unbounded", "value": "true"})
+    elif isinstance(v["value"], list):
+        ET.SubElement(parent, "spectrum", {"name": name, "value": ", ".join(f"{w:g}:{x!r}" for w, x in v["value"])})
+    else:
+        ET.SubElement(parent, "spectrum", {"name": name, "value": repr(float(v["value"]))})
 
 
 def to_mitsuba_xml(result: FitResult) -> str:
@@ -74,9 +79,8 @@ def to_mitsuba_xml(result: FitResult) -> str:
         for k, v in d.items():
             if k == "type":
                 continue
-            if isinstance(v, dict) and v.get("type") in ("spectrum", "rgb"):
-                tag, text = _xml_value(v)
-                ET.SubElement(el, tag, {"name": k, "value": text})
+            if isinstance(v, dict) and v.get("type") in ("spectrum", "srgb"):
+                _xml_value(el, k, v)
             elif isinstance(v, dict):
                 el.append(element(None, v))
             elif isinstance(v, str):

@@ -29,9 +29,10 @@ def test_demo_writes_every_report(tmp_path):
     lines = []
     index = run_demo(ROOT / "data_synthetic", tmp_path, quick=True, say=lines.append)
     text = index.read_text()
-    for folder in ("aluminium_lsq", "aluminium_mcmc", "mgo_lsq", "mgo_mcmc", "compare_mgo"):
+    for folder in ("aluminium_lsq", "aluminium_mcmc", "mgo_lsq", "mgo_mcmc", "mgo_spectral", "compare_mgo"):
         assert f"{folder}/report.html" in text and (tmp_path / folder / "report.html").exists()
     selection = json.loads((tmp_path / "select_aluminium.json").read_text())
     assert selection["selected"] in text  # (which model wins is tested with fixed costs in test_compare)
     assert [c["status"] for c in selection["candidates"]].count("selected") == 1
     assert any("all reports" in line for line in lines)
+    assert (tmp_path / "mgo_spectral" / "colours.json").exists()
