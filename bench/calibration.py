@@ -5,16 +5,19 @@ Each of N data sets is drawn from the simulation prior below (which is also the 
 as calibration requires), 100 hemisphere samples of MgO-like blinn data with 5 % noise, then
 fitted by least squares (intervals value +- z stderr) and by MCMC (central posterior quantiles).
 
-python bench/calibration.py [--datasets 100] [--json out/calibration.json]
+python bench/calibration.py [--datasets 100] [--moves stretch|de] [--json out/calibration.json]
 """
 
 import argparse
 import json
 import time
 
+import jax
 import numpy as np
 
-import brdffit
+jax.config.update("jax_cpu_enable_async_dispatch", False)  # as the command line runs
+
+import brdffit  # noqa: E402
 from brdffit import Prior
 
 PRIOR = {"kd": Prior("uniform", 0.2, 0.8), "ks": Prior("log-uniform", 0.3, 3.0),
@@ -34,8 +37,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--datasets", type=int, default=100)
     ap.add_argument("--samples", type=int, default=100)
+    ap.add_argument("--moves", choices=["stretch", "de"], default="stretch",
+                    help="emcee's stretch move (brdffit's default) or the differential-evolution mixture")
     ap.add_argument("--json")
     args = ap.parse_args()
+    moves = brdffit.de_moves() if args.moves == "de" else None
     rng = np.random.default_rng(2026)
     hits = {method: {lvl: {k: 0 for k in PRIOR} for lvl in LEVELS} for method in ("lsq", "mcmc")}
     widths = {method: {k: [] for k in PRIOR} for method in ("lsq", "mcmc")}
@@ -47,7 +53,8 @@ def main():
         t0 = time.perf_counter()
         lsq = brdffit.fit(m, "blinn")
         t1 = time.perf_counter()
-        post = brdffit.fit_mcmc(m, "blinn", lsq=lsq, priors=PRIOR, seed=i, max_steps=20000)
+        post = brdffit.fit_mcmc(m, "blinn", lsq=lsq, priors=PRIOR, seed=i, max_steps=20000,
+                               moves=moves)
         t2 = time.perf_counter()
         times["lsq"] += t1 - t0
         times["mcmc"] += t2 - t1
@@ -67,7 +74,7 @@ def main():
             widths["lsq"][k].append(2 * LEVELS["90 %"] * (e.stderr or np.nan))
         print(f"{i + 1}/{args.datasets}", flush=True, end="\r")
     table = {method: {lvl: {k: hits[method][lvl][k] / used for k in PRIOR} for lvl in LEVELS} for method in hits}
-    result = {"datasets": used, "samples": args.samples, "coverage": table,
+    result = {"datasets": used, "samples": args.samples, "moves": args.moves, "coverage": table,
               "median_width_90": {m_: {k: float(np.nanmedian(v)) for k, v in w.items()} for m_, w in widths.items()},
               "seconds_per_fit": {k: v / used for k, v in times.items()}}
     print()

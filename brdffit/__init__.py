@@ -36,7 +36,7 @@ from ._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz  # noqa:
 from ._v_groove import g_v_groove as g_v_groove  # noqa: E402
 from ._lsq import fit as fit, fit_many as fit_many  # noqa: E402
 from ._results import FitError as FitError, FitResult as FitResult, ParameterEstimate as ParameterEstimate  # noqa: E402
-from ._mcmc import fit_mcmc as fit_mcmc  # noqa: E402
+from ._mcmc import de_moves as de_moves, fit_mcmc as fit_mcmc  # noqa: E402
 from ._priors import DEFAULT_PRIORS as DEFAULT_PRIORS, Prior as Prior  # noqa: E402
 from ._compare import Comparison as Comparison, compare as compare  # noqa: E402
 from ._select import Selection as Selection, candidates as candidates, select as select  # noqa: E402

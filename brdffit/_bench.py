@@ -206,22 +206,31 @@ def _ess_per_second(chain: np.ndarray, seconds: float) -> float:
     return n_eff / seconds
 
 
-def bench_mcmc(steps: int) -> list[dict]:
-    """Effective samples per second (smallest over the parameters), brdffit vs emcee + NumPy vs lmfit's emcee."""
+def bench_mcmc(steps: int, walker_counts=(32, 128, 256, 512)) -> list[dict]:
+    """Effective samples per second (smallest over the parameters), brdffit vs emcee + NumPy vs lmfit's emcee.
+
+    brdffit runs its default stretch move and the differential-evolution mixture (de_moves) at several
+    walker counts; the peers run 32 walkers with a per-walker NumPy log-probability, emcee with
+    both moves, lmfit with its default (stretch). Ratios are against lmfit and against emcee + NumPy with
+    the same moves and 32 walkers.
+    """
     import emcee
 
-    from ._mcmc import fit_mcmc
+    from ._mcmc import de_moves, fit_mcmc
 
     m = synthesize("mgo", pattern="in-plane", seed=13)
     lsq = fit(m, "blinn")
     rows = []
-    for walkers in (32, 128):
-        fit_mcmc(m, "blinn", lsq=lsq, max_steps=250, tau_factor=1e9, n_walkers=walkers)  # compile
+    configs = [(w, moves) for moves in ("stretch", "de") for w in walker_counts]
+    for walkers, moves in configs:
+        mv = de_moves() if moves == "de" else emcee.moves.StretchMove()
+        fit_mcmc(m, "blinn", lsq=lsq, max_steps=250, tau_factor=1e9, n_walkers=walkers, moves=mv)  # compile
         t0 = time.perf_counter()
-        r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=1, n_walkers=walkers)
+        r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=1, n_walkers=walkers, moves=mv)
         dt = time.perf_counter() - t0
-        rows.append({"case": f"brdffit mcmc (jitted, vectorised), {steps} steps x {walkers} walkers", "seconds": dt,
-                     "ess_per_s": _ess_per_second(r.extra["_chain"], dt)})
+        rows.append({"case": f"brdffit mcmc (jitted, vectorised), {moves} moves, {steps} steps x {walkers} walkers",
+                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(r.extra["_chain"], dt),
+                     "tau_max": r.extra["diagnostics"]["tau_max"]})
     cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
     lo, hi = np.array([0, 1e-4, 1e-4, 1.001]), np.array([1, 1e3, 1, 1e4])
 
@@ -233,13 +242,15 @@ def bench_mcmc(steps: int) -> list[dict]:
     start = np.array([lsq.params[k] for k in ("kd", "ks", "c3", "n")])
     rng = np.random.default_rng(1)
     p0 = start * (1 + 1e-4 * rng.standard_normal((32, 4)))
-    sampler = emcee.EnsembleSampler(32, 4, log_prob)
-    t0 = time.perf_counter()
-    sampler.run_mcmc(p0, steps)
-    dt = time.perf_counter() - t0
-    chain = sampler.get_chain(discard=steps // 5)
-    rows.append({"case": f"emcee with a per-walker NumPy log-probability, {steps} steps", "seconds": dt,
-                 "ess_per_s": _ess_per_second(chain, dt)})
+    for moves in ("de", "stretch"):
+        sampler = emcee.EnsembleSampler(32, 4, log_prob, moves=de_moves() if moves == "de" else None)
+        t0 = time.perf_counter()
+        sampler.run_mcmc(p0, steps)
+        dt = time.perf_counter() - t0
+        chain = sampler.get_chain(discard=steps // 5)
+        rows.append({"case": f"emcee with a per-walker NumPy log-probability, {moves} moves, {steps} steps x 32 walkers",
+                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(chain, dt),
+                     "tau_max": float(np.max(emcee.autocorr.integrated_time(chain, tol=0)))})
     try:
         import lmfit
 
@@ -251,10 +262,17 @@ def bench_mcmc(steps: int) -> list[dict]:
         res = lmfit.Minimizer(resid, p).emcee(steps=steps, nwalkers=32, is_weighted=True, progress=False, seed=1,
                                               pos=p0)
         dt = time.perf_counter() - t0
-        rows.append({"case": f"lmfit Minimizer.emcee, {steps} steps", "seconds": dt,
+        rows.append({"case": f"lmfit Minimizer.emcee (stretch moves), {steps} steps x 32 walkers", "seconds": dt,
                      "ess_per_s": _ess_per_second(res.chain[steps // 5:], dt)})
+        lmfit_rate = rows[-1]["ess_per_s"]
     except ImportError:
         rows.append({"case": "lmfit skipped (not installed)"})
+        lmfit_rate = None
+    numpy_rate = {r["moves"]: r["ess_per_s"] for r in rows if r["case"].startswith("emcee")}
+    for r in rows:
+        if r["case"].startswith("brdffit"):
+            r["x_lmfit"] = r["ess_per_s"] / lmfit_rate if lmfit_rate else None
+            r["x_emcee_numpy_same_moves"] = r["ess_per_s"] / numpy_rate[r["moves"]]
     return rows
 
 

@@ -229,7 +229,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _run_inline_on_cpu() -> None:
+    """Run JAX's CPU computations inline instead of dispatching them to another thread: for brdffit's many
+    small computations (an MCMC step, a Levenberg-Marquardt iteration) the hand-off cost more than the work
+    (bench: a 2048-sample evaluation 109 -> 51 us, a 32-walker log-probability 249 -> 174 us). It takes
+    effect only before JAX's first computation in the process, which is why the command line sets it."""
+    import jax
+
+    jax.config.update("jax_cpu_enable_async_dispatch", False)
+
+
 def main(argv: list[str] | None = None) -> int:
+    _run_inline_on_cpu()
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -162,42 +162,54 @@ def _solver(spec: Spec):
 
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     """One problem: grid of starts -> short LM runs from the best point in each range of the last
-    parameter (lax.map) -> the lowest cost continues -> polish (log residual) -> Jacobian."""
+    parameter (lax.map) -> the lowest cost continues -> polish (log residual) -> Jacobian. For more than
+    SEARCH_SAMPLES samples the grid and the short runs use a strided subsample, the continuation all data."""
     q = len(spec.nonlinear)
     geom = data.geometry  # once per problem, outside the solver loops
     if q:
-        def projected_cost(u):
-            r = _projected(spec, data, geom, fixed, u)[1]
+        # The search for the basin (grid, short runs) works on a strided subsample of large data sets;
+        # the full data then take over from the best point found, a few steps from their optimum.
+        sub, sub_geom = _search_subsample(data, geom)
+        subsampled = sub is not data
+
+        def cost_on(d, g, u):
+            r = _projected(spec, d, g, fixed, u)[1]
             return jnp.sum(r * r)
 
-        def refine(u0, steps):
-            sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1], _solver(spec), u0,
+        def refine_on(d, g, u0, steps):
+            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec), u0,
                                      max_steps=steps, throw=False)
-            return sol.value, sol.result._value, projected_cost(sol.value), sol.stats["num_steps"]
+            return sol.value, sol.result._value, cost_on(d, g, sol.value), sol.stats["num_steps"]
 
-        grid_costs = jax.vmap(projected_cost)(starts)
+        grid_costs = jax.vmap(lambda u: cost_on(sub, sub_geom, u))(starts)
         grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
         # the best grid point within each group of the last parameter's values (n, when it is
         # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
         best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
         # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
-        # vmapped batch in lockstep for max_steps), then the best one continues to convergence.
+        # vmapped batch in lockstep for max_steps), then the best one continues to convergence, skipped
+        # (lax.cond) when it has converged already. (Vmapping the short runs instead of lax.map was
+        # measured slower: the three then all run as long as the slowest.)
         short = min(REFINE_STEPS, spec.max_steps)
-        us, codes, costs, steps = jax.lax.map(lambda u0: refine(u0, short), starts[best_starts])
-        finite_costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
-        ok = (codes == 0) & jnp.isfinite(costs)
-        best = jnp.argmin(finite_costs)  # lowest cost wins, converged or not: it then continues below
+        us, codes, costs, steps = jax.lax.map(lambda u0: refine_on(sub, sub_geom, u0, short), starts[best_starts])
+        costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+        ok = codes == 0
+        best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues below
         u, code, cost1, n_steps = us[best], codes[best], costs[best], steps[best]
-        if spec.max_steps > short:
-            u2, code2, cost2, steps2 = refine(u, spec.max_steps - short)
-            resumed = code != 0
-            u = jnp.where(resumed, u2, u)
-            code = jnp.where(resumed, code2, code)
-            cost1 = jnp.where(resumed, cost2, cost1)
-            n_steps = n_steps + jnp.where(resumed, steps2, 0)
-            ok = ok.at[best].set(code == 0)
-            costs = costs.at[best].set(cost1)
-        agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))
+        if subsampled:
+            agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))  # on the search subsample
+            u, code, _, steps2 = refine_on(data, geom, u, spec.max_steps)
+            n_steps = n_steps + steps2
+        else:
+            if spec.max_steps > short:
+                resumed = code != 0
+                u2, code2, cost2, steps2 = jax.lax.cond(resumed, lambda: refine_on(data, geom, u, spec.max_steps - short),
+                                                        lambda: (u, code, cost1, jnp.zeros_like(n_steps)))
+                u, code, cost1 = jnp.where(resumed, u2, u), jnp.where(resumed, code2, code), jnp.where(resumed, cost2, cost1)
+                n_steps = n_steps + jnp.where(resumed, steps2, 0)
+                ok = ok.at[best].set(code == 0)
+                costs = costs.at[best].set(cost1)
+            agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))
     else:
         u = jnp.zeros((0,), data.y.dtype)
         code, n_steps, agree = jnp.array(0), jnp.array(0), jnp.array(1)
@@ -228,7 +240,19 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     r = natural_residual(theta)
     jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
     fitted = _evaluate(spec, data, geom, with_free(theta))
-    return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted)
+    stride = data.y.shape[0] // sub.y.shape[0] if q else 1
+    return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
+                search_stride=jnp.array(stride))
+
+
+def _search_subsample(data: Data, geom):
+    """Every k-th sample, k chosen so that at most SEARCH_SAMPLES remain (the data themselves when fewer)."""
+    n = data.y.shape[0]
+    stride = -(-n // SEARCH_SAMPLES)
+    if stride == 1:
+        return data, geom
+    take = lambda x: x[::stride] if jnp.ndim(x) and x.shape[0] == n else x  # noqa: E731
+    return jax.tree_util.tree_map(take, data), jax.tree_util.tree_map(take, geom)
 
 
 def _transforms(spec: Spec) -> dict[str, Transform]:
@@ -298,13 +322,14 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
                 channels)
 
 
-def _start_grid(m: Model, spec: Spec) -> tuple[np.ndarray, np.ndarray]:
+@functools.lru_cache(maxsize=64)
+def _start_grid(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     """z-space starts (the product of each free nonlinear parameter's start values, inside its bounds),
     and for each start its group: which of ``spec.refine`` contiguous ranges of the last parameter it is in.
 
     A per-channel parameter (n per wavelength) starts every channel at the same value: one axis, not one per channel.
     """
-    params = {p.name: p for p in m.parameters}
+    params = {p.name: p for p in spec.model.parameters}
     transforms = {base_name(n): tr for n, tr in spec.nonlinear}
     axes = []
     for name, tr in transforms.items():
@@ -314,12 +339,14 @@ def _start_grid(m: Model, spec: Spec) -> tuple[np.ndarray, np.ndarray]:
             vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
         axes.append([float(tr.to_unconstrained(v)) for v in vals])
     if not axes:
-        return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)
+        return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)  # fresh each call: nothing to share
     grid = np.array(list(itertools.product(*axes)), dtype=float)
     grid = grid[:, [list(transforms).index(base_name(n)) for n, _ in spec.nonlinear]]
     last = len(axes[-1])
-    groups = (np.tile(np.arange(last), len(grid) // last) * min(spec.refine, last)) // last
-    return grid, groups.astype(np.int32)
+    groups = ((np.tile(np.arange(last), len(grid) // last) * min(spec.refine, last)) // last).astype(np.int32)
+    grid.setflags(write=False)  # shared by every fit with this spec (lru_cache)
+    groups.setflags(write=False)
+    return grid, groups
 
 
 def _to32(tree):
@@ -335,7 +362,7 @@ def _mesh_sharding():
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
-    starts, groups = jnp.asarray(grid, dtype=dtype), jnp.asarray(groups)
+    starts = np.asarray(grid, dtype=np.dtype(dtype))  # NumPy: jit transfers it with the call
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
@@ -346,7 +373,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         n_real = len(part)
         part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
         data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype, channels=spec.channels)
-        fixed_arr = {k: jnp.full((len(part),), v, dtype=dtype) for k, v in fixed.items()}
+        fixed_arr = {k: np.full((len(part),), v, dtype=np.dtype(dtype)) for k, v in fixed.items()}
         if n_dev > 1:
             data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
         solve = _solve_single if len(part) == 1 else _solve_batch
@@ -393,6 +420,7 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
 
 N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
 REFINE_STEPS = 32  # steps of each start's first run; the best continues up to max_steps
+SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
 
@@ -467,6 +495,8 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         if spec.nonlinear:
             message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
                         f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
+            if int(raw["search_stride"]) > 1:
+                message += f" in the search on every {int(raw['search_stride'])}th sample"
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
@@ -552,7 +582,7 @@ def fit_many(
         dtype = jnp.float64
     spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine,
                       channels_of(ms, per_channel))
-    grid, groups = _start_grid(m, spec)
+    grid, groups = _start_grid(spec)  # cached: building it costs more than a small fit
     raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
     results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
     if dtype == jnp.float32:

@@ -1,10 +1,12 @@
-"""Posterior fits with emcee's affine-invariant ensemble sampler.
+"""Posterior fits with emcee's affine-invariant ensemble sampler (differential-evolution moves optional).
 
 References:
     Foreman-Mackey, D., Hogg, D. W., Lang, D. & Goodman, J. (2013). emcee: the
     MCMC hammer. PASP 125, 306-312.
     Goodman, J. & Weare, J. (2010). Ensemble samplers with affine invariance.
     Comm. App. Math. Comp. Sci. 5(1), 65-80.
+    ter Braak, C. J. F. (2006). A Markov chain Monte Carlo version of the genetic algorithm
+    differential evolution. Statistics and Computing 16, 239-249.
 
 The log-probability is jitted and vmapped over walkers (emcee's
 ``vectorize=True``), converted to NumPy once per call. Walkers start in a
@@ -37,6 +39,20 @@ from ._residuals import check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
 
 CHECK_EVERY = 250
+
+
+def de_moves():
+    """Differential-evolution proposals (ter Braak 2006), an alternative to the default stretch move:
+    ``fit_mcmc(..., moves=de_moves())``.
+
+    Measured on the MgO blinn posterior: tau ~14-17 steps against ~43 for the stretch move, about twice
+    the effective samples per second at equal walkers (bench/results.json). Without emcee's snooker
+    move, which in emcee 3.1.6 is biased: on an exact 4-D Gaussian (32 walkers, 20 000 steps) it alone
+    gives posterior standard deviations 9-11 % too small, and the usual 0.8/0.2 DE/snooker mixture
+    1.2 % too small, while DE alone and stretch are right within 0.5 % (its snooker direction
+    ``delta / sqrt(|delta|)`` is not a unit vector).
+    """
+    return emcee.moves.DEMove()
 
 
 def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walkers, data, geom, fixed):
@@ -73,8 +89,15 @@ def _log_prob_flat(spec, names, priors, infer_noise, treedef, walkers, *leaves):
 def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool):
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
     leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
+    leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
     static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, treedef)
     return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, *leaves))
+
+
+def _describe_moves(moves) -> str:
+    pairs = moves if isinstance(moves, (list, tuple)) else [(moves, 1.0)]
+    pairs = [p if isinstance(p, tuple) else (p, 1.0) for p in pairs]
+    return ", ".join(f"{type(mv).__name__} {w:g}" for mv, w in pairs)
 
 
 def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
@@ -199,6 +222,7 @@ def fit_mcmc(
     throw: bool = False,
     lsq: FitResult | None = None,
     per_channel=DEFAULT_PER_CHANNEL,
+    moves=None,
 ) -> FitResult:
     """Sample the posterior of ``model``'s parameters given ``measurements``.
 
@@ -212,7 +236,9 @@ def fit_mcmc(
     result it started from. ``result.extra['_samples']`` holds the thinned
     samples (natural units) for plots; it is not written to JSON. Several
     channels are sampled jointly, as in least squares (``per_channel``); a
-    prior given for 'kd' applies to every 'kd[...]'.
+    prior given for 'kd' applies to every 'kd[...]'. ``moves``: emcee's moves,
+    default its stretch move (calibrated: bench/calibration.py); :func:`de_moves`
+    mixes faster but came out less well calibrated.
     """
     m = make_model(model)
     fixed = dict(fixed or {})
@@ -231,8 +257,9 @@ def fit_mcmc(
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     rng = np.random.default_rng(seed)
     backend, done = _backend(checkpoint, resume, n_walkers, ndim)
+    moves = emcee.moves.StretchMove() if moves is None else moves
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
-                                    parameter_names=None)
+                                    parameter_names=None, moves=moves)
     sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
     state = None if done else _initial_ball(lsq, names, prior, n_walkers, rng)
     converged, tau = _run(sampler, state if state is not None else sampler.get_last_sample(), done, max_steps,
@@ -272,7 +299,8 @@ def fit_mcmc(
     diagnostics = {"n_steps": n_steps, "n_walkers": n_walkers, "burn": burn, "thin": thin, "tau_max": tau_max,
                    "tau_factor": tau_factor, "acceptance": acceptance, "converged": converged,
                    "ess_min": float(min(s["ess"] for s in summary.values())), "seed": seed,
-                   "noise_inferred": infer_noise}
+                   "noise_inferred": infer_noise,
+                   "moves": _describe_moves(moves)}
     result = FitResult(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
         n_samples=lsq.n_samples, residual=kind, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,

@@ -67,4 +67,5 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
         index = np.concatenate([channels.index_of(m.channel, len(m)), np.zeros(pad, np.int32)])
         rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps), index])
     cols = [np.stack(c) for c in zip(*rows)]
-    return Data(*(jnp.asarray(c, dtype=dtype) for c in cols[:-1]), jnp.asarray(cols[-1]))
+    # NumPy leaves: jit moves them to the device in one call, cheaper than an eager jnp.asarray per field
+    return Data(*(np.asarray(c, dtype=np.dtype(dtype)) for c in cols[:-1]), np.asarray(cols[-1]))
