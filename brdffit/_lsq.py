@@ -82,8 +82,11 @@ def _bounded_linear_lsq(a, b, lower, upper):
     k = a.shape[1]
     if k == 0:
         return jnp.zeros((0,), a.dtype)
-    gram = a.T @ a
-    h = a.T @ b
+    # sums of products, not a.T @ a: XLA fuses these reductions, a tall-skinny dot it does not (measured
+    # 89 against 148 us for 2048 samples)
+    cols = [a[:, i] for i in range(k)]
+    gram = jnp.stack([jnp.stack([jnp.sum(ci * cj) for cj in cols]) for ci in cols])
+    h = jnp.stack([jnp.sum(ci * b) for ci in cols])
     ridge = 1e-13 * jnp.trace(gram) + jnp.finfo(a.dtype).tiny
     g = gram + ridge * jnp.eye(k, dtype=a.dtype)
     lo, hi = jnp.array(lower, a.dtype), jnp.array(upper, a.dtype)
@@ -156,8 +159,9 @@ def _full_residual(spec: Spec, data: Data, geom, params):
     return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
 
 
-def _solver(spec: Spec):
-    return optx.LevenbergMarquardt(rtol=spec.rtol, atol=spec.rtol)
+def _solver(spec: Spec, rtol: float | None = None):
+    rtol = spec.rtol if rtol is None else max(rtol, spec.rtol)
+    return optx.LevenbergMarquardt(rtol=rtol, atol=rtol)
 
 
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
@@ -170,14 +174,13 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
         # The search for the basin (grid, short runs) works on a strided subsample of large data sets;
         # the full data then take over from the best point found, a few steps from their optimum.
         sub, sub_geom = _search_subsample(data, geom)
-        subsampled = sub is not data
 
         def cost_on(d, g, u):
             r = _projected(spec, d, g, fixed, u)[1]
             return jnp.sum(r * r)
 
-        def refine_on(d, g, u0, steps):
-            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec), u0,
+        def refine_on(d, g, u0, steps, rtol=None):
+            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec, rtol), u0,
                                      max_steps=steps, throw=False)
             return sol.value, sol.result._value, cost_on(d, g, sol.value), sol.stats["num_steps"]
 
@@ -187,29 +190,21 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
         # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
         best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
         # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
-        # vmapped batch in lockstep for max_steps), then the best one continues to convergence, skipped
-        # (lax.cond) when it has converged already. (Vmapping the short runs instead of lax.map was
-        # measured slower: the three then all run as long as the slowest.)
+        # vmapped batch in lockstep for max_steps), then the best one continues to convergence.
+        # (Vmapping the short runs instead of lax.map was measured slower: all run as long as the slowest.)
         short = min(REFINE_STEPS, spec.max_steps)
-        us, codes, costs, steps = jax.lax.map(lambda u0: refine_on(sub, sub_geom, u0, short), starts[best_starts])
+        # the short runs only rank the basins: a loose tolerance (SEARCH_RTOL) ends them sooner, and in a
+        # vmapped batch the slowest problem sets everyone's step count
+        us, codes, costs, steps = jax.lax.map(lambda u0: refine_on(sub, sub_geom, u0, short, SEARCH_RTOL),
+                                              starts[best_starts])
         costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
         ok = codes == 0
         best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues below
         u, code, cost1, n_steps = us[best], codes[best], costs[best], steps[best]
-        if subsampled:
-            agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))  # on the search subsample
-            u, code, _, steps2 = refine_on(data, geom, u, spec.max_steps)
-            n_steps = n_steps + steps2
-        else:
-            if spec.max_steps > short:
-                resumed = code != 0
-                u2, code2, cost2, steps2 = jax.lax.cond(resumed, lambda: refine_on(data, geom, u, spec.max_steps - short),
-                                                        lambda: (u, code, cost1, jnp.zeros_like(n_steps)))
-                u, code, cost1 = jnp.where(resumed, u2, u), jnp.where(resumed, code2, code), jnp.where(resumed, cost2, cost1)
-                n_steps = n_steps + jnp.where(resumed, steps2, 0)
-                ok = ok.at[best].set(code == 0)
-                costs = costs.at[best].set(cost1)
-            agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))
+        agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))  # on the search subsample when subsampled
+        # the best continues on all the data at the fit's tolerance, a few steps from its optimum
+        u, code, _, steps2 = refine_on(data, geom, u, max(spec.max_steps - short, 1))
+        n_steps = n_steps + steps2
     else:
         u = jnp.zeros((0,), data.y.dtype)
         code, n_steps, agree = jnp.array(0), jnp.array(0), jnp.array(1)
@@ -419,7 +414,8 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
-REFINE_STEPS = 32  # steps of each start's first run; the best continues up to max_steps
+REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
+SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
