@@ -559,7 +559,8 @@ def fit_many(
     Problems may have different sample counts (they are padded with zero
     weight). ``refine`` is how many starts Levenberg-Marquardt runs from: the best
     grid point in each of that many ranges of the last nonlinear parameter (n when
-    fitted); 1 is about twice as fast, 3 guards against a start in the wrong basin.
+    fitted); 3 (the default) guards against a start in the wrong basin, at the
+    cost of two more short runs on the search subsample.
     ``chunk_size`` bounds memory; each chunk's batch axis is split over all JAX
     devices. Returns one FitResult per problem, in order.
 
