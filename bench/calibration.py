@@ -37,11 +37,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--datasets", type=int, default=100)
     ap.add_argument("--samples", type=int, default=100)
-    ap.add_argument("--moves", choices=["stretch", "de"], default="stretch",
-                    help="emcee's stretch move (brdffit's default) or the differential-evolution mixture")
+    ap.add_argument("--moves", choices=["de", "stretch"], default="de",
+                    help="differential evolution (brdffit's default) or emcee's stretch move")
     ap.add_argument("--json")
     args = ap.parse_args()
-    moves = brdffit.de_moves() if args.moves == "de" else None
+    moves = None if args.moves == "de" else __import__("emcee").moves.StretchMove()
     rng = np.random.default_rng(2026)
     hits = {method: {lvl: {k: 0 for k in PRIOR} for lvl in LEVELS} for method in ("lsq", "mcmc")}
     widths = {method: {k: [] for k in PRIOR} for method in ("lsq", "mcmc")}

@@ -209,7 +209,7 @@ def _ess_per_second(chain: np.ndarray, seconds: float) -> float:
 def bench_mcmc(steps: int, walker_counts=(32, 128, 256, 512)) -> list[dict]:
     """Effective samples per second (smallest over the parameters), brdffit vs emcee + NumPy vs lmfit's emcee.
 
-    brdffit runs its default stretch move and the differential-evolution mixture (de_moves) at several
+    brdffit runs emcee's stretch move and its default differential-evolution moves (de_moves) at several
     walker counts; the peers run 32 walkers with a per-walker NumPy log-probability, emcee with
     both moves, lmfit with its default (stretch). Ratios are against lmfit and against emcee + NumPy with
     the same moves and 32 walkers.
@@ -324,7 +324,7 @@ def run(quick: bool = False) -> dict:
     out["batched"] = bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100)
     out["model_choice"] = bench_model_choice(1 if quick else 5)
     out["throughput"] = bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15)
-    out["mcmc"] = bench_mcmc(300 if quick else 3000)
+    out["mcmc"] = bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000)
     out["chain_length"] = bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000)
     if not quick:  # two fresh processes: too slow for the smoke test
         out["cli"] = bench_cli_cache()

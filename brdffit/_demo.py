@@ -25,7 +25,7 @@ def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=pri
     figs = seed_comparison(out / "seed_comparison", "mgo")
     say(f"seed comparison plot: {figs[0]}")
     links.append(("the seed's comparison: four presets at 30° and 70° incidence (MgO card)", figs[0]))
-    max_steps = 3000 if quick else 20000
+    max_steps = 1500 if quick else 20000
     fits = {}
     for material in ("aluminium", "mgo"):
         m = load(data_dir / f"{material}_blinn_in-plane.csv")

@@ -1,4 +1,4 @@
-"""Posterior fits with emcee's affine-invariant ensemble sampler (differential-evolution moves optional).
+"""Posterior fits with emcee's ensemble sampler, differential-evolution moves by default.
 
 References:
     Foreman-Mackey, D., Hogg, D. W., Lang, D. & Goodman, J. (2013). emcee: the
@@ -42,15 +42,15 @@ CHECK_EVERY = 250
 
 
 def de_moves():
-    """Differential-evolution proposals (ter Braak 2006), an alternative to the default stretch move:
-    ``fit_mcmc(..., moves=de_moves())``.
+    """Differential-evolution proposals (ter Braak 2006), brdffit's default moves.
 
-    Measured on the MgO blinn posterior: tau ~14-17 steps against ~43 for the stretch move, about twice
-    the effective samples per second at equal walkers (bench/results.json). Without emcee's snooker
-    move, which in emcee 3.1.6 is biased: on an exact 4-D Gaussian (32 walkers, 20 000 steps) it alone
-    gives posterior standard deviations 9-11 % too small, and the usual 0.8/0.2 DE/snooker mixture
-    1.2 % too small, while DE alone and stretch are right within 0.5 % (its snooker direction
-    ``delta / sqrt(|delta|)`` is not a unit vector).
+    Measured on the MgO blinn posterior: tau 13 steps against 43 for emcee's stretch move, 3-5x the
+    effective samples per second at equal walkers (bench/results.json); in the calibration
+    (bench/calibration.py, 100 data sets) the same coverage and interval widths as the stretch move
+    (within 0.02), at 3.0 s a fit. Without emcee's snooker move, which in emcee 3.1.6 is biased: on an
+    exact 4-D Gaussian (32 walkers, 20 000 steps) it alone gives standard deviations 9-11 % too small
+    and the usual 0.8/0.2 DE/snooker mixture 1.2 % too small, while DE alone and stretch are right
+    within 0.5 % (its snooker direction ``delta / sqrt(|delta|)`` is not a unit vector).
     """
     return emcee.moves.DEMove()
 
@@ -237,8 +237,8 @@ def fit_mcmc(
     samples (natural units) for plots; it is not written to JSON. Several
     channels are sampled jointly, as in least squares (``per_channel``); a
     prior given for 'kd' applies to every 'kd[...]'. ``moves``: emcee's moves,
-    default its stretch move (calibrated: bench/calibration.py); :func:`de_moves`
-    mixes faster but came out less well calibrated.
+    default :func:`de_moves` (differential evolution); ``emcee.moves.StretchMove()``
+    is emcee's own default.
     """
     m = make_model(model)
     fixed = dict(fixed or {})
@@ -257,7 +257,7 @@ def fit_mcmc(
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     rng = np.random.default_rng(seed)
     backend, done = _backend(checkpoint, resume, n_walkers, ndim)
-    moves = emcee.moves.StretchMove() if moves is None else moves
+    moves = de_moves() if moves is None else moves
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
                                     parameter_names=None, moves=moves)
     sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
