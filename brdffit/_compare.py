@@ -44,23 +44,36 @@ def evaluation_cost_ns(components: str, n: int = 262144, repeats: int = 9) -> fl
     return min(times) / n * 1e9
 
 
+MAX_INCIDENCE_GROUPS = 12  # more distinct incidence angles than this (scattered data) are binned by 10 degrees
+
+
+def incidence_groups(m: Measurements) -> list[tuple[str, np.ndarray]]:
+    """(label, mask) per incidence angle, or per 10-degree range of them when the data have many (hemisphere
+    samples, where every sample has its own theta_i)."""
+    angles = m.incidence_angles
+    if len(angles) <= MAX_INCIDENCE_GROUPS:
+        return [(f"{ti:g}", m.theta_i == ti) for ti in angles]
+    bins = np.floor(m.theta_i / 10.0).astype(int)
+    return [(f"{10 * b}-{10 * b + 10}", bins == b) for b in np.unique(bins)]
+
+
 def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str, float]]:
-    """Per incidence angle: rms relative residual and, in the plane of incidence, where data and model peak."""
+    """Per incidence angle (or 10-degree range): rms relative residual and, in the plane of incidence, where
+    data and model peak."""
     mod = make_model(r.extra.get("components", r.model))
     out = {}
     y_all = m.values_of(r.quantity)
     f_all = np.asarray(mod.evaluate(r.sample_params(m), m.geometry(), r.quantity))
-    for ti in m.incidence_angles:
-        sel = m.theta_i == ti
+    for label, sel in incidence_groups(m):
         y, f = y_all[sel], f_all[sel]
         entry = {"n_samples": int(sel.sum()), "rmse_rel": float(np.sqrt(np.mean(((y - f) / np.where(y > 0, y, 1)) ** 2)))}
         part = m.select(sel).in_plane()
-        if len(part) >= 3:
+        if len(part) >= 3 and len(np.unique(part.theta_i)) == 1:
             v = part.signed_theta_o
             entry["peak_data_deg"] = float(v[np.argmax(part.values_of(r.quantity))])
             f_part = np.asarray(mod.evaluate(r.sample_params(part), part.geometry(), r.quantity))
             entry["peak_model_deg"] = float(v[np.argmax(f_part)])
-        out[f"{ti:g}"] = entry
+        out[label] = entry
     return out
 
 

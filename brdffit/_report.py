@@ -170,8 +170,9 @@ def write_comparison_report(m, comparison, folder) -> Path:
     page.table(comparison.table_rows())
     page.heading("Data and every model in the plane of incidence")
     page.figure(_plots.fit_curves(m, comparison.results, figs / "models"), "data and models")
-    page.figure(_plots.residuals_by_incidence(m, comparison.results, figs / "residuals"),
-                "relative residuals against viewing angle, per incidence angle")
+    if len(m.in_plane()):
+        page.figure(_plots.residuals_by_incidence(m, comparison.results, figs / "residuals"),
+                    "relative residuals against viewing angle, per incidence angle")
     if len(m.in_plane()) < len(m):
         for r in comparison.results:
             page.figure(_plots.residual_map(m, r, figs / f"residual_map_{r.model}"), f"{r.model}: residual map")

@@ -110,3 +110,17 @@ def test_select_rejects_an_empty_scene():
     m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv")
     with pytest.raises(ValueError, match="only 0 samples"):
         brdffit.select(m.at_incidence(70.0), max_theta=60.0, costs=COSTS)
+
+
+def test_incidence_groups_bin_scattered_data_by_ten_degrees():
+    from brdffit._compare import incidence_groups
+
+    plane = brdffit.load("data_synthetic/mgo_blinn_in-plane.csv")
+    assert [g for g, _ in incidence_groups(plane)] == ["10", "30", "50", "70"]
+    hemi = brdffit.load("data_synthetic/mgo_blinn_hemisphere.csv")
+    groups = incidence_groups(hemi)
+    assert [g for g, _ in groups] == [f"{10 * b}-{10 * b + 10}" for b in range(9)]
+    masks = np.stack([mask for _, mask in groups])
+    assert np.all(masks.sum(axis=0) == 1)  # a partition of the samples
+    lo = np.array([int(g.split("-")[0]) for g, _ in groups])
+    assert all(np.all((hemi.theta_i[mk] >= a) & (hemi.theta_i[mk] < a + 10)) for a, mk in zip(lo, masks))
