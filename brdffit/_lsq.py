@@ -492,7 +492,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
             message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
                         f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
             if int(raw["search_stride"]) > 1:
-                message += f" in the search on every {int(raw['search_stride'])}th sample"
+                message += f" in the search on a 1-in-{int(raw['search_stride'])} subsample"
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
