@@ -37,19 +37,23 @@ def _polar_axes(ax, theta_i: float, title: str):
 
 
 def polar_in_plane(ax, curves: Mapping[str, tuple[Model, Mapping[str, float]]], theta_i: float,
-                   data: tuple[np.ndarray, np.ndarray] | None = None, title: str = ""):
-    """The seed's figure: intensity against viewing direction in the plane of incidence, normal up."""
+                   data: tuple[np.ndarray, np.ndarray] | None = None, title: str = "",
+                   colours: Mapping[str, object] | None = None):
+    """The seed's figure: intensity against viewing direction in the plane of incidence, normal up.
+
+    ``colours`` (label -> colour) overrides the model's colour per curve."""
     v = np.linspace(-85.0, 85.0, 681)  # the measured range of the in-plane pattern
     geom = in_plane_geometry(theta_i, v)
     rmax = 0.0
     for label, (m, p) in curves.items():
         r = np.asarray(m.intensity(p, geom))
         rmax = max(rmax, float(r.max()))
-        ax.plot(np.radians(v), r, label=label, color=COLOURS.get(m.name))
+        ax.plot(np.radians(v), r, label=label, color=(colours or {}).get(label, COLOURS.get(m.name)))
     if data is not None:
         ax.plot(np.radians(data[0]), data[1], ".", ms=2.5, color="k", label="data")
         rmax = max(rmax, float(np.max(data[1])))
     ax.set_rmax(rmax * 1.05)
+    ax.set_rticks(np.round(np.linspace(0, rmax, 4)[1:], 3))  # few radial labels: they sit along the horizon
     ax.plot([math.radians(theta_i)] * 2, [0, rmax * 1.05], ":", color="0.5", lw=0.8)
     _polar_axes(ax, theta_i, title or f"incidence {theta_i:g}°")
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.15))
@@ -94,6 +98,33 @@ def seed_comparison(path: str | Path, material_name: str = "mgo", angles: Sequen
         for ax, theta_i in zip(np.atleast_1d(axes), angles):
             polar_in_plane(ax, curves, theta_i, title=f"{card.name}: incidence {theta_i:g}°")
         fig.suptitle("Phong-type vs facet models in the plane of incidence (intensity, normal up)")
+        return save(fig, path)
+
+
+def fit_polar(m, results, path, max_panels: int = 4) -> list[Path] | None:
+    """The seed's polar figure for measured data: intensity in the plane of incidence, data and each fitted
+    model (each channel for a joint fit), one panel per incidence angle (at most ``max_panels``, spread
+    over the measured ones). None when the data have no in-plane samples."""
+    plane = m.in_plane()
+    angles = plane.incidence_angles if len(plane) else np.array([])
+    if len(angles) == 0:
+        return None
+    angles = angles[np.unique(np.linspace(0, len(angles) - 1, min(max_panels, len(angles))).round().astype(int))]
+    with plt.rc_context(STYLE):
+        fig, axes = plt.subplots(1, len(angles), subplot_kw={"projection": "polar"}, figsize=(4.6 * len(angles), 3.6),
+                                 squeeze=False)
+        for ax, ti in zip(axes[0], angles):
+            at = plane.at_incidence(ti)
+            curves, colours = {}, {}
+            for r in results:
+                mod = model(r.extra.get("components", r.model))
+                for label, _, p, colour in _channel_sets(at, r):
+                    name = r.model + (f" {label}" if label else "")
+                    curves[name] = (mod, p)
+                    if colour is not None:
+                        colours[name] = colour
+            polar_in_plane(ax, curves, float(ti), data=(at.signed_theta_o, at.intensity), colours=colours,
+                           title=f"θi = {ti:g}° (intensity)")
         return save(fig, path)
 
 

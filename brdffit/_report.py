@@ -110,6 +110,9 @@ def write_fit_report(m, result, folder) -> Path:
     page.heading("Fit over the data")
     page.figure(_plots.fit_curves(m, [result], figs / "fit", samples=samples, sample_names=names),
                 "data and fitted model" + (" with the 95 % posterior predictive band of the mean" if samples is not None else ""))
+    polar = _plots.fit_polar(m, [result], figs / "polar")
+    if polar:
+        page.figure(polar, "the seed's polar view: intensity in the plane of incidence, data and fit")
     if len(m.in_plane()) < len(m):
         page.figure(_plots.residual_map(m, result, figs / "residual_map"), "relative residuals over (θi, θo)")
         page.figure(_plots.hemisphere_map(m, figs / "hemisphere"), "the data over the viewing hemisphere")
@@ -170,6 +173,9 @@ def write_comparison_report(m, comparison, folder) -> Path:
     page.table(comparison.table_rows())
     page.heading("Data and every model in the plane of incidence")
     page.figure(_plots.fit_curves(m, comparison.results, figs / "models"), "data and models")
+    polar = _plots.fit_polar(m, comparison.results, figs / "polar")
+    if polar:
+        page.figure(polar, "the seed's polar view: intensity in the plane of incidence, data and every model")
     if len(m.in_plane()):
         page.figure(_plots.residuals_by_incidence(m, comparison.results, figs / "residuals"),
                     "relative residuals against viewing angle, per incidence angle")

@@ -63,6 +63,10 @@ def test_comparison_report_and_cli(tmp_path, mgo_comparison):
     text = page.read_text()
     assert "data:image/png;base64" in text and "blinn" in text
     assert (tmp_path / "rep" / "figures" / "residuals.svg").exists()
+    assert (tmp_path / "rep" / "figures" / "polar.png").stat().st_size > 1000 and "polar view" in text
+    from brdffit._plots import fit_polar
+
+    assert fit_polar(brdffit.load(f"{DATA}/mgo_blinn_hemisphere.csv"), list(c.results), tmp_path / "p") is None
     assert json.loads((tmp_path / "rep" / "compare.json").read_text())["best_aic"] == "blinn"
 
 
