@@ -189,7 +189,7 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--fix", action="append", metavar="NAME=VALUE", help="hold a parameter fixed (repeatable)")
     fitp.add_argument("--per-channel", default="kd,ks", metavar="NAMES",
                       help="with several channels in the file: the parameters fitted per channel, the rest shared "
-                           "(default kd,ks; add n for spectral data)")
+                           "(default kd,ks; add n for spectral data; kd,n keeps a white, shared ks)")
     fitp.add_argument("--channel", help="fit only this channel of the file (a label from its channel column)")
     fitp.add_argument("--seed", type=int, default=0, help="MCMC seed")
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")

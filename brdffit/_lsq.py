@@ -116,6 +116,48 @@ def _bounded_linear_lsq(a, b, lower, upper):
     return betas[jnp.argmin(jnp.where(feasible, costs, jnp.inf))]
 
 
+def _per_channel_with_shared_lsq(a, b, y, p_bounds, s_bounds):
+    """argmin over p (one per channel) and a shared s of sum_c ||a_c p_c + b_c s - y_c||^2, p and s in their bounds.
+
+    ``a``, ``b``, ``y``: (C, N), each row one channel's weighted columns (zero outside it). For fixed s each
+    p_c is its own clipped 1-D solution, so the cost is a convex piecewise quadratic in s whose pieces
+    change where some p_c reaches a bound. Candidates: those breakpoints, the bounds of s, and the
+    stationary point of every piece (clipped into it); the cheapest is the bounded optimum.
+    """
+    pl, pu = p_bounds
+    sl, su = s_bounds
+    aa, ab, bb = jnp.sum(a * a, 1), jnp.sum(a * b, 1), jnp.sum(b * b, 1)
+    ay, by = jnp.sum(a * y, 1), jnp.sum(b * y, 1)
+    tiny = jnp.finfo(a.dtype).tiny
+    aa_safe = jnp.maximum(aa, tiny)
+    big = 1e300
+
+    def p_of(s):
+        return jnp.clip((ay - ab * s) / aa_safe, pl, pu)
+
+    def cost(s):
+        p = p_of(s)
+        return jnp.sum(aa * p * p + 2 * ab * p * s + bb * s * s - 2 * ay * p - 2 * by * s)
+
+    has_ab = jnp.abs(ab) > tiny
+    ab_safe = jnp.where(has_ab, ab, 1.0)
+    breaks = jnp.concatenate([jnp.where(has_ab, (ay - bound * aa) / ab_safe, big) for bound in (pl, pu)])
+    edges = jnp.sort(jnp.concatenate([jnp.array([-big, big], a.dtype), breaks]))
+    lo, hi = edges[:-1], edges[1:]
+    mid = jnp.where(lo <= -big, hi - 1.0 - jnp.abs(hi), jnp.where(hi >= big, lo + 1.0 + jnp.abs(lo), 0.5 * (lo + hi)))
+    u = (ay[None, :] - ab[None, :] * mid[:, None]) / aa_safe[None, :]  # each piece's unclipped p_c
+    free = (u > pl) & (u < pu)
+    kappa = jnp.where(u <= pl, pl, pu)
+    alpha = jnp.sum(jnp.where(free, bb - ab * ab / aa_safe, bb), 1)
+    beta = jnp.sum(jnp.where(free, by - ab * ay / aa_safe, by - kappa * ab), 1)
+    stationary = jnp.clip(beta / jnp.maximum(alpha, tiny), lo, hi)
+    candidates = jnp.clip(jnp.concatenate([stationary, breaks, jnp.array([sl, min(su, big)], a.dtype)]), sl,
+                          min(su, big))
+    costs = jax.vmap(cost)(candidates)
+    s = candidates[jnp.argmin(jnp.where(jnp.isfinite(costs), costs, jnp.inf))]
+    return p_of(s), s
+
+
 def _natural(spec: Spec, u, fixed):
     return {**fixed, **{n: tr.to_natural(u[i]) for i, (n, tr) in enumerate(spec.nonlinear)}}
 
@@ -125,6 +167,8 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
 
     In a joint fit of several channels kd and ks are solved per channel (the
     samples of the other channels weighted out): the problem is block-diagonal.
+    With kd per channel and ks shared (a white highlight) it is solved exactly
+    by :func:`_per_channel_with_shared_lsq`.
     """
     params = _natural(spec, u, fixed)
     basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
@@ -135,7 +179,17 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
         return params, w * (data.y - offset)
     cols = jnp.stack([basis[n] for n in names], axis=1)
     lower, upper = [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear]
-    if spec.channels.is_per_channel(names[0]):
+    split = [spec.channels.is_per_channel(n) for n in names]
+    if any(split) and not all(split):  # one per-channel, one shared (kd per channel, a white ks)
+        labels = spec.channels.labels
+        i, j = split.index(True), split.index(False)
+        masks = (data.channel[None, :] == jnp.arange(len(labels))[:, None]) * w[None, :]
+        per, shared = _per_channel_with_shared_lsq(cols[:, i] * masks, cols[:, j] * masks, (data.y - offset) * masks,
+                                                   (lower[i], upper[i]), (lower[j], upper[j]))
+        params.update({f"{names[i]}[{c}]": per[k] for k, c in enumerate(labels)})
+        params[names[j]] = shared
+        fit = offset + cols[:, i] * per[data.channel] + cols[:, j] * shared
+    elif all(split):
         labels = spec.channels.labels
         masks = data.channel[None, :] == jnp.arange(len(labels))[:, None]
         betas = jax.vmap(lambda mk: _bounded_linear_lsq(cols * (w * mk)[:, None], (data.y - offset) * w * mk,
@@ -278,11 +332,6 @@ def _check_channels(m: Model, channels: Channels, fixed: Mapping[str, float]) ->
     if unknown:
         raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
                          f"({', '.join(m.param_names)})")
-    linear = [p.name for p in m.parameters if p.linear and p.name not in fixed]
-    split = {n for n in linear if channels.is_per_channel(n)}
-    if split and len(split) < len(linear):
-        raise ValueError(f"{', '.join(sorted(split))} per channel with {', '.join(sorted(set(linear) - split))} shared "
-                         "is not supported: make kd and ks both per-channel (the default), or fix the shared one")
 
 
 def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],

@@ -83,10 +83,39 @@ def test_spectral_fit_recovers_kd_and_the_dispersion_of_n(spectral):
     assert slope * 300 == pytest.approx(-0.042, abs=0.02)
 
 
+def test_per_channel_kd_with_a_shared_ks_is_solved_exactly():
+    from scipy.optimize import lsq_linear
+
+    from brdffit._lsq import _per_channel_with_shared_lsq
+
+    rng = np.random.default_rng(0)
+    for _ in range(60):  # random problems, truths inside and outside the bounds: the bounded optimum, as BVLS
+        c, n = int(rng.integers(1, 6)), 30
+        a, b = rng.uniform(0, 1, (c, n)), rng.uniform(0, 1, (c, n)) * rng.uniform(0, 3)
+        y = a * rng.uniform(-0.5, 1.5, c)[:, None] + b * rng.uniform(-0.5, 2) + 0.05 * rng.standard_normal((c, n))
+        p, s = _per_channel_with_shared_lsq(a, b, y, (0.0, 1.0), (0.0, math.inf))
+        design = np.zeros((c * n, c + 1))
+        for k in range(c):
+            design[k * n:(k + 1) * n, k], design[k * n:(k + 1) * n, c] = a[k], b[k]
+        ref = lsq_linear(design, y.reshape(-1), bounds=(np.zeros(c + 1), np.r_[np.ones(c), np.inf]), method="bvls",
+                         tol=1e-14)
+        cost = lambda x: np.sum((design @ x - y.reshape(-1)) ** 2)  # noqa: E731
+        assert cost(np.r_[np.asarray(p), float(s)]) <= cost(ref.x) * (1 + 1e-9) + 1e-12
+
+
+def test_spectral_fit_with_a_white_highlight(spectral):
+    m, _ = spectral
+    # the file's truth: kd and n vary with wavelength, ks does not (a dielectric's highlight is white)
+    r = brdffit.fit(m.select(np.arange(len(m)) % 2 == 0), "blinn", per_channel=("kd", "n"))
+    assert r.converged and "ks" in r.params and "ks[400]" not in r.params
+    for c in WAVELENGTHS:
+        assert _within(r, f"kd[{c}]", float(m.metadata[f"true_kd[{c}]"]))
+        assert _within(r, f"n[{c}]", float(m.metadata[f"true_n[{c}]"]))
+    assert _within(r, "ks", 1.0) and _within(r, "c3", 0.35)
+
+
 def test_channel_options_that_cannot_work_say_why():
     m = brdffit.load(RGB)
-    with pytest.raises(ValueError, match="not supported"):
-        brdffit.fit(m, "blinn", per_channel=("kd",))
     with pytest.raises(ValueError, match="shininess"):
         brdffit.fit(m, "blinn", per_channel=("kd", "ks", "shininess"))
     with pytest.raises(ValueError, match="different channels"):
@@ -229,5 +258,5 @@ def test_cli_fits_one_channel_or_refuses_a_split_it_cannot_do(tmp_path):
     assert p.returncode == 0, p.stderr
     j = json.loads(out.read_text())
     assert "channels" not in j and j["params"]["kd"]["value"] == pytest.approx(0.54, rel=0.02)
-    p = run("--per-channel", "kd")
-    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "not supported" in p.stderr
+    p = run("--per-channel", "kd,shininess")
+    assert p.returncode == 2 and p.stderr.count("\n") == 1 and "shininess" in p.stderr
