@@ -12,6 +12,7 @@ import argparse
 import json
 import time
 
+import emcee
 import jax
 import numpy as np
 
@@ -41,7 +42,7 @@ def main():
                     help="differential evolution (brdffit's default) or emcee's stretch move")
     ap.add_argument("--json")
     args = ap.parse_args()
-    moves = None if args.moves == "de" else __import__("emcee").moves.StretchMove()
+    moves = None if args.moves == "de" else emcee.moves.StretchMove()
     rng = np.random.default_rng(2026)
     hits = {method: {lvl: {k: 0 for k in PRIOR} for lvl in LEVELS} for method in ("lsq", "mcmc")}
     widths = {method: {k: [] for k in PRIOR} for method in ("lsq", "mcmc")}

@@ -80,8 +80,8 @@ class Channels:
         """Channel index for each of ``n`` samples (0 everywhere for a plain fit)."""
         if not self.joint or labels is None:
             return np.zeros(n, dtype=np.int32)
-        lookup = {c: i for i, c in enumerate(self.labels)}
-        unknown = sorted(set(labels) - set(lookup))
+        distinct, inverse = np.unique(np.asarray(labels), return_inverse=True)  # vectorised, not per sample
+        unknown = sorted(set(distinct) - set(self.labels))
         if unknown:
             raise ValueError(f"channel(s) {', '.join(unknown)} are not among this fit's channels {', '.join(self.labels)}")
-        return np.array([lookup[c] for c in labels], dtype=np.int32)
+        return np.array([self.labels.index(c) for c in distinct], dtype=np.int32)[inverse.reshape(-1)]

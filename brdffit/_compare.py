@@ -60,10 +60,9 @@ def incidence_groups(m: Measurements) -> list[tuple[str, np.ndarray]]:
 def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str, float]]:
     """Per incidence angle (or 10-degree range): rms relative residual and, in the plane of incidence, where
     data and model peak."""
-    mod = make_model(r.extra.get("components", r.model))
     out = {}
     y_all = m.values_of(r.quantity)
-    f_all = np.asarray(mod.evaluate(r.sample_params(m), m.geometry(), r.quantity))
+    f_all = r.predict(m)
     for label, sel in incidence_groups(m):
         y, f = y_all[sel], f_all[sel]
         entry = {"n_samples": int(sel.sum()), "rmse_rel": float(np.sqrt(np.mean(((y - f) / np.where(y > 0, y, 1)) ** 2)))}
@@ -71,8 +70,7 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
         if len(part) >= 3 and len(np.unique(part.theta_i)) == 1:
             v = part.signed_theta_o
             entry["peak_data_deg"] = float(v[np.argmax(part.values_of(r.quantity))])
-            f_part = np.asarray(mod.evaluate(r.sample_params(part), part.geometry(), r.quantity))
-            entry["peak_model_deg"] = float(v[np.argmax(f_part)])
+            entry["peak_model_deg"] = float(v[np.argmax(r.predict(part))])
         out[label] = entry
     return out
 

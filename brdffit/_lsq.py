@@ -227,7 +227,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     if q:
         # The search for the basin (grid, short runs) works on a strided subsample of large data sets;
         # the full data then take over from the best point found, a few steps from their optimum.
-        sub, sub_geom = _search_subsample(data, geom)
+        sub, sub_geom, stride = _search_subsample(data, geom)
 
         def cost_on(d, g, u):
             r = _projected(spec, d, g, fixed, u)[1]
@@ -289,19 +289,19 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     r = natural_residual(theta)
     jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
     fitted = _evaluate(spec, data, geom, with_free(theta))
-    stride = data.y.shape[0] // sub.y.shape[0] if q else 1
     return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
-                search_stride=jnp.array(stride))
+                search_stride=jnp.array(stride if q else 1))
 
 
 def _search_subsample(data: Data, geom):
-    """Every k-th sample, k chosen so that at most SEARCH_SAMPLES remain (the data themselves when fewer)."""
+    """Every k-th sample, k chosen so that at most SEARCH_SAMPLES remain (the data themselves when fewer);
+    returns (data, geometry, k)."""
     n = data.y.shape[0]
     stride = -(-n // SEARCH_SAMPLES)
     if stride == 1:
-        return data, geom
+        return data, geom, 1
     take = lambda x: x[::stride] if jnp.ndim(x) and x.shape[0] == n else x  # noqa: E731
-    return jax.tree_util.tree_map(take, data), jax.tree_util.tree_map(take, geom)
+    return jax.tree_util.tree_map(take, data), jax.tree_util.tree_map(take, geom), stride
 
 
 def _transforms(spec: Spec) -> dict[str, Transform]:
@@ -325,7 +325,7 @@ def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
 # --- set-up outside jit ----------------------------------------------------------------------
 
 
-def _check_channels(m: Model, channels: Channels, fixed: Mapping[str, float]) -> None:
+def _check_channels(m: Model, channels: Channels) -> None:
     if not channels.joint:
         return
     unknown = set(channels.per_channel) - set(m.param_names)
@@ -341,7 +341,7 @@ def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], b
     if unknown:
         raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
                          f"its parameters are {', '.join(m.param_names)}")
-    _check_channels(m, channels, fixed)
+    _check_channels(m, channels)
     nonlinear, linear = [], []
     for p in m.parameters:
         if p.name in fixed:

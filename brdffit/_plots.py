@@ -132,12 +132,6 @@ def _predict(model: Model, params: Mapping[str, float], geom: Geometry, quantity
     return np.asarray(model.evaluate(params, geom, quantity))
 
 
-def _predict_at(r, m) -> np.ndarray:
-    """The fitted model at every sample of ``m`` (each sample in its own channel)."""
-    mod = model(r.extra.get("components", r.model))
-    return _predict(mod, r.sample_params(m), m.geometry(), r.quantity)
-
-
 def channel_colours(labels: Sequence[str]) -> dict[str, object]:
     """A line colour per channel: its own colour for R, G, B and wavelengths, else matplotlib's cycle."""
     from ._colour import colour_kind, encode_srgb, to_linear_srgb
@@ -213,7 +207,7 @@ def predicted_vs_measured(m, results, path) -> list[Path]:
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(4, 4))
         for r in results:
-            ax.loglog(y, _predict_at(r, m), ".", ms=2, label=r.model, color=COLOURS.get(r.model))
+            ax.loglog(y, r.predict(m), ".", ms=2, label=r.model, color=COLOURS.get(r.model))
         lim = [max(y.min(), 1e-6), y.max()]
         ax.plot(lim, lim, "k--", lw=0.8)
         ax.set_xlabel("measured")
@@ -225,7 +219,7 @@ def predicted_vs_measured(m, results, path) -> list[Path]:
 def residual_map(m, result, path) -> list[Path]:
     """Relative residuals over (theta_i, theta_o): where in the domain the model misses."""
     y = m.values_of(result.quantity)
-    rel = (y - _predict_at(result, m)) / np.where(y > 0, y, 1.0)
+    rel = (y - result.predict(m)) / np.where(y > 0, y, 1.0)
     with plt.rc_context(STYLE):
         fig, ax = plt.subplots(figsize=(4.4, 3.6))
         lim = float(np.percentile(np.abs(rel), 98)) or 1.0
@@ -270,7 +264,7 @@ def residuals_by_incidence(m, results, path) -> list[Path]:
             y = part.values_of(q)
             order = np.argsort(part.signed_theta_o)
             for r in results:
-                rel = (y - _predict_at(r, part)) / np.where(y > 0, y, 1.0)
+                rel = (y - r.predict(part)) / np.where(y > 0, y, 1.0)
                 ax.plot(part.signed_theta_o[order], rel[order], lw=1, label=r.model, color=COLOURS.get(r.model))
             ax.axhline(0, color="k", lw=0.6)
             ax.axvline(ti, ls=":", color="0.5", lw=0.8)

@@ -99,6 +99,13 @@ class FitResult:
         index = channels.index_of(m.channel, len(m))
         return {k: np.asarray(v) for k, v in channels.per_sample(self.params, index).items()}
 
+    def predict(self, m) -> np.ndarray:
+        """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""
+        from ._models import model
+
+        mod = model(self.extra.get("components", self.model))
+        return np.asarray(mod.evaluate(self.sample_params(m), m.geometry(), self.quantity))
+
     @property
     def n_params(self) -> int:
         return sum(not e.fixed for e in self.estimates.values())
