@@ -161,12 +161,15 @@ def _run(sampler, state, done, max_steps, tau_factor, progress):
     return converged, np.asarray(tau)
 
 
-def _piles_against(u: np.ndarray, bound: float, upper: bool, bins: int = 20) -> bool:
+def _piles_against(u: np.ndarray, bound: float, upper: bool, bins: int = 10) -> bool:
     """Whether the posterior's density (in sampling space) at a prior bound is at least half its peak.
 
     A histogram from the far 0.5 % quantile to the bound: the bin touching the
     bound holding >= half the fullest bin's count means the mode is at the
     bound, so a symmetric interval would mislead and a one-sided bound is right.
+    Ten bins, not more: with 20 the edge bin of the aluminium n posterior (density
+    falling gently to the bound, edge/peak near 0.5) flipped the verdict between
+    chains of different seeds (0.47 and 0.55); with 10 both give 0.58-0.61.
     """
     far = np.quantile(u, 0.005 if upper else 0.995)
     if far == bound:
