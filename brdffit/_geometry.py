@@ -15,17 +15,15 @@ from ._numerics import clip
 
 
 def _cos_sin_degrees(angle_deg: Array) -> tuple[Array, Array]:
-    """cos and sin of an angle in degrees, accurate near 90 degrees.
+    """cos and sin of a polar angle in degrees, accurate to the last digits on [0, 90] (and beyond, away from -90 and 180).
 
     cos(89.999 deg) computed as cos(deg2rad(x)) loses ~11 digits because the
-    radian conversion rounds; sin(deg2rad(90 - x)) does not (90 - x is exact).
+    radian conversion rounds; sin(deg2rad(90 - x)) does not (90 - x is exact),
+    and it is flat where cos is near 1. sin(deg2rad(x)) is accurate wherever
+    the sine is not near 0, and near 0 it is x itself, rounded once. Two sines
+    rather than both branches of a select: the geometry is a tenth of a fit.
     """
-    rad = jnp.deg2rad(angle_deg)
-    comp = jnp.deg2rad(90.0 - angle_deg)
-    near_pole = jnp.abs(angle_deg) <= 45.0
-    cos = jnp.where(near_pole, jnp.cos(rad), jnp.sin(comp))
-    sin = jnp.where(near_pole, jnp.sin(rad), jnp.cos(comp))
-    return cos, sin
+    return jnp.sin(jnp.deg2rad(90.0 - angle_deg)), jnp.sin(jnp.deg2rad(angle_deg))
 
 
 def direction(theta_deg: ArrayLike, phi_deg: ArrayLike, dtype=None) -> Array:

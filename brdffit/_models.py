@@ -10,6 +10,8 @@ preset or a '+'-joined list of components, e.g. 'lambert+trowbridge-reitz+v-groo
 
 from __future__ import annotations
 
+import functools
+
 import math
 from typing import ClassVar, Mapping
 
@@ -243,6 +245,11 @@ def model(spec: str | Model) -> Model:
     """
     if isinstance(spec, Model):
         return spec
+    return _parse(spec)
+
+
+@functools.lru_cache(maxsize=128)
+def _parse(spec: str) -> Model:  # models are immutable: one per name
     text = PRESETS.get(spec.strip().lower(), spec.strip().lower())
     names = [s.strip() for s in text.split("+")]
     slots: dict[str, Component] = {}

@@ -172,3 +172,16 @@ def test_geometry_conventions():
     h = brdffit.half_vector(brdffit.direction(30.0, 0.0), brdffit.direction(60.0, 180.0))
     assert float(jnp.linalg.norm(h)) == pytest.approx(1.0, rel=1e-15)
     assert float(brdffit.direction(89.999, 0.0)[2]) == pytest.approx(math.sin(math.radians(0.001)), rel=1e-15)
+
+
+def test_direction_components_to_the_last_digits():
+    """cos and sin of the polar angle against mpmath at 50 digits, near 0, 90 and in between."""
+    import mpmath
+
+    mpmath.mp.dps = 50
+    thetas = np.array([0.0, 1e-9, 1e-4, 0.5, 17.3, 45.0, 60.0, 89.5, 89.9999, 90.0])
+    d = np.asarray(brdffit.direction(thetas, 0.0))
+    for t, (x, _, z) in zip(thetas, d):
+        rad = mpmath.mpf(t) * mpmath.pi / 180
+        for got, want in ((x, mpmath.sin(rad)), (z, mpmath.cos(rad))):
+            assert abs(got - float(want)) <= 2.3e-16 * abs(float(want)) + 1e-45, (t, got, want)
