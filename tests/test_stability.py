@@ -56,6 +56,11 @@ def test_eight_decades_of_dynamic_range():
         r = brdffit.fit(m, "blinn", residual=residual)
         assert r.converged, r.message
         assert _assert_honest(r, truth, ("kd", "c3", "n"))
+        if residual == "absolute":
+            # undamped Gauss-Newton cycles here; Levenberg-Marquardt takes over and says why
+            assert r.extra["continuation"].startswith("LevenbergMarquardt (GaussNewton: the step limit")
+        else:
+            assert r.extra["continuation"] == "GaussNewton"
 
 
 def test_data_only_near_grazing():
