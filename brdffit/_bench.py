@@ -61,6 +61,24 @@ def _scipy_fit(m, method: str, start=GENERIC_START):
                          xtol=1e-12, ftol=1e-12, gtol=1e-12)
 
 
+# three starts spread over n like brdffit's three ranges of n: the like-for-like multi-start peer
+MULTI_STARTS = [[0.5, 1.0, 0.5, 1.3], [0.5, 1.0, 0.5, 2.5], [0.5, 1.0, 0.5, 10.0]]
+
+
+def _scipy_multistart(m):
+    return min((_scipy_fit(m, "trf", start) for start in MULTI_STARTS), key=lambda sol: sol.cost)
+
+
+def _with_ratios(rows: list[dict]) -> list[dict]:
+    """Each brdffit row gains its speed-up over scipy's single-start and three-start trf in the same run."""
+    peers = {"x_scipy_trf": "scipy least_squares trf", "x_scipy_trf_3_starts": "scipy least_squares trf, 3 starts"}
+    times = {key: next((r["seconds"] for r in rows if r["case"] == case), None) for key, case in peers.items()}
+    for r in rows:
+        if r["case"].startswith("brdffit"):
+            r.update({key: t / r["seconds"] for key, t in times.items() if t is not None})
+    return rows
+
+
 def _lmfit_fit(m):
     import lmfit
 
@@ -99,6 +117,11 @@ def bench_single_fit(samples: int, repeats: int) -> list[dict]:
             rows.append({"case": f"scipy least_squares {method}", "seconds": _median_time(lambda: _scipy_fit(m, method), repeats),
                          "param_error": _param_error(params), "converged": bool(sol.success),
                          "agreement_with_brdffit": _param_error(params, first.params)})
+        multi = _scipy_multistart(m)
+        params = dict(zip(("kd", "ks", "c3", "n"), multi.x))
+        rows.append({"case": "scipy least_squares trf, 3 starts", "seconds": _median_time(lambda: _scipy_multistart(m), repeats),
+                     "param_error": _param_error(params), "converged": bool(multi.success),
+                     "agreement_with_brdffit": _param_error(params, first.params)})
         lm = _lmfit_fit(m)
         params = {k: lm.params[k].value for k in ("kd", "ks", "c3", "n")}
         rows.append({"case": "lmfit leastsq", "seconds": _median_time(lambda: _lmfit_fit(m), repeats),
@@ -106,7 +129,7 @@ def bench_single_fit(samples: int, repeats: int) -> list[dict]:
                      "agreement_with_brdffit": _param_error(params, first.params)})
     except ImportError as err:
         rows.append({"case": f"peers skipped ({err.name} not installed: pip install 'brdffit[peers]')"})
-    return rows
+    return _with_ratios(rows)
 
 
 def bench_sizes(sizes, repeats: int) -> list[dict]:
@@ -150,6 +173,16 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
             _scipy_fit(m, "trf")
         dt = time.perf_counter() - t0
         rows.append({"case": f"scipy trf loop, {scipy_count} problems", "seconds": dt, "per_problem_ms": dt / scipy_count * 1e3})
+        t0 = time.perf_counter()
+        for m in sub:
+            _scipy_multistart(m)
+        dt3 = time.perf_counter() - t0
+        rows.append({"case": f"scipy trf loop, 3 starts, {scipy_count} problems", "seconds": dt3,
+                     "per_problem_ms": dt3 / scipy_count * 1e3})
+        for r in rows:
+            if r["case"].startswith("brdffit"):
+                r["x_scipy_trf"] = dt / scipy_count * 1e3 / r["per_problem_ms"]
+                r["x_scipy_trf_3_starts"] = dt3 / scipy_count * 1e3 / r["per_problem_ms"]
     except ImportError:
         pass
     return rows
@@ -316,18 +349,29 @@ def bench_cli_cache() -> list[dict]:
     return rows
 
 
-def run(quick: bool = False) -> dict:
-    """All sections. ``quick`` shrinks every size so the whole run is a smoke test (no timing claims)."""
+SECTIONS = ("single_fit", "sizes", "batched", "model_choice", "throughput", "mcmc", "chain_length", "cli")
+
+
+def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
+    """The sections in ``only`` (all by default). ``quick`` shrinks every size so the run is a smoke test (no
+    timing claims)."""
+    unknown = set(only) - set(SECTIONS)
+    if unknown:
+        raise ValueError(f"unknown bench section(s) {', '.join(sorted(unknown))}; choose from {', '.join(SECTIONS)}")
+    sections = {
+        "single_fit": lambda: bench_single_fit(500 if quick else 2000, 2 if quick else 7),
+        "sizes": lambda: bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5),
+        "batched": lambda: bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100),
+        "model_choice": lambda: bench_model_choice(1 if quick else 5),
+        "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),
+        "mcmc": lambda: bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000),
+        "chain_length": lambda: bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000),
+        "cli": bench_cli_cache,
+    }
     out = {"machine": machine(), "quick": quick}
-    out["single_fit"] = bench_single_fit(500 if quick else 2000, 2 if quick else 7)
-    out["sizes"] = bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5)
-    out["batched"] = bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100)
-    out["model_choice"] = bench_model_choice(1 if quick else 5)
-    out["throughput"] = bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15)
-    out["mcmc"] = bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000)
-    out["chain_length"] = bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000)
-    if not quick:  # two fresh processes: too slow for the smoke test
-        out["cli"] = bench_cli_cache()
+    for name in SECTIONS:
+        if name in only and not (quick and name == "cli"):  # two fresh processes: too slow for the smoke test
+            out[name] = sections[name]()
     return out
 
 

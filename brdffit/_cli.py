@@ -140,9 +140,10 @@ def _cmd_select(args) -> int:
 
 
 def _cmd_bench(args) -> int:
-    from ._bench import pareto_plot, run, to_markdown
+    from ._bench import SECTIONS, pareto_plot, run, to_markdown
 
-    results = run(quick=args.quick)
+    only = tuple(x.strip() for x in args.only.split(",")) if args.only else SECTIONS
+    results = run(quick=args.quick, only=only)  # an unknown section is a ValueError: exit 2
     print(to_markdown(results))
     if args.json:
         _write_json(args.json, results)
@@ -223,6 +224,8 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="measure speed against accuracy, brdffit against scipy, lmfit and NumPy",
                            epilog="example: brdffit bench --json out/bench.json --plot out/pareto")
     bench.add_argument("--quick", action="store_true", help="tiny sizes: a smoke test, not a measurement")
+    bench.add_argument("--only", metavar="SECTIONS", help="comma-separated sections to run (default all): "
+                       "single_fit, sizes, batched, model_choice, throughput, mcmc, chain_length, cli")
     bench.add_argument("--json")
     bench.add_argument("--plot", help="write the Pareto plot (time vs parameter error) here (PNG and SVG)")
     bench.set_defaults(func=_cmd_bench)

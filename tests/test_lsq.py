@@ -186,3 +186,14 @@ def test_cli_fit_json_and_exit_codes(tmp_path):
     bad.write_text("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,x\n")
     assert main(["fit", str(bad), "--model", "blinn", "--json", str(tmp_path / "no.json")]) == 2
     assert not (tmp_path / "no.json").exists()
+
+
+def test_bench_ratios_and_sections():
+    from brdffit._bench import _with_ratios
+    from brdffit._cli import main
+
+    rows = _with_ratios([{"case": "brdffit lsq", "seconds": 0.002}, {"case": "scipy least_squares trf", "seconds": 0.005},
+                         {"case": "scipy least_squares trf, 3 starts", "seconds": 0.016}])
+    assert rows[0]["x_scipy_trf"] == pytest.approx(2.5) and rows[0]["x_scipy_trf_3_starts"] == pytest.approx(8.0)
+    assert "x_scipy_trf" not in rows[1]
+    assert main(["bench", "--only", "single_fit,nope"]) == 2
