@@ -217,8 +217,11 @@ def _full_residual(spec: Spec, data: Data, geom, params):
     return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
 
 
-def _solver(spec: Spec, rtol: float | None = None, kind: type = optx.LevenbergMarquardt):
+def _solver(spec: Spec, dtype, rtol: float | None = None, kind: type = optx.LevenbergMarquardt):
+    """``kind`` at the fit's tolerance (or a looser one), never tighter than a few ulps of ``dtype``: in
+    float32 the default 1e-10 cannot be met, and undamped Gauss-Newton would then step to the limit."""
     rtol = spec.rtol if rtol is None else max(rtol, spec.rtol)
+    rtol = max(rtol, 4 * float(jnp.finfo(dtype).eps))
     return kind(rtol=rtol, atol=rtol)
 
 
@@ -244,7 +247,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
             return jnp.sum(r * r)
 
         def refine_on(d, g, u0, steps, rtol=None, kind=optx.LevenbergMarquardt):
-            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec, rtol, kind), u0,
+            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec, d.y.dtype, rtol, kind), u0,
                                      max_steps=steps, throw=False)
             return sol.value, sol.result._value, cost_on(d, g, sol.value), sol.stats["num_steps"]
 
@@ -269,7 +272,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
         # the best continues on all the data at the fit's tolerance, a few steps from its optimum
         start_cost = cost_on(data, geom, u)
         u, code, end_cost, steps2 = refine_on(data, geom, u, max(spec.max_steps - short, 1), kind=spec.continuation)
-        code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 1e-12)), _DIVERGED, code)
+        code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), _DIVERGED, code)
         n_steps = n_steps + steps2
     else:
         u = jnp.zeros((0,), data.y.dtype)
@@ -285,7 +288,7 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
         def unpack(z):
             return {**fixed, **{n: transforms[n].to_natural(z[i]) for i, n in enumerate(names)}}
 
-        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, geom, unpack(z)), _solver(spec), z0,
+        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, geom, unpack(z)), _solver(spec, data.y.dtype), z0,
                                  max_steps=spec.max_steps, throw=False)
         polished = unpack(sol.value)
         theta = jnp.stack([polished[n] for n in names])
@@ -440,7 +443,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
         again = _run_batch(safe, [ms[i] for i in retry], fixed, cosine_weight, chunk_size, dtype, grid, groups)
         for i, raw in zip(retry, again):
-            raw["continuation"] += f" (GaussNewton: {_describe_code(int(raws[i]['code']))})"
+            raw["continuation"] += f" (after GaussNewton: {_RESULT_NAMES[int(raws[i]['code'])]})"
             raws[i] = raw
     return raws
 

@@ -58,7 +58,7 @@ def test_eight_decades_of_dynamic_range():
         assert _assert_honest(r, truth, ("kd", "c3", "n"))
         if residual == "absolute":
             # undamped Gauss-Newton cycles here; Levenberg-Marquardt takes over and says why
-            assert r.extra["continuation"].startswith("LevenbergMarquardt (GaussNewton: the step limit")
+            assert r.extra["continuation"] == "LevenbergMarquardt (after GaussNewton: nonlinear_max_steps_reached)"
         else:
             assert r.extra["continuation"] == "GaussNewton"
 
