@@ -441,7 +441,10 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["theta"]))]
     if retry:
         safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
-        again = _run_batch(safe, [ms[i] for i in retry], fixed, cosine_weight, chunk_size, dtype, grid, groups)
+        # padded to a power of two (with copies): a handful of batch shapes, each compiled once, not one per count
+        size = min(chunk_size, 1 << (len(retry) - 1).bit_length()) if len(retry) < chunk_size else len(retry)
+        padded = [ms[i] for i in retry] + [ms[retry[-1]]] * (size - len(retry))
+        again = _run_batch(safe, padded, fixed, cosine_weight, chunk_size, dtype, grid, groups)[:len(retry)]
         for i, raw in zip(retry, again):
             raw["continuation"] += f" (after GaussNewton: {_RESULT_NAMES[int(raws[i]['code'])]})"
             raws[i] = raw

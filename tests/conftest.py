@@ -1,4 +1,21 @@
-import jax
+import os
+import shutil
+import tempfile
+
+# One persistent compilation cache for the whole run, shared by the xdist workers and the notebook kernels
+# they start (they inherit the environment): each solver program is compiled once per run, not once per
+# process. Set before JAX is imported, which reads these variables then. A fresh folder per run.
+_OWN_CACHE = "JAX_COMPILATION_CACHE_DIR" not in os.environ
+if _OWN_CACHE:
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="brdffit-tests-jax-cache-")
+    os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
+
+import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_cpu_enable_async_dispatch", False)  # as the command line runs (brdffit._cli)
+
+
+def pytest_unconfigure(config):
+    if _OWN_CACHE and not hasattr(config, "workerinput"):  # the controller made it; workers inherited it
+        shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)

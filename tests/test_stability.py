@@ -94,3 +94,17 @@ def test_nan_input_never_becomes_an_answer():
     m = brdffit.synthesize("mgo", pattern="hemisphere", samples=50, seed=7)
     with pytest.raises(brdffit.MeasurementError, match="not finite"):
         m.replace(value=np.where(np.arange(50) == 3, np.nan, m.value))
+
+
+def test_batch_fallback_matches_single_fits():
+    """In a batch, only the problem whose Gauss-Newton continuation fails is solved again, and it gets the
+    same answer as alone."""
+    hard = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.01, "kd": 1e-7, "ks": 10.0}, floor=1e-12, seed=3)
+    easy = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.2}, seed=8)
+    batch = brdffit.fit_many([hard, easy], "blinn", residual="absolute")
+    assert batch[0].extra["continuation"].startswith("LevenbergMarquardt") and batch[1].extra["continuation"] == "GaussNewton"
+    for r, m in zip(batch, (hard, easy)):
+        alone = brdffit.fit(m, "blinn", residual="absolute")
+        assert r.converged and alone.converged
+        for k, v in alone.params.items():
+            assert r.params[k] == pytest.approx(v, rel=1e-7), k
