@@ -225,58 +225,60 @@ def _solver(spec: Spec, dtype, rtol: float | None = None, kind: type = optx.Leve
     return kind(rtol=rtol, atol=rtol)
 
 
-def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
-    """One problem: grid of starts -> short LM runs from the best point in each range of the last
-    parameter (lax.map) -> the lowest cost continues -> polish (log residual) -> Jacobian. For more than
-    SEARCH_SAMPLES samples the grid and the short runs use a strided subsample, the continuation all data.
+def _cost(spec: Spec, data: Data, geom, fixed, u):
+    r = _projected(spec, data, geom, fixed, u)[1]
+    return jnp.sum(r * r)
+
+
+def _refine(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, kind=optx.LevenbergMarquardt):
+    """Variable-projection least squares from u0: (u, optimistix result code, cost, steps)."""
+    sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1],
+                             _solver(spec, data.y.dtype, rtol, kind), u0, max_steps=steps, throw=False)
+    return sol.value, sol.result._value, _cost(spec, data, geom, fixed, sol.value), sol.stats["num_steps"]
+
+
+def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
+    """Grid of starts -> short LM runs from the best point in each range of the last parameter (lax.map)
+    -> the lowest cost: (u, steps, agree, stride). For more than SEARCH_SAMPLES samples the grid and the
+    short runs use a strided subsample."""
+    sub, sub_geom, stride = _search_subsample(data, geom)
+    grid_costs = jax.vmap(lambda u: _cost(spec, sub, sub_geom, fixed, u))(starts)
+    grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
+    # the best grid point within each group of the last parameter's values (n, when it is
+    # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
+    best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
+    # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
+    # vmapped batch in lockstep for max_steps); they only rank the basins, so a loose tolerance
+    # (SEARCH_RTOL) ends them sooner. Levenberg-Marquardt, not Gauss-Newton: on 300 varied problems
+    # Gauss-Newton short runs ended in a worse basin 7 (blinn) and 11 (torrance-sparrow) times, by up
+    # to 8 % in cost. (Vmapping them instead of lax.map was measured slower: all run as long as the slowest.)
+    short = min(REFINE_STEPS, spec.max_steps)
+    us, codes, costs, steps = jax.lax.map(
+        lambda u0: _refine(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
+    costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+    best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues
+    agree = jnp.sum((codes == 0) & (costs <= costs[best] * (1 + 1e-6)))  # on the search subsample when subsampled
+    return us[best], steps[best], agree, jnp.array(stride)
+
+
+def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
+    """The search's best start continues on all the data at the fit's tolerance with ``spec.continuation``
+    -> polish (log residual) -> Jacobian and the outputs ``_result`` reads.
 
     The continuation starts inside the basin, where undamped Gauss-Newton needs fewer and cheaper steps
     than Levenberg-Marquardt (measured: 11 steps against 19, 0.13 against 0.25 ms a step on 2000
     samples). It is not safeguarded, so a continuation that fails, or ends above its start's cost, returns
-    a failure code and the host runs that problem again with ``continuation=LevenbergMarquardt``
-    (``_run_batch``)."""
-    q = len(spec.nonlinear)
-    geom = data.geometry  # once per problem, outside the solver loops
-    if q:
-        # The search for the basin (grid, short runs) works on a strided subsample of large data sets;
-        # the full data then take over from the best point found, a few steps from their optimum.
-        sub, sub_geom, stride = _search_subsample(data, geom)
-
-        def cost_on(d, g, u):
-            r = _projected(spec, d, g, fixed, u)[1]
-            return jnp.sum(r * r)
-
-        def refine_on(d, g, u0, steps, rtol=None, kind=optx.LevenbergMarquardt):
-            sol = optx.least_squares(lambda u, _: _projected(spec, d, g, fixed, u)[1], _solver(spec, d.y.dtype, rtol, kind), u0,
-                                     max_steps=steps, throw=False)
-            return sol.value, sol.result._value, cost_on(d, g, sol.value), sol.stats["num_steps"]
-
-        grid_costs = jax.vmap(lambda u: cost_on(sub, sub_geom, u))(starts)
-        grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
-        # the best grid point within each group of the last parameter's values (n, when it is
-        # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
-        best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
-        # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
-        # vmapped batch in lockstep for max_steps), then the best one continues to convergence.
-        # (Vmapping the short runs instead of lax.map was measured slower: all run as long as the slowest.)
+    a failure code, and the host continues that problem again from the same start with
+    ``continuation=LevenbergMarquardt`` (``_run_batch``)."""
+    code = jnp.array(0)
+    u_start, search_steps = u, n_steps
+    if spec.nonlinear:
+        start_cost = _cost(spec, data, geom, fixed, u)
         short = min(REFINE_STEPS, spec.max_steps)
-        # the short runs only rank the basins: a loose tolerance (SEARCH_RTOL) ends them sooner, and in a
-        # vmapped batch the slowest problem sets everyone's step count
-        us, codes, costs, steps = jax.lax.map(lambda u0: refine_on(sub, sub_geom, u0, short, SEARCH_RTOL),
-                                              starts[best_starts])
-        costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
-        ok = codes == 0
-        best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues below
-        u, code, cost1, n_steps = us[best], codes[best], costs[best], steps[best]
-        agree = jnp.sum(ok & (costs <= cost1 * (1 + 1e-6)))  # on the search subsample when subsampled
-        # the best continues on all the data at the fit's tolerance, a few steps from its optimum
-        start_cost = cost_on(data, geom, u)
-        u, code, end_cost, steps2 = refine_on(data, geom, u, max(spec.max_steps - short, 1), kind=spec.continuation)
+        u, code, end_cost, more = _refine(spec, data, geom, fixed, u, max(spec.max_steps - short, 1),
+                                          kind=spec.continuation)
         code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), _DIVERGED, code)
-        n_steps = n_steps + steps2
-    else:
-        u = jnp.zeros((0,), data.y.dtype)
-        code, n_steps, agree = jnp.array(0), jnp.array(0), jnp.array(1)
+        n_steps = n_steps + more
     params, _ = _projected(spec, data, geom, fixed, u)
     names = spec.free_names
     theta = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
@@ -305,7 +307,23 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
     fitted = _evaluate(spec, data, geom, with_free(theta))
     return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
-                search_stride=jnp.array(stride if q else 1))
+                search_stride=stride, u_start=u_start, search_steps=search_steps)
+
+
+def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
+    """One problem: the search for the basin, then the finish on all the data."""
+    geom = data.geometry  # once per problem, outside the solver loops
+    if spec.nonlinear:
+        u, steps, agree, stride = _search(spec, data, geom, fixed, starts, groups)
+    else:
+        u, steps, agree, stride = jnp.zeros((0,), data.y.dtype), jnp.array(0), jnp.array(1), jnp.array(1)
+    return _finish(spec, data, geom, fixed, u, steps, agree, stride)
+
+
+def _continue_one(spec: Spec, data: Data, fixed, search):
+    """The finish alone, from a search already done (the fallback's second pass)."""
+    return _finish(spec, data, data.geometry, fixed, search["u_start"], search["search_steps"], search["agree"],
+                   search["search_stride"])
 
 
 def _search_subsample(data: Data, geom):
@@ -336,6 +354,17 @@ def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
     """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
     return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _continue_batch(spec: Spec, data: Data, fixed, search):
+    return jax.vmap(lambda d, f, s: _continue_one(spec, d, f, s))(data, fixed, search)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _continue_single(spec: Spec, data: Data, fixed, search):
+    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
+    return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one))
 
 
 # --- set-up outside jit ----------------------------------------------------------------------
@@ -431,29 +460,31 @@ def _mesh_sharding():
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
-    """Solve every problem; those whose Gauss-Newton continuation failed are solved again with
-    Levenberg-Marquardt (a second compilation, paid only when some problem needs it)."""
-    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
+    start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it)."""
+    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
     for raw in raws:
         raw["continuation"] = spec.continuation.__name__
-    if spec.continuation is optx.LevenbergMarquardt:
-        return raws
     retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["theta"]))]
-    if retry:
-        safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
-        # padded to a power of two (with copies): a handful of batch shapes, each compiled once, not one per count
-        size = min(chunk_size, 1 << (len(retry) - 1).bit_length()) if len(retry) < chunk_size else len(retry)
-        padded = [ms[i] for i in retry] + [ms[retry[-1]]] * (size - len(retry))
-        again = _run_batch(safe, padded, fixed, cosine_weight, chunk_size, dtype, grid, groups)[:len(retry)]
-        for i, raw in zip(retry, again):
-            raw["continuation"] += f" (after GaussNewton: {_RESULT_NAMES[int(raws[i]['code'])]})"
-            raws[i] = raw
+    if spec.continuation is optx.LevenbergMarquardt or not retry:
+        return raws
+    safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
+    # padded to a power of two (with copies): a handful of batch shapes, each compiled once, not one per count
+    size = min(chunk_size, 1 << (len(retry) - 1).bit_length()) if len(retry) < chunk_size else len(retry)
+    picked = retry + [retry[-1]] * (size - len(retry))
+    searches = [{k: raws[i][k] for k in ("u_start", "search_steps", "agree", "search_stride")} for i in picked]
+    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, chunk_size, dtype, searches=searches)
+    for i, raw in zip(retry, again):
+        raw["continuation"] = f"LevenbergMarquardt (after GaussNewton: {_RESULT_NAMES[int(raws[i]['code'])]})"
+        raws[i] = raw
     return raws
 
 
 def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
-                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
-    starts = np.asarray(grid, dtype=np.dtype(dtype))  # NumPy: jit transfers it with the call
+                chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[dict] | None = None,
+                progress=None) -> list[dict]:
+    """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
+    ``searches``, one per problem) only the finish from each problem's search result."""
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
@@ -465,15 +496,24 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
         data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype, channels=spec.channels)
         fixed_arr = {k: np.full((len(part),), v, dtype=np.dtype(dtype)) for k, v in fixed.items()}
+        if searches is None:
+            grid, groups = grid_and_groups
+            rest = (np.asarray(grid, dtype=np.dtype(dtype)), groups)  # NumPy: jit transfers it with the call
+            solve = _solve_single if len(part) == 1 else _solve_batch
+        else:
+            block = list(searches[lo:lo + chunk])
+            block += [block[-1]] * (chunk - n_real)
+            rest = ({k: np.stack([b[k] for b in block]) for k in block[0]},)
+            solve = _continue_single if len(part) == 1 else _continue_batch
         if n_dev > 1:
             data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
-        solve = _solve_single if len(part) == 1 else _solve_batch
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = jax.device_get(solve(spec, *_to32((data, fixed_arr, starts)), groups))
+                data, fixed_arr, first = _to32((data, fixed_arr, rest[0]))
+                raw = jax.device_get(solve(spec, data, fixed_arr, first, *rest[1:]))
         else:
-            raw = jax.device_get(solve(spec, data, fixed_arr, starts, groups))
+            raw = jax.device_get(solve(spec, data, fixed_arr, *rest))
         out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
         if progress is not None:
             progress(n_real)
