@@ -158,9 +158,10 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     all_ms = _problems(max(counts))
     chunk = 256  # the default: a vmapped batch advances in lockstep, so smaller chunks waste fewer steps
     rows = []
+    # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
+    fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
     for count in counts:
         ms = all_ms[:count]
-        fit_many(ms[: min(chunk, count)], "blinn", chunk_size=chunk, refine=refine)  # compile this chunk shape
         t0 = time.perf_counter()
         rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine)
         dt = time.perf_counter() - t0

@@ -469,11 +469,11 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     if spec.continuation is optx.LevenbergMarquardt or not retry:
         return raws
     safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
-    # padded to a power of two (with copies): a handful of batch shapes, each compiled once, not one per count
-    size = min(chunk_size, 1 << (len(retry) - 1).bit_length()) if len(retry) < chunk_size else len(retry)
-    picked = retry + [retry[-1]] * (size - len(retry))
+    # chunks of RETRY_CHUNK (the last padded with copies): one more batch shape, compiled once, not one per count
+    retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
+    picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
     searches = [{k: raws[i][k] for k in ("u_start", "search_steps", "agree", "search_stride")} for i in picked]
-    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, chunk_size, dtype, searches=searches)
+    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches)
     for i, raw in zip(retry, again):
         raw["continuation"] = f"LevenbergMarquardt (after GaussNewton: {_RESULT_NAMES[int(raws[i]['code'])]})"
         raws[i] = raw
@@ -552,6 +552,7 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
 N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
 REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
 SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
+RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
