@@ -109,6 +109,9 @@ def test_fit_many_matches_single_fits_with_different_sizes():
             assert b.params[k] == pytest.approx(single.params[k], rel=1e-7)
 
 
+HARD, HARD_PARAMS = "glass", {"c3": 0.01, "kd": 1e-7, "ks": 10.0}  # eight decades: Gauss-Newton cycles
+
+
 def test_sharded_batch_on_two_cpu_devices(tmp_path):
     script = tmp_path / "sharded.py"
     script.write_text(
@@ -116,16 +119,24 @@ def test_sharded_batch_on_two_cpu_devices(tmp_path):
         "assert len(jax.devices()) == 2, jax.devices()\n"
         "ms = [brdffit.synthesize('mgo', pattern='hemisphere', samples=n, seed=n) for n in (120, 200, 160)]\n"
         "rs = brdffit.fit_many(ms, 'blinn', chunk_size=2)\n"
-        "json.dump([r.params for r in rs], open(sys.argv[1], 'w'))\n"
+        # a problem whose Gauss-Newton continuation fails: the second pass runs sharded too
+        f"hard = brdffit.synthesize({HARD!r}, pattern='in-plane', params={HARD_PARAMS!r}, floor=1e-12, seed=3)\n"
+        "rs += brdffit.fit_many([hard, ms[0]], 'blinn', chunk_size=2, residual='absolute')[:1]\n"
+        "json.dump([r.params for r in rs] + [rs[-1].extra['continuation']], open(sys.argv[1], 'w'))\n"
     )
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     out = tmp_path / "p.json"
     subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=600)
-    sharded = json.loads(out.read_text())
+    *sharded, hard_params, continuation = json.loads(out.read_text())
     for n, params in zip((120, 200, 160), sharded):
         single = brdffit.fit(brdffit.synthesize("mgo", pattern="hemisphere", samples=n, seed=n), "blinn").params
         for k in single:
             assert params[k] == pytest.approx(single[k], rel=1e-7)
+    assert continuation.startswith("LevenbergMarquardt (after GaussNewton")
+    hard = brdffit.synthesize(HARD, pattern="in-plane", params=HARD_PARAMS, floor=1e-12, seed=3)
+    single = brdffit.fit(hard, "blinn", residual="absolute").params
+    for k in single:  # a flat optimum: other padding sums in another order
+        assert hard_params[k] == pytest.approx(single[k], rel=1e-6)
 
 
 def test_step_limit_is_reported_not_hidden():
