@@ -251,7 +251,8 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     # vmapped batch in lockstep for max_steps); they only rank the basins, so a loose tolerance
     # (SEARCH_RTOL) ends them sooner. Levenberg-Marquardt, not Gauss-Newton: on 300 varied problems
     # Gauss-Newton short runs ended in a worse basin 7 (blinn) and 11 (torrance-sparrow) times, by up
-    # to 8 % in cost. (Vmapping them instead of lax.map was measured slower: all run as long as the slowest.)
+    # to 8 % in cost. (Vmapping them instead of lax.map was measured slower, batched and alone: all run as long
+    # as the slowest; one 2000-sample fit 5.9 against 4.0 ms, compile 7.1 against 4.5 s.)
     short = min(REFINE_STEPS, spec.max_steps)
     us, codes, costs, steps = jax.lax.map(
         lambda u0: _refine(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
