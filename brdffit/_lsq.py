@@ -19,6 +19,7 @@ import dataclasses
 import functools
 import itertools
 import math
+import types
 from typing import Mapping, Sequence
 
 import equinox as eqx
@@ -62,7 +63,7 @@ class Spec(eqx.Module):
     rtol: float = eqx.field(static=True)
     refine: int = eqx.field(static=True, default=3)
     channels: Channels = eqx.field(static=True, default=Channels())
-    # the solver that takes the best start to convergence on all the data (see _solve_one)
+    # the solver that takes the best start to convergence on all the data (see _finish)
     continuation: type = eqx.field(static=True, default=optx.GaussNewton)
 
     @property
@@ -339,10 +340,10 @@ def _search_subsample(data: Data, geom):
 
 
 @functools.lru_cache(maxsize=64)
-def _transforms(spec: Spec) -> dict[str, Transform]:  # read-only by its callers
+def _transforms(spec: Spec) -> Mapping[str, Transform]:
     out = {n: tr for n, tr in spec.nonlinear}
     out.update({e: Transform(lo, hi) for n, lo, hi in spec.linear for e in spec.channels.names_of(n)})
-    return out
+    return types.MappingProxyType(out)  # cached and shared: read-only
 
 
 @functools.partial(jax.jit, static_argnums=0)
