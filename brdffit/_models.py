@@ -11,7 +11,6 @@ preset or a '+'-joined list of components, e.g. 'lambert+trowbridge-reitz+v-groo
 from __future__ import annotations
 
 import functools
-
 import math
 from typing import ClassVar, Mapping
 

@@ -48,8 +48,13 @@ def test_extreme_materials_are_fitted_or_fail_in_words(case):
     _assert_honest(r, truth, ("c3", "n"))
 
 
+def _eight_decades():
+    return brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.01, "kd": 1e-7, "ks": 10.0}, floor=1e-12,
+                              seed=3)
+
+
 def test_eight_decades_of_dynamic_range():
-    m = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.01, "kd": 1e-7, "ks": 10.0}, floor=1e-12, seed=3)
+    m = _eight_decades()
     assert m.value.max() / m.value.min() > 1e8
     truth = {k: float(m.metadata[f"true_{k}"]) for k in ("kd", "ks", "c3", "n")}
     for residual in ("absolute", "log"):
@@ -99,7 +104,7 @@ def test_nan_input_never_becomes_an_answer():
 def test_batch_fallback_matches_single_fits():
     """In a batch, only the problem whose Gauss-Newton continuation fails is solved again, and it gets the
     same answer as alone."""
-    hard = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.01, "kd": 1e-7, "ks": 10.0}, floor=1e-12, seed=3)
+    hard = _eight_decades()
     easy = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.2}, seed=8)
     batch = brdffit.fit_many([hard, easy], "blinn", residual="absolute")
     assert batch[0].extra["continuation"].startswith("LevenbergMarquardt") and batch[1].extra["continuation"] == "GaussNewton"
