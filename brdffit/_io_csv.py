@@ -75,8 +75,6 @@ def _check_range(x: float, where: str, name: str) -> None:
         raise MeasurementError(f"{where} ({name}): {x:g} is outside [0, 90) degrees")
     if name in ("phi_i", "phi_o") and not -360.0 <= x <= 360.0:
         raise MeasurementError(f"{where} ({name}): {x:g} is outside [-360, 360] degrees")
-    if name in ("brdf", "intensity") and x < 0:
-        raise MeasurementError(f"{where} ({name}): {x:g} is negative")
     if name == "sigma" and not x > 0:
         raise MeasurementError(f"{where} ({name}): {x:g} must be > 0")
 

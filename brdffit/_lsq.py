@@ -30,14 +30,17 @@ import optimistix as optx
 from jax.sharding import NamedSharding, PartitionSpec
 
 from ._channels import DEFAULT_PER_CHANNEL, Channels, base_name
+from ._adequacy import judge
 from ._measurements import Measurements
-from ._models import Model, model as make_model
+from ._models import COMPONENTS, Model, model as make_model
 from ._problem import Data, common_quantity, pack, padded_length
-from ._residuals import check_kind, default_kind, residual
+from ._noise import MAX_PASSES, NoiseModel, estimate as estimate_noise, floor_scale, log_likelihood_terms
+from ._residuals import NOISE_MODEL, check_kind, default_kind, residual
 from ._results import FitError, FitResult, ParameterEstimate
 from ._transforms import Transform
 
 MAX_STEPS = 200
+KNOWN_PARAMETERS = frozenset(p.name for c in COMPONENTS.values() for p in c.parameters)
 _RESULT_MESSAGES = {
     "max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
     "nonlinear_max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
@@ -92,6 +95,13 @@ def _bounded_linear_lsq(a, b, lower, upper):
     cols = [a[:, i] for i in range(k)]
     gram = jnp.stack([jnp.stack([jnp.sum(ci * cj) for cj in cols]) for ci in cols])
     h = jnp.stack([jnp.sum(ci * b) for ci in cols])
+    return _bounded_lsq_from_gram(gram, h, lower, upper)
+
+
+def _bounded_lsq_from_gram(gram, h, lower, upper):
+    """:func:`_bounded_linear_lsq` from the normal equations' Gram matrix and right-hand side."""
+    k = gram.shape[0]
+    a = gram  # only its dtype is used below
     ridge = 1e-13 * jnp.trace(gram) + jnp.finfo(a.dtype).tiny
     g = gram + ridge * jnp.eye(k, dtype=a.dtype)
     lo, hi = jnp.array(lower, a.dtype), jnp.array(upper, a.dtype)
@@ -121,19 +131,18 @@ def _bounded_linear_lsq(a, b, lower, upper):
     return betas[jnp.argmin(jnp.where(feasible, costs, jnp.inf))]
 
 
-def _per_channel_with_shared_lsq(a, b, y, p_bounds, s_bounds):
+def _per_channel_with_shared_lsq(aa, ab, bb, ay, by, p_bounds, s_bounds):
     """argmin over p (one per channel) and a shared s of sum_c ||a_c p_c + b_c s - y_c||^2, p and s in their bounds.
 
-    ``a``, ``b``, ``y``: (C, N), each row one channel's weighted columns (zero outside it). For fixed s each
+    ``aa`` ... ``by``: (C,), each channel's sums of products of its weighted columns a_c, b_c and data y_c
+    (a_c . a_c, a_c . b_c, b_c . b_c, a_c . y_c, b_c . y_c). For fixed s each
     p_c is its own clipped 1-D solution, so the cost is a convex piecewise quadratic in s whose pieces
     change where some p_c reaches a bound. Candidates: those breakpoints, the bounds of s, and the
     stationary point of every piece (clipped into it); the cheapest is the bounded optimum.
     """
     pl, pu = p_bounds
     sl, su = s_bounds
-    aa, ab, bb = jnp.sum(a * a, 1), jnp.sum(a * b, 1), jnp.sum(b * b, 1)
-    ay, by = jnp.sum(a * y, 1), jnp.sum(b * y, 1)
-    tiny = jnp.finfo(a.dtype).tiny
+    tiny = jnp.finfo(aa.dtype).tiny
     aa_safe = jnp.maximum(aa, tiny)
     big = 1e300
 
@@ -147,7 +156,7 @@ def _per_channel_with_shared_lsq(a, b, y, p_bounds, s_bounds):
     has_ab = jnp.abs(ab) > tiny
     ab_safe = jnp.where(has_ab, ab, 1.0)
     breaks = jnp.concatenate([jnp.where(has_ab, (ay - bound * aa) / ab_safe, big) for bound in (pl, pu)])
-    edges = jnp.sort(jnp.concatenate([jnp.array([-big, big], a.dtype), breaks]))
+    edges = jnp.sort(jnp.concatenate([jnp.array([-big, big], aa.dtype), breaks]))
     lo, hi = edges[:-1], edges[1:]
     mid = jnp.where(lo <= -big, hi - 1.0 - jnp.abs(hi), jnp.where(hi >= big, lo + 1.0 + jnp.abs(lo), 0.5 * (lo + hi)))
     u = (ay[None, :] - ab[None, :] * mid[:, None]) / aa_safe[None, :]  # each piece's unclipped p_c
@@ -156,7 +165,7 @@ def _per_channel_with_shared_lsq(a, b, y, p_bounds, s_bounds):
     alpha = jnp.sum(jnp.where(free, bb - ab * ab / aa_safe, bb), 1)
     beta = jnp.sum(jnp.where(free, by - ab * ay / aa_safe, by - kappa * ab), 1)
     stationary = jnp.clip(beta / jnp.maximum(alpha, tiny), lo, hi)
-    candidates = jnp.clip(jnp.concatenate([stationary, breaks, jnp.array([sl, min(su, big)], a.dtype)]), sl,
+    candidates = jnp.clip(jnp.concatenate([stationary, breaks, jnp.array([sl, min(su, big)], aa.dtype)]), sl,
                           min(su, big))
     costs = jax.vmap(cost)(candidates)
     s = candidates[jnp.argmin(jnp.where(jnp.isfinite(costs), costs, jnp.inf))]
@@ -188,17 +197,22 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     if any(split) and not all(split):  # one per-channel, one shared (kd per channel, a white ks)
         labels = spec.channels.labels
         i, j = split.index(True), split.index(False)
-        masks = (data.channel[None, :] == jnp.arange(len(labels))[:, None]) * w[None, :]
-        per, shared = _per_channel_with_shared_lsq(cols[:, i] * masks, cols[:, j] * masks, (data.y - offset) * masks,
-                                                   (lower[i], upper[i]), (lower[j], upper[j]))
+        sums = [jax.ops.segment_sum(u * v * w * w, data.channel, num_segments=len(labels)) for u, v in
+                ((cols[:, i], cols[:, i]), (cols[:, i], cols[:, j]), (cols[:, j], cols[:, j]),
+                 (cols[:, i], data.y - offset), (cols[:, j], data.y - offset))]
+        per, shared = _per_channel_with_shared_lsq(*sums, (lower[i], upper[i]), (lower[j], upper[j]))
         params.update({f"{names[i]}[{c}]": per[k] for k, c in enumerate(labels)})
         params[names[j]] = shared
         fit = offset + cols[:, i] * per[data.channel] + cols[:, j] * shared
     elif all(split):
         labels = spec.channels.labels
-        masks = data.channel[None, :] == jnp.arange(len(labels))[:, None]
-        betas = jax.vmap(lambda mk: _bounded_linear_lsq(cols * (w * mk)[:, None], (data.y - offset) * w * mk,
-                                                        lower, upper))(masks)
+        # each channel's normal equations by segment sums: O(N k^2), not O(channels N k) as with masks
+        wc = cols * w[:, None]
+        wy = (data.y - offset) * w
+        n_ch = len(labels)
+        gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
+        h = jax.ops.segment_sum(wc * wy[:, None], data.channel, num_segments=n_ch)
+        betas = jax.vmap(lambda g, hh: _bounded_lsq_from_gram(g, hh, lower, upper))(gram, h)
         params.update({f"{n}[{c}]": betas[j, i] for i, n in enumerate(names) for j, c in enumerate(labels)})
         fit = offset + jnp.sum(cols * betas[data.channel], axis=1)
     else:
@@ -372,13 +386,16 @@ def _continue_single(spec: Spec, data: Data, fixed, search):
 # --- set-up outside jit ----------------------------------------------------------------------
 
 
-def _check_channels(m: Model, channels: Channels) -> None:
+def _channels_for(m: Model, channels: Channels) -> Channels:
+    """The per-channel parameters that ``m`` has (a candidate without a lobe has no ks to split); a name that
+    is no model's parameter is an error."""
     if not channels.joint:
-        return
-    unknown = set(channels.per_channel) - set(m.param_names)
+        return channels
+    unknown = set(channels.per_channel) - KNOWN_PARAMETERS
     if unknown:
-        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
-                         f"({', '.join(m.param_names)})")
+        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not model parameters "
+                         f"({', '.join(sorted(KNOWN_PARAMETERS))})")
+    return dataclasses.replace(channels, per_channel=tuple(p for p in channels.per_channel if p in m.param_names))
 
 
 def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
@@ -397,7 +414,7 @@ def _cached_spec(m: Model, kind: str, quantity: str, fixed_items: tuple, bounds_
     if unknown:
         raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
                          f"its parameters are {', '.join(m.param_names)}")
-    _check_channels(m, channels)
+    channels = _channels_for(m, channels)
     nonlinear, linear = [], []
     for p in m.parameters:
         if p.name in fixed:
@@ -555,6 +572,7 @@ N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit
 REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
 SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
 RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
+CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
@@ -638,6 +656,9 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     y = m.values_of(spec.quantity)
     diff = y - raw["fitted"][:n]
     rmse = float(np.sqrt(np.mean(diff**2)))
+    detector = floor_scale(m, spec.quantity)  # the instrument's own units: its noise floor is constant there
+    signal = float(np.sqrt(np.mean((y / detector) ** 2)))
+    unexplained = float(np.sqrt(np.mean((diff / detector) ** 2))) / signal if signal else math.inf
     rmse_rel = float(np.sqrt(np.mean((diff / np.where(y != 0, y, 1.0)) ** 2)))
     if has_sigma:
         aic, bic = rss + 2 * k, rss + k * math.log(n)
@@ -646,7 +667,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         bic = n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
     return FitResult(
         model=spec.model.name, method="lsq", converged=converged, message=message, estimates=estimates,
-        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, cost=0.5 * rss, aic=aic, bic=bic,
+        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss, aic=aic, bic=bic,
         chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
         correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
         source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
@@ -717,11 +738,16 @@ def fit_many(
         dtype = jnp.float32
     elif dtype in ("float64", np.float64):
         dtype = jnp.float64
-    spec = _make_spec(m, kind, common_quantity(ms), fixed, bounds, max_steps, rtol, refine,
-                      channels_of(ms, per_channel))
+    # the noise model's passes are weighted least squares: 'absolute' with the model's sigma
+    spec = _make_spec(m, "absolute" if kind == NOISE_MODEL else kind, common_quantity(ms), fixed, bounds, max_steps,
+                      rtol, refine, channels_of(ms, per_channel))
     grid, groups = _start_grid(spec)  # cached: building it costs more than a small fit
-    raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
-    results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
+    if kind == NOISE_MODEL:
+        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    else:
+        raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+        results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
+        results = [judge(x, r) for x, r in zip(ms, results)]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
     if throw:
@@ -729,6 +755,82 @@ def fit_many(
         if failed:
             raise FitError("; ".join(failed))
     return results
+
+
+def _in_units_of(m: Measurements, sigma: np.ndarray, quantity: str) -> np.ndarray:
+    """sigma computed in ``quantity`` units, converted to the units of ``m``'s own values."""
+    if m.quantity == quantity:
+        return sigma
+    return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i
+
+
+def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
+                      progress) -> list[FitResult]:
+    """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
+
+    Pass 0 weights by the floor alone (least squares in the detector's units); each later pass weights by
+    the noise model estimated from the previous pass's residuals and predictions, every pass a full
+    multi-start fit (the weights can move the basin)."""
+    labels = spec.channels.labels if spec.channels.joint else ("all",)
+    floors = [floor_scale(x, spec.quantity) for x in ms]
+    # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
+    plain = [x.replace(sigma=_in_units_of(x, s, spec.quantity)) for x, s in zip(ms, floors)]
+    index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
+    raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    unweighted = list(raws)
+    weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
+    todo = list(range(len(ms)))
+    for n_pass in range(1, MAX_PASSES + 1):
+        fresh = {}
+        for i in todo:
+            f = raws[i]["fitted"][:len(ms[i])]
+            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity) - f, f, floors[i], index[i], labels, n_pass)
+            first[i] = first[i] or fresh[i]
+        todo = [i for i in todo if not fresh[i].close_to(used[i])]
+        if not todo or n_pass == MAX_PASSES:
+            break
+        for i in todo:
+            used[i] = fresh[i]
+            f = raws[i]["fitted"][:len(ms[i])]
+            sigma = _in_units_of(ms[i], used[i].sigma(f, floors[i], index[i]), spec.quantity)
+            weighted[i] = plain[i].replace(sigma=sigma)
+        again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups)
+        for i, raw in zip(todo, again):
+            raws[i] = raw
+    results = []
+    for i, x in enumerate(weighted):
+        noise = dataclasses.replace(used[i], settled=i not in todo)
+        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid)), noise))
+        if r.adequate is False:
+            # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
+            # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
+            # (measured on the Cornell paints: 43-51 % unexplained weighted, 4-7 % with the floor alone).
+            # without sigma: its covariance scales by the floor-weighted residuals' own variance
+            plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
+            if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
+                sigma = _in_units_of(ms[i], first[i].sigma(unweighted[i]["fitted"][:len(x)], floors[i], index[i]),
+                                     spec.quantity)
+                kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
+                                   dataclasses.replace(first[i], applied=False))
+                note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
+                        f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
+                        "fit, which reproduces the measured signal, is reported; its uncertainties treat the misfit "
+                        "as noise")
+                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)))
+        results.append(r)
+    return results
+
+
+def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel) -> FitResult:
+    """``r`` as a fit under the noise model: its name, the likelihood with the estimated sigma in AIC/BIC."""
+    rss = float(np.sum(((x.values_of(spec.quantity) - r.predict(x)) / x.sigma_of(spec.quantity)) ** 2))
+    k = r.n_params + noise.n_params
+    m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
+    notes = r.warnings + (() if noise.settled else (
+        f"the noise model had not settled after {MAX_PASSES} passes (a and b still changing by more than 2 %): "
+        "the weights, and so the uncertainties, are approximate",))
+    return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
+                     warnings=notes, message=r.message + f"; noise model estimated in {noise.passes} pass{'es' if noise.passes > 1 else ''}")
 
 
 def _float32_check(r: FitResult) -> FitResult:

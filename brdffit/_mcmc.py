@@ -35,7 +35,8 @@ from ._measurements import Measurements
 from ._models import model as make_model
 from ._priors import Prior, priors_for
 from ._problem import pack
-from ._residuals import check_kind, default_kind
+from ._noise import noise_sigma
+from ._residuals import NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
 
 CHECK_EVERY = 250
@@ -248,6 +249,10 @@ def fit_mcmc(
     kind = check_kind(residual) if residual is not None else default_kind(measurements.sigma is not None)
     lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight,
                           per_channel=per_channel)[0]
+    if kind == NOISE_MODEL:
+        # the likelihood's sigma is the noise model the least-squares fit estimated (plugged in, not sampled)
+        measurements = measurements.replace(sigma=noise_sigma(measurements, lsq))
+        kind = "absolute"
     spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0, channels=channels_of([measurements], per_channel))
     infer_noise = not (kind == "absolute" and measurements.sigma is not None)
     names = list(spec.free_names) + (["noise"] if infer_noise else [])
@@ -306,7 +311,8 @@ def fit_mcmc(
                    "moves": _describe_moves(moves)}
     result = FitResult(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
-        n_samples=lsq.n_samples, residual=kind, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
+        n_samples=lsq.n_samples, residual=lsq.residual, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
+        unexplained=lsq.unexplained, noise=lsq.noise, adequate=lsq.adequate,
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
         warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
         extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,

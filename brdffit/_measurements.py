@@ -12,6 +12,7 @@ import numpy as np
 from ._geometry import Geometry
 
 QUANTITIES = ("brdf", "intensity")
+ANGLE_TOLERANCE = 0.01  # degrees: files that store radians to 6 decimals put the mirror azimuth at 180.00002
 
 
 class MeasurementError(ValueError):
@@ -20,6 +21,10 @@ class MeasurementError(ValueError):
 
 class MeasurementWarning(UserWarning):
     """Something worth knowing about a measurement that does not stop it being used."""
+
+
+def _near(angle: np.ndarray, target: float) -> np.ndarray:
+    return np.abs(angle - target) <= ANGLE_TOLERANCE
 
 
 def _frozen(a, dtype=np.float64) -> np.ndarray:
@@ -33,7 +38,8 @@ class Measurements:
     """Samples of reflectance at (theta_i, phi_i, theta_o, phi_o) in degrees.
 
     ``value`` is the quantity that was read (``quantity``: 'brdf' in 1/sr, or
-    'intensity' = brdf cos(theta_i)), so a round trip loses nothing; ``brdf``
+    'intensity' = brdf cos(theta_i)), so a round trip loses nothing; it may be
+    zero or negative (an instrument's clamped or dark-subtracted noise); ``brdf``
     and ``intensity`` convert. ``sigma`` is the 1-sigma absolute uncertainty of
     ``value`` (or None), ``channel`` a label per sample (or None). Arrays are
     read-only; :meth:`replace` makes a changed copy.
@@ -70,7 +76,6 @@ class Measurements:
     def _validate_values(self):
         checks = [
             (~np.isfinite(self.value), self.quantity, "is not finite"),
-            (self.value < 0, self.quantity, "is negative"),
             (~((self.theta_i >= 0) & (self.theta_i < 90)), "theta_i", "is outside [0, 90)"),
             (~((self.theta_o >= 0) & (self.theta_o < 90)), "theta_o", "is outside [0, 90)"),
             (~((np.abs(self.phi_i) <= 360)), "phi_i", "is outside [-360, 360]"),
@@ -131,8 +136,7 @@ class Measurements:
     @property
     def signed_theta_o(self) -> np.ndarray:
         """In-plane viewing angle: > 0 on the mirror side (phi_o = phi_i + 180), < 0 towards the light."""
-        rel = np.mod(self.phi_o - self.phi_i, 360.0)
-        return np.where(np.isclose(rel, 180.0), self.theta_o, -self.theta_o)
+        return np.where(_near(np.mod(self.phi_o - self.phi_i, 360.0), 180.0), self.theta_o, -self.theta_o)
 
     # --- copies and selections ------------------------------------------------
     def replace(self, **changes) -> "Measurements":
@@ -149,11 +153,12 @@ class Measurements:
         )
 
     def in_plane(self) -> "Measurements":
-        """Samples in the plane of incidence (phi_o - phi_i = 0 or 180 degrees)."""
+        """Samples in the plane of incidence (phi_o - phi_i = 0 or 180 degrees, within ANGLE_TOLERANCE)."""
         rel = np.mod(self.phi_o - self.phi_i, 180.0)
-        return self.select(np.isclose(rel, 0.0) | np.isclose(rel, 180.0) | (self.theta_o == 0) | (self.theta_i == 0))
+        plane = _near(rel, 0.0) | _near(rel, 180.0)
+        return self.select(plane | (self.theta_o <= ANGLE_TOLERANCE) | (self.theta_i <= ANGLE_TOLERANCE))
 
-    def at_incidence(self, theta_i: float, tol: float = 1e-6) -> "Measurements":
+    def at_incidence(self, theta_i: float, tol: float = ANGLE_TOLERANCE) -> "Measurements":
         return self.select(np.abs(self.theta_i - theta_i) <= tol)
 
     def of_channel(self, label: str) -> "Measurements":
@@ -169,7 +174,16 @@ class Measurements:
 
     @property
     def incidence_angles(self) -> np.ndarray:
-        return np.unique(self.theta_i)
+        """The distinct incidence angles, those within ANGLE_TOLERANCE of each other counted as one (their mean)."""
+        return np.array([self.theta_i[g].mean() for g in self.incidence_groups()])
+
+    def incidence_groups(self) -> list[np.ndarray]:
+        """Sample indices by incidence angle, angles within ANGLE_TOLERANCE of the previous one joined, in order."""
+        if not len(self):
+            return []
+        order = np.argsort(self.theta_i, kind="stable")
+        breaks = np.flatnonzero(np.diff(self.theta_i[order]) > ANGLE_TOLERANCE) + 1
+        return np.split(order, breaks)
 
     def check_warnings(self) -> None:
         """Warn (MeasurementWarning) about repeated geometries and half vectors at or below the horizon."""

@@ -12,7 +12,7 @@ from jax import Array
 from ._channels import Channels
 from ._geometry import Geometry
 from ._measurements import Measurements
-from ._residuals import scales
+from ._residuals import scales, solid_angle_weights
 
 PAD_MULTIPLE = 128  # sample counts are padded up to this, so nearby sizes share one compilation
 
@@ -30,9 +30,9 @@ class Data(eqx.Module):
     phi_o: Array
     y: Array
     divisor: Array  # residual divisor of the chosen kind (sigma, |y| + eps, ...)
-    linear_divisor: Array  # divisor for the variable-projection stage (relative for the log residual)
+    linear_divisor: Array  # divisor for the variable-projection stage (|y| + eps for the log residuals)
     weight: Array  # 0 on padding; cos(theta_i) when cosine weighting is on, else 1
-    eps: Array  # the log residual's offset
+    eps: Array  # the log residuals' offset, per sample
     channel: Array  # channel index per sample (0 for a plain fit; brdffit._channels)
 
     @property
@@ -57,15 +57,17 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
     for m in ms:
         y = m.values_of(quantity)
         sigma = m.sigma_of(quantity)
-        divisor, eps = scales(kind, y, sigma)
-        linear_divisor, _ = scales("relative", y, None) if kind == "log" else (divisor, eps)
+        radiance = m.cos_theta_i if quantity == "brdf" else np.ones(len(m))  # the quantity -> reflected radiance
+        solid = solid_angle_weights(m.theta_i, m.theta_o, m.phi_o, m.phi_i, m.incidence_groups()) \
+            if kind == "ngan" else None
+        divisor, eps = scales(kind, y, sigma, radiance, solid)
         weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))
-        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight]
+        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, divisor, weight, eps]
         pad = n - len(m)
         # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
-        fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0]
+        fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0]
         index = np.concatenate([channels.index_of(m.channel, len(m)), np.zeros(pad, np.int32)])
-        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [np.asarray(eps), index])
+        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [index])
     cols = [np.stack(c) for c in zip(*rows)]
     # NumPy leaves: jit moves them to the device in one call, cheaper than an eager jnp.asarray per field
     return Data(*(np.asarray(c, dtype=np.dtype(dtype)) for c in cols[:-1]), np.asarray(cols[-1]))

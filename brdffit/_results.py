@@ -69,6 +69,9 @@ class FitResult:
     quantity: str = "brdf"
     source: str = ""
     channels: tuple[str, ...] = ()
+    unexplained: float = math.nan  # rms(y - f) / rms(y): the fraction of the signal the fit leaves (predicting 0: 1)
+    noise: Any = None  # brdffit._noise.NoiseModel when the noise model was estimated
+    adequate: bool | None = None  # whether the model describes the data (brdffit._adequacy); None: not judged
     extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
 
     @property
@@ -118,9 +121,11 @@ class FitResult:
             "model": self.model, "method": self.method, "converged": bool(self.converged), "message": self.message,
             "n_samples": int(self.n_samples), "quantity": self.quantity, "residual": self.residual,
             "params": {k: e.to_json() for k, e in self.estimates.items()},
-            "rmse": _num(self.rmse), "rmse_rel": _num(self.rmse_rel), "cost": _num(self.cost),
+            "rmse": _num(self.rmse), "rmse_rel": _num(self.rmse_rel), "unexplained": _num(self.unexplained),
+            "cost": _num(self.cost),
             "aic": _num(self.aic), "bic": _num(self.bic), "chi2_dof": _num(self.chi2_dof),
             "n_params": self.n_params, "warnings": list(self.warnings), "source": self.source,
+            "adequate": self.adequate, "noise": None if self.noise is None else self.noise.to_json(),
         }
         if self.channels:
             out["channels"] = list(self.channels)
@@ -143,8 +148,11 @@ class FitResult:
             se = "n/a" if e.stderr is None else f"{e.stderr:.3g}"
             ci = "" if e.ci95 is None else f"  95% [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]"
             lines.append(f"  {k:>10} = {e.value:.6g} ± {se}{ci}")
-        lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), relative {self.rmse_rel:.4g}; "
+        lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), relative {self.rmse_rel:.4g}, "
+                     f"unexplained {100 * self.unexplained:.3g} % of the signal; "
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
+        if self.noise is not None:
+            lines.append(f"  {self.noise.describe()}")
         lines += [f"  note: {w}" for w in self.warnings]
         return "\n".join(lines)
 

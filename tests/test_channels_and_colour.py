@@ -93,7 +93,8 @@ def test_per_channel_kd_with_a_shared_ks_is_solved_exactly():
         c, n = int(rng.integers(1, 6)), 30
         a, b = rng.uniform(0, 1, (c, n)), rng.uniform(0, 1, (c, n)) * rng.uniform(0, 3)
         y = a * rng.uniform(-0.5, 1.5, c)[:, None] + b * rng.uniform(-0.5, 2) + 0.05 * rng.standard_normal((c, n))
-        p, s = _per_channel_with_shared_lsq(a, b, y, (0.0, 1.0), (0.0, math.inf))
+        sums = [np.sum(u * v, 1) for u, v in ((a, a), (a, b), (b, b), (a, y), (b, y))]
+        p, s = _per_channel_with_shared_lsq(*sums, (0.0, 1.0), (0.0, math.inf))
         design = np.zeros((c * n, c + 1))
         for k in range(c):
             design[k * n:(k + 1) * n, k], design[k * n:(k + 1) * n, c] = a[k], b[k]

@@ -43,7 +43,7 @@ def test_good_csv_with_bom_comments_metadata(tmp_path):
     ("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,abc\n", 2, "column 5 (brdf): 'abc' is not a number"),
     ("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,nan\n", 2, "column 5 (brdf): 'nan' is not a finite number"),
     ("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,-inf\n", 2, "is not a finite number"),
-    ("theta_i,phi_i,theta_o,phi_o,brdf\n#c\n30,0,30,180,-0.1\n", 3, "column 5 (brdf): -0.1 is negative"),
+    ("theta_i,phi_i,theta_o,phi_o,brdf\n#c\n30,0,30,180,-x\n", 3, "column 5 (brdf): '-x' is not a number"),
     ("theta_i,phi_i,theta_o,phi_o,brdf\n90,0,30,180,0.1\n", 2, "column 1 (theta_i): 90 is outside [0, 90)"),
     ("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,-1,180,0.1\n", 2, "column 3 (theta_o): -1 is outside [0, 90)"),
     ("theta_i,phi_i,theta_o,phi_o,brdf\n30,400,30,180,0.1\n", 2, "column 2 (phi_i): 400 is outside [-360, 360]"),
