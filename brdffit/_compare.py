@@ -14,7 +14,7 @@ import numpy as np
 
 from ._geometry import Geometry
 from ._lsq import fit
-from ._measurements import Measurements
+from ._measurements import ANGLE_TOLERANCE, Measurements
 from ._models import model as make_model
 from ._results import FitResult
 
@@ -52,7 +52,7 @@ def incidence_groups(m: Measurements) -> list[tuple[str, np.ndarray]]:
     samples, where every sample has its own theta_i)."""
     angles = m.incidence_angles
     if len(angles) <= MAX_INCIDENCE_GROUPS:
-        return [(f"{ti:g}", m.theta_i == ti) for ti in angles]
+        return [(f"{ti:.4g}", np.abs(m.theta_i - ti) <= ANGLE_TOLERANCE) for ti in angles]
     bins = np.floor(m.theta_i / 10.0).astype(int)
     return [(f"{10 * b}-{10 * b + 10}", bins == b) for b in np.unique(bins)]
 
@@ -67,7 +67,7 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
         y, f = y_all[sel], f_all[sel]
         entry = {"n_samples": int(sel.sum()), "rmse_rel": float(np.sqrt(np.mean(((y - f) / np.where(y > 0, y, 1)) ** 2)))}
         part = m.select(sel).in_plane()
-        if len(part) >= 3 and len(np.unique(part.theta_i)) == 1:
+        if len(part) >= 3 and np.ptp(part.theta_i) <= ANGLE_TOLERANCE:
             v = part.signed_theta_o
             entry["peak_data_deg"] = float(v[np.argmax(part.values_of(r.quantity))])
             entry["peak_model_deg"] = float(v[np.argmax(r.predict(part))])

@@ -32,7 +32,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 from ._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from ._adequacy import judge
 from ._measurements import Measurements
-from ._models import COMPONENTS, Model, model as make_model
+from ._models import Model, model as make_model
 from ._problem import Data, common_quantity, pack, padded_length
 from ._noise import MAX_PASSES, NoiseModel, estimate as estimate_noise, floor_scale, log_likelihood_terms
 from ._residuals import NOISE_MODEL, check_kind, default_kind, residual
@@ -40,7 +40,6 @@ from ._results import FitError, FitResult, ParameterEstimate
 from ._transforms import Transform
 
 MAX_STEPS = 200
-KNOWN_PARAMETERS = frozenset(p.name for c in COMPONENTS.values() for p in c.parameters)
 _RESULT_MESSAGES = {
     "max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
     "nonlinear_max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
@@ -184,7 +183,25 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     With kd per channel and ks shared (a white highlight) it is solved exactly
     by :func:`_per_channel_with_shared_lsq`.
     """
-    params = _natural(spec, u, fixed)
+    return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
+
+
+def linear_gram_logdet(spec: Spec, data: Data, geom, params):
+    """sum over channels of log det of the weighted normal matrix of the linear parameters (kd, ks) at
+    ``params``' nonlinear values: the Laplace (here exact, Gaussian) volume factor of integrating them out."""
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+    names = [n for n, _, _ in spec.linear]
+    if not names:
+        return jnp.zeros((), data.y.dtype)
+    wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
+    n_ch = max(len(spec.channels.labels), 1)
+    gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
+    ridge = 1e-13 * jnp.trace(gram, axis1=1, axis2=2)[:, None, None] * jnp.eye(len(names), dtype=wc.dtype)
+    return jnp.sum(jnp.linalg.slogdet(gram + ridge)[1])
+
+
+def project_natural(spec: Spec, data: Data, geom, fixed, params):
+    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``)."""
     basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
     offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
     w = data.weight / data.linear_divisor
@@ -387,14 +404,14 @@ def _continue_single(spec: Spec, data: Data, fixed, search):
 
 
 def _channels_for(m: Model, channels: Channels) -> Channels:
-    """The per-channel parameters that ``m`` has (a candidate without a lobe has no ks to split); a name that
-    is no model's parameter is an error."""
+    """The per-channel parameters that ``m`` has: the default amplitudes (kd, ks) apply where the model has
+    them (a candidate without a lobe has no ks to split); any other name must be a parameter of ``m``."""
     if not channels.joint:
         return channels
-    unknown = set(channels.per_channel) - KNOWN_PARAMETERS
+    unknown = set(channels.per_channel) - set(m.param_names) - set(DEFAULT_PER_CHANNEL)
     if unknown:
-        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not model parameters "
-                         f"({', '.join(sorted(KNOWN_PARAMETERS))})")
+        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
+                         f"({', '.join(m.param_names)})")
     return dataclasses.replace(channels, per_channel=tuple(p for p in channels.per_channel if p in m.param_names))
 
 

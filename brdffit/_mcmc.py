@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._channels import DEFAULT_PER_CHANNEL
-from ._lsq import _full_residual, _make_spec, channels_of, fit_many
+from ._lsq import _full_residual, _make_spec, channels_of, fit_many, linear_gram_logdet, project_natural
 from ._measurements import Measurements
 from ._models import model as make_model
 from ._priors import Prior, priors_for
@@ -56,8 +56,13 @@ def de_moves():
     return emcee.moves.DEMove()
 
 
-def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walkers, data, geom, fixed):
-    """Log posterior (up to a constant) for a batch of walkers."""
+def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, data, geom, fixed):
+    """Log posterior (up to a constant) for a batch of walkers.
+
+    ``marginal``: kd and ks are integrated out analytically (flat priors within their bounds): for fixed
+    nonlinear parameters the likelihood is Gaussian in them, so the marginal is the projected chi^2 (at the
+    bounded optimum) and the volume factor -1/2 log det of their normal matrix (Laplace, exact when no
+    bound is active)."""
     prior = dict(zip(names, priors))
     lows = jnp.array([p.space_bounds[0] for p in priors])
     highs = jnp.array([p.space_bounds[1] for p in priors])
@@ -67,8 +72,12 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walker
         inside = jnp.all((u >= lows) & (u <= highs))
         safe = jnp.where(inside, u, 0.5 * (lows + highs))
         params = {**fixed, **{k: prior[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
-        r = _full_residual(spec, data, geom, params)
-        chi2 = jnp.sum(r * r)
+        if marginal:
+            r = project_natural(spec, data, geom, fixed, params)[1]
+            chi2 = jnp.sum(r * r) + linear_gram_logdet(spec, data, geom, params)
+        else:
+            r = _full_residual(spec, data, geom, params)
+            chi2 = jnp.sum(r * r)
         if infer_noise:
             s = prior["noise"].to_natural(safe[names.index("noise")])
             ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
@@ -79,19 +88,19 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, walker
     return jax.vmap(one)(walkers)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4))
-def _log_prob_flat(spec, names, priors, infer_noise, treedef, walkers, *leaves):
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
+def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, *leaves):
     """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
     emcee's many calls cheaper to dispatch than passing the pytrees."""
     data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
-    return _log_prob_batch(spec, names, priors, infer_noise, walkers, data, geom, fixed)
+    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, data, geom, fixed)
 
 
-def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool):
+def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool):
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
     leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
     leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
-    static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, treedef)
+    static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
     return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, *leaves))
 
 
@@ -255,14 +264,20 @@ def fit_mcmc(
         kind = "absolute"
     spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0, channels=channels_of([measurements], per_channel))
     infer_noise = not (kind == "absolute" and measurements.sigma is not None)
-    names = list(spec.free_names) + (["noise"] if infer_noise else [])
+    # several channels: kd and ks (one pair per channel) are integrated out, so a 31-channel file samples
+    # the few nonlinear parameters only, at about the cost of one channel (their draws follow the chain)
+    marginal = spec.channels.joint and bool(spec.linear) and kind in ("absolute", "relative", "e1", "ngan")
+    linear_names = {e for n, _, _ in spec.linear for e in spec.channels.names_of(n)}
+    sampled = [k for k in spec.free_names if not (marginal and k in linear_names)]
+    names = sampled + (["noise"] if infer_noise else [])
     prior = priors_for(names, priors)
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
                                                              channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
-    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise)
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal)
     ndim = len(names)
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
+    n_sampled = ndim
     rng = np.random.default_rng(seed)
     backend, done = _backend(checkpoint, resume, n_walkers, ndim)
     moves = de_moves() if moves is None else moves
@@ -280,6 +295,12 @@ def fit_mcmc(
     natural = np.stack([np.asarray(prior[k].to_natural(chain[..., i])) for i, k in enumerate(names)], axis=-1)
     acceptance = float(np.mean(sampler.acceptance_fraction))
     summary = _summary(chain, natural, names, prior, tau, acceptance)
+    if marginal:
+        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, natural, infer_noise, rng)
+        summary.update(_linear_summary(extra_names, extra_draws, acceptance))
+        natural = np.concatenate([natural, extra_draws], axis=-1)
+        names = names + extra_names
+        prior.update({k: priors_for([k])[k] for k in extra_names})  # their bounds, for the intervals below
     estimates, notes = {}, []
     for k in spec.all_names:
         if k in fixed:
@@ -302,12 +323,13 @@ def fit_mcmc(
         warnings.warn(message, RuntimeWarning, stacklevel=2)
     if not 0.15 <= acceptance <= 0.7:
         notes.append(f"acceptance fraction {acceptance:.2f} is outside 0.15-0.7: the sampler is mixing poorly")
-    flat = natural.reshape(-1, ndim)
-    corr = np.corrcoef(flat.T) if ndim > 1 else np.ones((1, 1))
+    flat = natural.reshape(-1, natural.shape[-1])
+    corr = np.corrcoef(flat.T) if flat.shape[1] > 1 else np.ones((1, 1))
     diagnostics = {"n_steps": n_steps, "n_walkers": n_walkers, "burn": burn, "thin": thin, "tau_max": tau_max,
                    "tau_factor": tau_factor, "acceptance": acceptance, "converged": converged,
-                   "ess_min": float(min(s["ess"] for s in summary.values())), "seed": seed,
-                   "noise_inferred": infer_noise,
+                   "ess_min": float(min(s["ess"] for s in summary.values() if math.isfinite(s["ess"]))), "seed": seed,
+                   "noise_inferred": infer_noise, "n_sampled": n_sampled,
+                   "linear_integrated": marginal,
                    "moves": _describe_moves(moves)}
     result = FitResult(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
@@ -316,9 +338,69 @@ def fit_mcmc(
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
         warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
         extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,
-               "lsq": lsq.to_json(), "priors": {k: prior[k].describe() for k in names},
+               "lsq": lsq.to_json(), "priors": {k: summary[k]["prior"] for k in names},
                "_samples": flat, "_sample_names": tuple(names), "_chain": chain},
     )
     if throw and not result.converged:
         raise FitError(message)
     return result
+
+
+def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng) -> tuple[list[str], np.ndarray]:
+    """kd, ks for each posterior draw of the nonlinear parameters: from their conditional Gaussian
+    N(beta_hat, G^-1) per channel (G the weighted normal matrix), kept inside their bounds by rejection
+    (a draw still outside after 32 tries takes the bounded optimum)."""
+    linear = [n for n, _, _ in spec.linear]
+    lower = np.array([lo for _, lo, _ in spec.linear])
+    upper = np.array([hi for _, _, hi in spec.linear])
+    flat = natural.reshape(-1, natural.shape[-1])
+    keys = [k for k in names if k != "noise"]
+    cols = jnp.asarray(flat[:, [names.index(k) for k in keys]])
+    scale = flat[:, names.index("noise")] if infer_noise else np.ones(len(flat))
+    betas, grams = _conditional_linear(spec, tuple(keys), data, data.geometry, fixed, cols)
+    betas, grams = np.asarray(betas), np.asarray(grams)  # (draws, C, k), (draws, C, k, k)
+    cov = np.linalg.inv(grams + 1e-13 * np.trace(grams, axis1=-2, axis2=-1)[..., None, None] * np.eye(len(linear)))
+    cov *= (scale**2)[:, None, None, None]
+    chol = np.linalg.cholesky(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    out = betas.copy()
+    pending = np.ones(betas.shape[:2], bool)
+    for _ in range(32):
+        trial = betas + np.einsum("dcij,dcj->dci", chol, rng.standard_normal(betas.shape))
+        ok = pending & np.all((trial >= lower) & (trial <= upper), axis=-1)
+        out[ok] = trial[ok]
+        pending &= ~ok
+        if not pending.any():
+            break
+    labels = spec.channels.labels
+    extra_names = [f"{n}[{c}]" for n in linear for c in labels]
+    draws = np.stack([out[:, j, i] for i in range(len(linear)) for j in range(len(labels))], axis=-1)
+    return extra_names, draws.reshape(natural.shape[:-1] + (len(extra_names),))
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _conditional_linear(spec, keys, data, geom, fixed, cols):
+    def one(row):
+        params = {**fixed, **{k: row[i] for i, k in enumerate(keys)}}
+        solved = project_natural(spec, data, geom, fixed, params)[0]
+        basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+        names = [n for n, _, _ in spec.linear]
+        wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
+        gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel,
+                                   num_segments=len(spec.channels.labels))
+        beta = jnp.stack([jnp.stack([solved[f"{n}[{c}]"] for n in names]) for c in spec.channels.labels])
+        return beta, gram
+
+    return jax.vmap(one)(cols)
+
+
+def _linear_summary(names, draws, acceptance) -> dict:
+    out = {}
+    flat = draws.reshape(-1, draws.shape[-1])
+    for i, k in enumerate(names):
+        x = flat[:, i]
+        q = np.quantile(x, [0.025, 0.16, 0.5, 0.84, 0.975])
+        out[k] = {"mean": float(x.mean()), "median": float(q[2]), "std": float(x.std(ddof=1)), "q2.5": float(q[0]),
+                  "q16": float(q[1]), "q84": float(q[3]), "q97.5": float(q[4]), "ess": math.nan, "tau": math.nan,
+                  "acceptance": float(acceptance), "prior": "flat within its bounds (integrated analytically)",
+                  "one_sided": None}
+    return out

@@ -172,6 +172,12 @@ class Measurements:
         """Samples with both theta_i and theta_o <= max_theta (a scene's angular domain)."""
         return self.select((self.theta_i <= max_theta) & (self.theta_o <= max_theta))
 
+    def scanned_incidences(self, min_samples: int = 5) -> np.ndarray:
+        """Incidence angles with an in-plane scan of at least ``min_samples`` samples (a random hemisphere's few
+        samples that happen to fall within ANGLE_TOLERANCE of the plane are not a scan)."""
+        plane = self.in_plane()
+        return np.array([plane.theta_i[g].mean() for g in plane.incidence_groups() if g.size >= min_samples])
+
     @property
     def incidence_angles(self) -> np.ndarray:
         """The distinct incidence angles, those within ANGLE_TOLERANCE of each other counted as one (their mean)."""

@@ -135,7 +135,13 @@ def noise_sigma(m: Measurements, r) -> np.ndarray:
     from ._channels import Channels
 
     index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
-    sigma = r.noise.sigma(r.predict(m), floor_scale(m, r.quantity), index)
+    f, s = r.predict(m), floor_scale(m, r.quantity)
+    if r.noise.applied:
+        sigma = r.noise.sigma(f, s, index)
+    else:  # the fit was weighted by the floor alone: its level per channel from the fit's own residuals
+        z = (m.values_of(r.quantity) - f) / s
+        level = np.sqrt(np.bincount(index, z * z) / np.maximum(np.bincount(index), 1))
+        sigma = level[index] * s
     if m.quantity == r.quantity:
         return sigma
     return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i

@@ -13,6 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ._geometry import Geometry  # noqa: E402
+from ._measurements import ANGLE_TOLERANCE  # noqa: E402
 from ._models import Model, model  # noqa: E402
 
 STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8}
@@ -106,7 +107,7 @@ def fit_polar(m, results, path, max_panels: int = 4) -> list[Path] | None:
     model (each channel for a joint fit), one panel per incidence angle (at most ``max_panels``, spread
     over the measured ones). None when the data have no in-plane samples."""
     plane = m.in_plane()
-    angles = plane.incidence_angles if len(plane) else np.array([])
+    angles = m.scanned_incidences()
     if len(angles) == 0:
         return None
     angles = angles[np.unique(np.linspace(0, len(angles) - 1, min(max_panels, len(angles))).round().astype(int))]
@@ -165,7 +166,7 @@ def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 2
     a 95 % posterior predictive band of the mean is drawn around it.
     """
     plane = m.in_plane()
-    angles = plane.incidence_angles if len(plane) else np.array([])
+    angles = m.scanned_incidences()
     if len(angles) == 0:
         return predicted_vs_measured(m, results, path)
     q = results[0].quantity
@@ -254,7 +255,7 @@ def corner_plot(samples: np.ndarray, names, path, truths=None) -> list[Path]:
 def residuals_by_incidence(m, results, path) -> list[Path]:
     """Relative residuals against the signed viewing angle, one panel per incidence angle, every model."""
     plane = m.in_plane()
-    angles = plane.incidence_angles
+    angles = m.scanned_incidences()
     q = results[0].quantity
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(1, max(len(angles), 1), figsize=(3.6 * max(len(angles), 1), 3.0), squeeze=False,
@@ -343,7 +344,7 @@ def hemisphere_map(m, path, bins: int = 4) -> list[Path]:
     colour = log10 of the value."""
     angles = m.incidence_angles
     if len(angles) <= 8:
-        groups = [(f"θi = {t:g}°", m.theta_i == t) for t in angles]
+        groups = [(f"θi = {t:.4g}°", np.abs(m.theta_i - t) <= ANGLE_TOLERANCE) for t in angles]
     else:
         edges = np.quantile(m.theta_i, np.linspace(0, 1, bins + 1))
         groups = [(f"θi {lo:.0f}–{hi:.0f}°", (m.theta_i >= lo) & ((m.theta_i < hi) | (i == bins - 1)))
