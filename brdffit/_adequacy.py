@@ -1,4 +1,4 @@
-"""Whether a fitted model describes the data: a verdict on the fit, not on the optimizer (DESIGN section 5).
+"""Whether a fitted model describes the data: a verdict on the fit, not on the optimizer (docs/conventions.md section 5).
 
 Judged from the residuals against the noise — sigma from the file, the noise model the fit estimated, or,
 for the other residual kinds, the noise model estimated from the fit's residuals here — so it means the

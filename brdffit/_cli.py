@@ -1,4 +1,4 @@
-"""The ``brdffit`` command line (DESIGN.md section 5)."""
+"""The ``brdffit`` command line (docs/conventions.md section 5)."""
 
 from __future__ import annotations
 

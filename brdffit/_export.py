@@ -97,7 +97,7 @@ def to_mitsuba_xml(result: FitResult) -> str:
 def to_plain_json(result: FitResult) -> dict:
     """Renderer-neutral: the parameters, the model's component form, and the GGX mapping when there is one."""
     out = {"model": result.extra.get("components", result.model), "params": result.params,
-           "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (DESIGN.md)"}
+           "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (docs/conventions.md)"}
     if result.channels:
         out["channels"] = {c: result.channel_params(c) for c in result.channels}
     if "c3" in result.params:

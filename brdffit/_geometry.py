@@ -1,4 +1,4 @@
-"""Directions and the four cosines of the local frame (DESIGN.md section 1).
+"""Directions and the four cosines of the local frame (docs/conventions.md section 1).
 
 The normal is N = +z; a direction (theta, phi) is (sin t cos p, sin t sin p, cos t).
 L points to the light, E to the eye, H = normalize(L + E).

@@ -1,4 +1,4 @@
-"""The measurement CSV of DESIGN.md section 4: strict reading, lossless writing."""
+"""The measurement CSV of docs/conventions.md section 4: strict reading, lossless writing."""
 
 from __future__ import annotations
 

@@ -592,7 +592,7 @@ RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
-POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
+POORLY_DETERMINED = 0.5  # stderr above this fraction of the distance from the lower bound: the 95 % interval reaches it
 
 
 def _scale_of(value: float, tr: Transform) -> float:

@@ -1,4 +1,4 @@
-"""Material cards synthesized from the source page (DESIGN.md section 6).
+"""Material cards synthesized from the source page (docs/conventions.md section 6).
 
 Refractive indices from the seed's Fresnel table (glass ~1.5, aluminium ~200,
 magnesium oxide ceramic 1.8); c3 = 0.35 from Blinn's comparison figures; c2

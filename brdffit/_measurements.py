@@ -1,4 +1,4 @@
-"""Goniometric measurements: geometry, values, uncertainties, channels and metadata (DESIGN.md section 4)."""
+"""Goniometric measurements: geometry, values, uncertainties, channels and metadata (docs/conventions.md section 4)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Reflectance models assembled from components (DESIGN.md section 3).
+"""Reflectance models assembled from components (docs/conventions.md section 3).
 
     intensity I(L, E) = kd/pi (N.L) + ks S(L, E)   (per unit irradiance at normal incidence)
     brdf      f(L, E) = I / (N.L)                   [1/sr]

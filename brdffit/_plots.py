@@ -151,12 +151,18 @@ def channel_colours(labels: Sequence[str]) -> dict[str, object]:
     return out
 
 
+MAX_CHANNELS_DRAWN = 5  # a spectral file's curves at this many wavelengths, spread over its range (legends stay legible)
+
+
 def _channel_sets(m, r):
-    """(label, that channel's samples, its parameters, line colour) for each channel; one entry for a plain fit."""
+    """(label, that channel's samples, its parameters, line colour) for each channel drawn (at most
+    MAX_CHANNELS_DRAWN, spread over the channels); one entry for a plain fit."""
     if not r.channels:
         return [(None, m, r.params, None)]
     colours = channel_colours(r.channels)
-    return [(c, m.select(m.channel == c), r.channel_params(c), colours[c]) for c in r.channels]
+    pick = np.unique(np.linspace(0, len(r.channels) - 1, min(MAX_CHANNELS_DRAWN, len(r.channels))).round().astype(int))
+    drawn = [r.channels[i] for i in pick]
+    return [(c, m.select(m.channel == c), r.channel_params(c), colours[c]) for c in drawn]
 
 
 def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 200) -> list[Path]:

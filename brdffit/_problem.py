@@ -30,7 +30,7 @@ class Data(eqx.Module):
     phi_o: Array
     y: Array
     divisor: Array  # residual divisor of the chosen kind (sigma, |y| + eps, ...)
-    linear_divisor: Array  # divisor for the variable-projection stage (|y| + eps for the log residuals)
+    linear_divisor: Array  # divisor for the variable-projection stage (relative for 'log', |y| + 1/cos for 'e2')
     weight: Array  # 0 on padding; cos(theta_i) when cosine weighting is on, else 1
     eps: Array  # the log residuals' offset, per sample
     channel: Array  # channel index per sample (0 for a plain fit; brdffit._channels)
@@ -61,8 +61,9 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
         solid = solid_angle_weights(m.theta_i, m.theta_o, m.phi_o, m.phi_i, m.incidence_groups()) \
             if kind == "ngan" else None
         divisor, eps = scales(kind, y, sigma, radiance, solid)
+        linear_divisor = scales("relative", y, None)[0] if kind == "log" else divisor
         weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))
-        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, divisor, weight, eps]
+        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight, eps]
         pad = n - len(m)
         # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
         fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0]

@@ -1,4 +1,4 @@
-"""Fit results: immutable, with the JSON form of DESIGN.md section 5."""
+"""Fit results: immutable, with the JSON form of docs/conventions.md section 5."""
 
 from __future__ import annotations
 

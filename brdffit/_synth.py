@@ -1,4 +1,4 @@
-"""Synthetic measurements from the material cards (DESIGN.md section 6).
+"""Synthetic measurements from the material cards (docs/conventions.md section 6).
 
 Noise model: each value f gets Gaussian noise of standard deviation
 sigma = sqrt((noise f)^2 + floor^2) (a relative part plus an absolute floor,

@@ -1,4 +1,4 @@
-"""Models of DESIGN.md section 3: names, parameters, reciprocity, stability, transformations."""
+"""Models of docs/conventions.md section 3: names, parameters, reciprocity, stability, transformations."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""The terms of DESIGN.md section 2: seed values, identities, mpmath accuracy at the extremes."""
+"""The terms of docs/conventions.md section 2: seed values, identities, mpmath accuracy at the extremes."""
 
 import itertools
 import math

@@ -1,0 +1,105 @@
+"""The default noise model, the literature's residuals, the adequacy verdict, the pgII reader's errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit import MeasurementError
+from brdffit._noise import estimate_one, floor_scale
+from brdffit._residuals import scales, solid_angle_weights
+
+
+@pytest.mark.parametrize("a, b", [(1e-3, 0.05), (1e-2, 0.0), (1e-6, 0.1)])
+def test_noise_model_recovers_a_known_floor_and_proportional_part(a, b):
+    rng = np.random.default_rng(1)
+    n = 20000
+    f = 10 ** rng.uniform(-7, 1, n)  # eight decades, as a highlight over a dim diffuse part and the floor
+    s = 1 / np.cos(np.radians(rng.uniform(0, 80, n)))
+    r = rng.standard_normal(n) * np.sqrt((a * s) ** 2 + (b * f) ** 2)
+    ea, eb = estimate_one(r, f, s)
+    assert ea == pytest.approx(a, rel=0.05)
+    assert eb == pytest.approx(b, abs=0.05 * b + 1e-3)
+
+
+def test_noise_floor_scale_is_one_over_cos_theta_o_in_brdf_units():
+    m = brdffit.Measurements([30, 30], [0, 0], [0, 89.9], [180, 180], [0.1, 0.1])
+    np.testing.assert_allclose(floor_scale(m, "brdf"), [1.0, 1 / math.cos(math.radians(89.9))], rtol=1e-12)
+    np.testing.assert_allclose(floor_scale(m, "intensity"), floor_scale(m, "brdf") * math.cos(math.radians(30)))
+
+
+def test_literature_residuals_match_their_definitions():
+    y = np.array([0.0, -0.01, 1.0, 20.0])
+    c = np.cos(np.radians([0.0, 30.0, 60.0, 80.0]))
+    d, eps = scales("e1", y, None, c)
+    np.testing.assert_allclose((y - 0.5) / d, (y - 0.5) * c)  # E1 = (y - f) cos(theta_i)
+    d, eps = scales("e2", y, None, c)
+    np.testing.assert_allclose(np.log(0.5 + eps) - np.log(y + eps), np.log1p(0.5 * c) - np.log1p(y * c))
+    d, eps = scales("log", y, None, c)
+    assert np.all(y + eps > 0)  # zeros and negatives stay inside the logarithm's domain
+
+
+def test_solid_angle_weights_for_a_scan_and_a_hemisphere():
+    signed = np.r_[np.linspace(-80, 0, 9), np.linspace(1, 80, 80)]  # coarse then fine: the coarse ones weigh more
+    w = solid_angle_weights(np.full(signed.size, 30.0), np.abs(signed), np.where(signed >= 0, 180.0, 0.0),
+                            np.zeros(signed.size), [np.arange(signed.size)])
+    assert w[:8].mean() == pytest.approx(10 * w[-40:].mean(), rel=0.05) and w.mean() == pytest.approx(1.0)
+    rng = np.random.default_rng(0)
+    n = 4000  # uniform over the hemisphere's solid angle, but twice as dense for phi in [0, 90): half the weight there
+    mu = rng.uniform(0, 1, n)
+    phi = np.where(rng.uniform(size=n) < 0.4, rng.uniform(0, 90, n), rng.uniform(0, 360, n))
+    w = solid_angle_weights(np.full(n, 30.0), np.degrees(np.arccos(mu)), phi, np.zeros(n), [np.arange(n)])
+    dense = phi < 90
+    ratio = w[~dense].mean() / w[dense].mean()
+    density_ratio = (0.4 / 90 + 0.6 / 360) / (0.6 / 360)
+    assert ratio == pytest.approx(density_ratio, rel=0.25)
+
+
+def _two_lobe(seed=0):
+    """A sharp clear coat (c3 0.05) over a broad base lobe (c3 0.4), 2 % noise and a floor."""
+    base = brdffit.synthesize("mgo", pattern="hemisphere", samples=3000, noise=0.0, floor=0.0, seed=seed,
+                              params={"kd": 0.3, "ks": 0.5, "c3": 0.4, "n": 1.5}).replace(sigma=None)
+    coat_model = brdffit.model("trowbridge-reitz+v-groove+fresnel")
+    coat = np.asarray(coat_model.brdf({"ks": 0.8, "c3": 0.05, "n": 1.5}, base.geometry()))
+    rng = np.random.default_rng(seed)
+    y = base.brdf + coat
+    y = y + rng.standard_normal(y.size) * np.sqrt((0.02 * y) ** 2 + 1e-4**2)
+    return base.replace(value=y)
+
+
+def test_a_two_lobe_material_fitted_with_one_lobe_is_not_described():
+    r = brdffit.fit(_two_lobe(), "blinn")
+    assert r.converged and r.adequate is False
+    assert r.warnings[0].startswith("the model does not describe the data") and "second lobe" in r.warnings[0]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_right_model_is_judged_adequate_and_recovers_its_parameters(seed):
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=2000, noise=0.03, floor=1e-3, seed=seed)
+    r = brdffit.fit(m.replace(sigma=None), "blinn")  # without sigma: the noise model is estimated
+    assert r.converged and r.adequate is True and r.noise.applied
+    assert r.params["c3"] == pytest.approx(0.35, rel=0.03)
+    assert r.noise.proportional[0] == pytest.approx(0.03, rel=0.2)
+
+
+@pytest.mark.parametrize("text, needle", [
+    ("#pgII [uA]\n#intheta\t30\n30 180 0.1\n30 x 0.2\n", "line 4, column 2 (phi): 'x' is not a number"),
+    ("#pgII [uA]\n#intheta\t30\n30 180\n", "line 3: 2 cells"),
+    ("#pgII [uA]\n30 180 0.1\n", "names no incidence"),
+    ("#pgII [uA]\n#intheta\tabc\n30 180 0.1\n", "line 2: the incidence 'abc' is not a number"),
+    ("#pgII [uA]\n#intheta\t30\n95 180 0.1\n", "line 3, column 1 (theta): 95 is outside"),
+])
+def test_malformed_pgii_is_rejected_with_its_line(tmp_path, text, needle):
+    p = tmp_path / "x.txt"
+    p.write_text(text)
+    with pytest.raises(MeasurementError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        brdffit.load(p)
+    assert p.read_text() == text  # never modified
+
+
+def test_negative_and_zero_values_are_data(tmp_path):
+    p = tmp_path / "m.csv"
+    p.write_text("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,-0.001\n30,0,40,180,0\n30,0,50,180,0.2\n")
+    m = brdffit.load(p)
+    np.testing.assert_array_equal(m.brdf, [-0.001, 0.0, 0.2])

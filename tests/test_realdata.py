@@ -1,0 +1,99 @@
+"""Real measurements (../shared/realdata/, not made by brdffit): readers, defaults and verdicts that hold on them.
+
+Skipped, saying so, when the folder is absent (a clone without the shared data)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import brdffit
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+GARNET, KRYLON, PGII = REAL / "cornell_garnet_red.astm", REAL / "cornell_krylon_blue.astm", REAL / "rgl_golden_paper_pgII.txt"
+
+pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason=f"real measurements not found at {REAL}: real-data tests skipped")
+
+
+@pytest.fixture(scope="module")
+def garnet():
+    return brdffit.load(GARNET)
+
+
+def _band(r, m, lo, hi, name="kd"):
+    return np.mean([r.params[f"{name}[{c}]"] for c in m.channels if lo <= float(c) <= hi])
+
+
+def _unexplained_brdf(m, r):
+    y = m.brdf
+    return float(np.sqrt(np.mean((y - r.predict(m)) ** 2)) / np.sqrt(np.mean(y**2)))
+
+
+def test_astm_in_plane_rows_are_found_within_the_angle_tolerance(garnet):
+    # the file stores radians to 6 decimals: the mirror azimuth reads 180.00002 degrees
+    plane = garnet.in_plane()
+    rel = np.mod(garnet.phi_o - garnet.phi_i, 180.0)
+    expected = (np.minimum(rel, 180.0 - rel) <= 0.01) | (garnet.theta_o <= 0.01) | (garnet.theta_i <= 0.01)
+    assert len(plane) == int(expected.sum()) == 3875 and len(plane) > 1643
+    assert len(garnet.incidence_angles) == 8 and np.allclose(garnet.incidence_angles, np.arange(10, 81, 10), atol=1e-4)
+    at30 = garnet.at_incidence(30.0)
+    assert len(at30) == int(np.sum(np.abs(garnet.theta_i - 30.0) < 0.01)) > 0
+    # the mirror side is where the highlight is
+    part = plane.at_incidence(30.0).of_channel("600")
+    assert part.signed_theta_o[np.argmax(part.brdf)] == pytest.approx(30.0, abs=5.0)  # off-specular: a rough paint
+
+
+def test_pgii_export_loads_with_negative_values_and_its_metadata():
+    m = brdffit.load(PGII)
+    assert len(m) == 127039 and np.allclose(m.theta_i, 26.8421)
+    assert int(np.sum(m.value < 0)) == 368  # dark-subtracted noise is data, not an error
+    assert m.metadata["sample"] == "Golden_glossy_paper" and m.metadata["instrument"].startswith("pab pgII")
+
+
+@pytest.mark.parametrize("path, channel_ratio", [(GARNET, "red"), (KRYLON, "blue")])
+def test_default_fit_is_plausible_and_explains_the_signal(path, channel_ratio):
+    m = brdffit.load(path)
+    r = brdffit.fit(m, "blinn")
+    assert r.converged and r.residual == "floor-proportional" and r.noise is not None
+    absolute = brdffit.fit(m, "blinn", residual="absolute")
+    # within 2x of the absolute-residual optimum's unexplained fraction (in BRDF, the issue's measure)
+    assert _unexplained_brdf(m, r) <= 2 * _unexplained_brdf(m, absolute)
+    assert 1.3 <= r.params["n"] <= 1.9
+    red, blue = _band(r, m, 600, 670), _band(r, m, 400, 500)
+    if channel_ratio == "red":
+        assert red > 3 * blue and abs(r.params["c3"] / 0.17 - 1) < 0.25
+    else:
+        assert blue > 2 * red
+    # one lobe over a clear-coated paint: the verdict says the model does not describe it, in words
+    assert r.adequate is False and r.warnings[0].startswith("the model does not describe the data")
+    assert r.to_json()["adequate"] is False and r.to_json()["noise"]["channels"]
+
+
+def test_pgii_fit_peaks_at_the_mirror_direction():
+    m = brdffit.load(PGII)
+    r = brdffit.fit(m, "blinn")
+    assert r.converged
+    f = r.predict(m)
+    peak = int(np.argmax(f))
+    assert m.theta_o[peak] == pytest.approx(26.84, abs=3.0)
+    assert abs(np.mod(m.phi_o[peak] - m.phi_i[peak], 360.0) - 180.0) < 10.0
+    data_peak = int(np.argmax(m.value * np.sin(np.radians(90 - m.theta_o))))  # in detector units
+    assert m.theta_o[data_peak] == pytest.approx(m.theta_o[peak], abs=3.0)
+
+
+@pytest.mark.parametrize("kind", ["log", "e1", "e2", "ngan", "relative"])
+def test_every_residual_kind_converges_or_says_why(garnet, kind):
+    part = garnet.select(np.isin(garnet.channel, ["450", "550", "650"]))
+    r = brdffit.fit(part, "blinn", residual=kind)
+    assert r.residual == kind
+    assert r.converged or r.message  # a failure is in words
+    assert all(np.isfinite(v) for v in r.params.values())
+
+
+def test_select_and_compare_run_on_a_spectral_file(garnet):
+    part = garnet.select(np.isin(garnet.channel, ["450", "650"]))
+    c = brdffit.compare(part, ["blinn", "phong"])
+    assert [x.model for x in c.results] == ["blinn", "phong"]
+    # candidates without a lobe (lambert) take kd per channel and no ks
+    r = brdffit.fit(part, "lambert")
+    assert set(r.params) == {"kd[450]", "kd[650]"}
