@@ -172,11 +172,17 @@ class Measurements:
         """Samples with both theta_i and theta_o <= max_theta (a scene's angular domain)."""
         return self.select((self.theta_i <= max_theta) & (self.theta_o <= max_theta))
 
-    def scanned_incidences(self, min_samples: int = 5) -> np.ndarray:
-        """Incidence angles with an in-plane scan of at least ``min_samples`` samples (a random hemisphere's few
-        samples that happen to fall within ANGLE_TOLERANCE of the plane are not a scan)."""
+    def scanned_incidences(self, min_samples: int = 5, min_fraction: float = 0.01) -> np.ndarray:
+        """Incidence angles with an in-plane scan: at least ``min_samples`` samples in the plane, and at least
+        ``min_fraction`` of that incidence's samples (the few samples of a scattered hemisphere that happen to
+        fall within ANGLE_TOLERANCE of the plane are not a scan)."""
         plane = self.in_plane()
-        return np.array([plane.theta_i[g].mean() for g in plane.incidence_groups() if g.size >= min_samples])
+        out = []
+        for g in plane.incidence_groups():
+            theta = plane.theta_i[g].mean()
+            if g.size >= max(min_samples, min_fraction * len(self.at_incidence(theta))):
+                out.append(theta)
+        return np.array(out)
 
     @property
     def incidence_angles(self) -> np.ndarray:

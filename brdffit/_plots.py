@@ -39,10 +39,10 @@ def _polar_axes(ax, theta_i: float, title: str):
 
 def polar_in_plane(ax, curves: Mapping[str, tuple[Model, Mapping[str, float]]], theta_i: float,
                    data: tuple[np.ndarray, np.ndarray] | None = None, title: str = "",
-                   colours: Mapping[str, object] | None = None):
+                   colours: Mapping[str, object] | None = None, legend: bool = True):
     """The seed's figure: intensity against viewing direction in the plane of incidence, normal up.
 
-    ``colours`` (label -> colour) overrides the model's colour per curve."""
+    ``colours`` (label -> colour) overrides the model's colour per curve; ``legend``: drawn beside the axes."""
     v = np.linspace(-85.0, 85.0, 681)  # the measured range of the in-plane pattern
     geom = in_plane_geometry(theta_i, v)
     rmax = 0.0
@@ -57,7 +57,8 @@ def polar_in_plane(ax, curves: Mapping[str, tuple[Model, Mapping[str, float]]], 
     ax.set_rticks(np.round(np.linspace(0, rmax, 4)[1:], 3))  # few radial labels: they sit along the horizon
     ax.plot([math.radians(theta_i)] * 2, [0, rmax * 1.05], ":", color="0.5", lw=0.8)
     _polar_axes(ax, theta_i, title or f"incidence {theta_i:g}°")
-    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.15))
+    if legend:
+        ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5))
 
 
 def save(fig, path: str | Path, formats: Sequence[str] = ("png", "svg")) -> list[Path]:
@@ -125,7 +126,7 @@ def fit_polar(m, results, path, max_panels: int = 4) -> list[Path] | None:
                     if colour is not None:
                         colours[name] = colour
             polar_in_plane(ax, curves, float(ti), data=(at.signed_theta_o, at.intensity), colours=colours,
-                           title=f"θi = {ti:g}° (intensity)")
+                           title=f"θi = {ti:.4g}° (intensity)", legend=ax is axes[0][-1])
         return save(fig, path)
 
 
@@ -224,17 +225,38 @@ def predicted_vs_measured(m, results, path) -> list[Path]:
 
 
 def residual_map(m, result, path) -> list[Path]:
-    """Relative residuals over (theta_i, theta_o): where in the domain the model misses."""
+    """Residuals over (theta_i, theta_o): where in the domain the model misses. In standard errors of the
+    noise when the fit knows it (sigma, or its noise model), else relative; averaged over channels."""
     y = m.values_of(result.quantity)
-    rel = (y - result.predict(m)) / np.where(y > 0, y, 1.0)
+    f = result.predict(m)
+    if result.noise is not None:
+        from ._noise import noise_sigma
+
+        z, label = (y - f) / m.replace(sigma=noise_sigma(m, result)).sigma_of(result.quantity), "(data - model) / σ"
+    elif m.sigma is not None and result.residual == "absolute":
+        z, label = (y - f) / m.sigma_of(result.quantity), "(data - model) / σ"
+    else:
+        z, label = (y - f) / np.where(y > 0, y, 1.0), "(data - model) / data"
+    key = np.stack([m.theta_i, m.phi_i, m.theta_o, m.phi_o], axis=1)
+    geometries, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    mean_z = np.bincount(inverse, z) / np.bincount(inverse)
+    lim = float(np.percentile(np.abs(mean_z), 98)) or 1.0
+    colour = dict(c=mean_z, cmap="RdBu_r", vmin=-lim, vmax=lim)
+    label += " (channel mean)" if m.channel is not None else ""
     with plt.rc_context(STYLE):
-        fig, ax = plt.subplots(figsize=(4.4, 3.6))
-        lim = float(np.percentile(np.abs(rel), 98)) or 1.0
-        sc = ax.scatter(m.theta_i, m.theta_o, c=rel, cmap="RdBu_r", vmin=-lim, vmax=lim, s=6)
-        fig.colorbar(sc, ax=ax, label="(data - model) / data")
-        ax.set_xlabel("θi (°)")
-        ax.set_ylabel("θo (°)")
-        ax.set_title(f"{result.model}: relative residuals")
+        if len(m.incidence_angles) == 1:  # one incidence: over the viewing hemisphere, the mirror at 180 degrees
+            fig, ax = plt.subplots(figsize=(4.6, 3.8), subplot_kw={"projection": "polar"})
+            sc = ax.scatter(np.radians(geometries[:, 3] - geometries[:, 1]), geometries[:, 2], s=2, **colour)
+            ax.set_rmax(90)
+            ax.set_title(f"{result.model}: residuals, θi = {m.incidence_angles[0]:.4g}° (radius θo)")
+        else:
+            fig, ax = plt.subplots(figsize=(4.4, 3.6))
+            sc = ax.scatter(geometries[:, 0], geometries[:, 2], s=8, **colour)
+            ax.set_xlabel("θi (°)")
+            ax.set_ylabel("θo (°)")
+            ax.set_title(f"{result.model}: residuals")
+        fig.colorbar(sc, ax=ax, label=label)
         return save(fig, path)
 
 

@@ -1,6 +1,10 @@
 """Choose the cheapest model a scene requires: among the presets, their component subsets, and
 their Schlick variants, the cheapest (by measured evaluation cost, then parameter count) whose
-relative RMSE within the scene's angular domain is at most the best candidate's plus a tolerance."""
+error within the scene's angular domain is at most the best candidate's plus a tolerance.
+
+The error is the unexplained fraction rms(y - f) / rms(y) in the instrument's units (a constant noise
+floor there: BRDF x cos(theta_o)): unlike a relative RMSE it means the same with exact zeros, negative
+noise and eight decades of range, and it weighs the samples by the signal a renderer reproduces."""
 
 from __future__ import annotations
 
@@ -45,11 +49,12 @@ class Selection:
 
     def to_json(self) -> dict:
         return {"selected": self.selected, "tolerance": self.tolerance, "max_theta": self.max_theta,
-                "threshold_rmse_rel": self.threshold, "best": {"model": self.best.model, "rmse_rel": self.best.rmse_rel},
+                "threshold_unexplained": self.threshold,
+                "best": {"model": self.best.model, "unexplained": self.best.unexplained, "rmse_rel": self.best.rmse_rel},
                 "candidates": list(self.rows)}
 
     def summary(self) -> str:
-        lines = [f"selected: {self.selected} (relative RMSE within {self.threshold:.4g} = best {self.best.rmse_rel:.4g} "
+        lines = [f"selected: {self.selected} (unexplained within {self.threshold:.4g} = best {self.best.unexplained:.4g} "
                  f"[{self.best.model}] + tolerance {self.tolerance:g})"]
         for row in self.rows:
             if row["status"] != "not evaluated":
@@ -63,8 +68,8 @@ def _cost_key(form: str, costs: dict[str, float]) -> tuple:
 
 
 def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float | None = None, *,
-           residual: str = "relative", costs: dict[str, float] | None = None) -> Selection:
-    """The cheapest candidate whose relative RMSE is within ``tolerance`` of the best candidate's.
+           residual: str | None = None, costs: dict[str, float] | None = None) -> Selection:
+    """The cheapest candidate whose unexplained fraction is within ``tolerance`` of the best candidate's.
 
     The presets are fitted first (the best of them sets the bar); the other
     candidates are then tried from the cheapest up, stopping at the first
@@ -87,13 +92,13 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         return fits[form]
 
     presets = [make_model(p).components_form for p in PRESETS]
-    best = min((fitted(f) for f in presets), key=lambda r: r.rmse_rel if r.converged else math.inf)
-    threshold = best.rmse_rel + tolerance
+    best = min((fitted(f) for f in presets), key=lambda r: r.unexplained if r.converged else math.inf)
+    threshold = best.unexplained + tolerance
     order = sorted(forms, key=lambda f: _cost_key(f, costs))
     selected = None
     for form in order:
         r = fitted(form)
-        if r.converged and r.rmse_rel <= threshold:
+        if r.converged and r.unexplained <= threshold:
             selected = form
             break
     rows = []
@@ -101,14 +106,15 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     for form in order:
         r = fits.get(form)
         row = {"model": form, "cost_ns_per_sample": costs[form], "n_params": len(make_model(form).param_names),
-               "rmse_rel": None if r is None else r.rmse_rel, "converged": None if r is None else r.converged}
+               "unexplained": None if r is None else r.unexplained, "rmse_rel": None if r is None else r.rmse_rel,
+               "converged": None if r is None else r.converged}
         if form == selected:
-            row.update(status="selected", reason=f"relative RMSE {r.rmse_rel:.4g} <= {threshold:.4g}, the cheapest that is")
-        elif r is not None and (not r.converged or r.rmse_rel > threshold):
-            why = f"did not converge ({r.message})" if not r.converged else f"relative RMSE {r.rmse_rel:.4g} > {threshold:.4g}"
+            row.update(status="selected", reason=f"unexplained {r.unexplained:.4g} <= {threshold:.4g}, the cheapest that is")
+        elif r is not None and (not r.converged or r.unexplained > threshold):
+            why = f"did not converge ({r.message})" if not r.converged else f"unexplained {r.unexplained:.4g} > {threshold:.4g}"
             row.update(status="too inaccurate", reason=why)
         else:
-            extra = f"relative RMSE {r.rmse_rel:.4g}; " if r is not None else ""
+            extra = f"unexplained {r.unexplained:.4g}; " if r is not None else ""
             row.update(status="not needed" if r is not None else "not evaluated",
                        reason=f"{extra}{costs[form] / sel_cost:.2g}x the cost of {selected}, which is within tolerance")
         rows.append(row)
