@@ -35,7 +35,7 @@ from ._measurements import Measurements
 from ._models import Model, model as make_model
 from ._problem import Data, common_quantity, pack, padded_length
 from ._noise import MAX_PASSES, NoiseModel, estimate as estimate_noise, floor_scale, log_likelihood_terms
-from ._residuals import NOISE_MODEL, check_kind, default_kind, residual
+from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind, residual
 from ._results import FitError, FitResult, ParameterEstimate
 from ._transforms import Transform
 
@@ -660,6 +660,10 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         message = "the fit produced non-finite values; check the data (zeros with the log residual?) or fix n"
     elif code != 0:
         message = _describe_code(code)
+        y_all = m.values_of(spec.quantity)
+        if spec.kind in LOG_KINDS and np.any(y_all <= 0):
+            message += (f" ({int(np.sum(y_all <= 0))} values are zero or negative: a logarithmic residual magnifies "
+                        "the noise at the floor; the default residual (floor-proportional) or e2 handles them)")
     else:
         message = f"converged in {int(raw['steps'])} steps"
         if spec.nonlinear:
