@@ -592,7 +592,10 @@ RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
-POORLY_DETERMINED = 0.5  # stderr above this fraction of the distance from the lower bound: the 95 % interval reaches it
+POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
+# for the amplitudes (kd, ks): stderr above half the value, i.e. the 95 % interval reaches zero (a spectral fit's
+# dim channels have kd 0.01 +- 0.003: measured, not undetermined)
+POORLY_DETERMINED_AMPLITUDE = 0.5
 
 
 def _scale_of(value: float, tr: Transform) -> float:
@@ -643,7 +646,8 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
                 note += (" (brdffit's working maximum for n: beyond it F0 > 0.9996). The data only bound n from below, "
                          "as for a metal, whose F is nearly 1; grazing-angle samples would constrain it")
             notes.append(note)
-        elif se is None or se > POORLY_DETERMINED * _scale_of(value, tr):
+        elif se is None or se > (POORLY_DETERMINED_AMPLITUDE if base_name(name) in ("kd", "ks") else
+                                  POORLY_DETERMINED) * _scale_of(value, tr):
             what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
             note = f"{name} is {what} by these data"
             if base_name(name) == "n" and value > 10:
