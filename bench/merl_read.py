@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 import brdffit
-from brdffit._io_merl import DIMS
+from brdffit._data._io._merl import DIMS
 
 
 def main() -> None:

@@ -16,8 +16,8 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_synth(args) -> int:
-    from ._io import save
-    from ._synth import synthesize
+    from ._data._io import save
+    from ._data._synth import synthesize
 
     m = synthesize(args.material, model=args.model, pattern=args.pattern, samples=args.samples, noise=args.noise,
                    floor=args.floor, seed=args.seed, quantity=args.quantity, channels=args.channels)
@@ -55,15 +55,16 @@ def _parse_fix(items: list[str]) -> dict[str, float]:
 def _write_json(path: str, payload) -> None:
     import json
 
-    from ._io import write_atomic
+    from ._data._io import write_atomic
 
     write_atomic(path, json.dumps(payload, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
     print(f"wrote {path}")
 
 
 def _cmd_fit(args) -> int:
-    from ._io import load
-    from ._lsq import fit, fit_many
+    from ._data._io import load
+    from ._fit._api import fit
+    from ._fit._lsq import fit_many
 
     _enable_compilation_cache()
     fixed = _parse_fix(args.fix)
@@ -75,7 +76,7 @@ def _cmd_fit(args) -> int:
     per_channel = tuple(x.strip() for x in args.per_channel.split(",") if x.strip())
     options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight, per_channel=per_channel)
     if args.method == "mcmc":
-        from ._mcmc import fit_mcmc
+        from ._fit._mcmc import fit_mcmc
 
         results = [fit_mcmc(m, args.model, seed=args.seed, resume=args.resume,
                             checkpoint=(f"{args.report}/chain_{i}.h5" if args.report else None),
@@ -93,17 +94,17 @@ def _cmd_fit(args) -> int:
     if args.json:
         _write_json(args.json, payload)
     if args.export:
-        from ._export import to_mitsuba_xml, to_plain_json
+        from ._report._export import to_mitsuba_xml, to_plain_json
 
         if args.export.endswith(".xml"):
-            from ._io import write_atomic
+            from ._data._io import write_atomic
 
             write_atomic(args.export, to_mitsuba_xml(results[0]))
             print(f"wrote {args.export}")
         else:
             _write_json(args.export, to_plain_json(results[0]))
     if args.report:
-        from ._report import write_fit_report
+        from ._report._pages import write_fit_report
 
         for m, r in zip(ms, results):
             print(f"report: {write_fit_report(m, r, args.report if len(ms) == 1 else f'{args.report}/{Path(m.source).stem}')}")
@@ -111,8 +112,8 @@ def _cmd_fit(args) -> int:
 
 
 def _cmd_compare(args) -> int:
-    from ._compare import compare
-    from ._io import load
+    from ._analysis._compare import compare
+    from ._data._io import load
 
     _enable_compilation_cache()
     m = load(args.file)
@@ -121,15 +122,15 @@ def _cmd_compare(args) -> int:
     if args.json:
         _write_json(args.json, comparison.to_json())
     if args.report:
-        from ._report import write_comparison_report
+        from ._report._pages import write_comparison_report
 
         print(f"report: {write_comparison_report(m, comparison, args.report)}")
     return 0
 
 
 def _cmd_select(args) -> int:
-    from ._io import load
-    from ._select import select
+    from ._analysis._select import select
+    from ._data._io import load
 
     _enable_compilation_cache()
     selection = select(load(args.file), tolerance=args.tolerance, max_theta=args.max_theta)
@@ -139,8 +140,24 @@ def _cmd_select(args) -> int:
     return 0
 
 
+def _load_bench():
+    """The benchmark runner lives in the source tree's bench/ (it needs the peers: scipy, lmfit), not in the
+    installed package; found beside the package in a checkout or an editable install."""
+    import importlib
+    from pathlib import Path
+
+    folder = Path(__file__).resolve().parents[1] / "bench"
+    if not (folder / "brdffit_bench.py").is_file():
+        raise ValueError("brdffit bench runs from a source checkout (it needs bench/brdffit_bench.py and the 'peers' extra): "
+                         "clone the repository, pip install -e '.[peers]', then brdffit bench")
+    if str(folder) not in sys.path:
+        sys.path.insert(0, str(folder))
+    return importlib.import_module("brdffit_bench")
+
+
 def _cmd_bench(args) -> int:
-    from ._bench import SECTIONS, pareto_plot, run, to_markdown
+    bench = _load_bench()
+    SECTIONS, pareto_plot, run, to_markdown = bench.SECTIONS, bench.pareto_plot, bench.run, bench.to_markdown
 
     only = tuple(x.strip() for x in args.only.split(",")) if args.only else SECTIONS
     results = run(quick=args.quick, only=only)  # an unknown section is a ValueError: exit 2

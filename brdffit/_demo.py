@@ -7,16 +7,16 @@ from __future__ import annotations
 import html
 from pathlib import Path
 
-from ._io import load, write_atomic
+from ._data._io import load, write_atomic
 
 
 def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=print) -> Path:
-    from ._compare import compare
-    from ._lsq import fit
-    from ._mcmc import fit_mcmc
-    from ._plots import render_spheres, seed_comparison
-    from ._report import write_comparison_report, write_fit_report
-    from ._select import select
+    from ._analysis._compare import compare
+    from ._analysis._select import select
+    from ._fit._api import fit
+    from ._fit._mcmc import fit_mcmc
+    from ._report._pages import write_comparison_report, write_fit_report
+    from ._report._plots import render_spheres, seed_comparison
 
     data_dir, out = Path(data_dir), Path(out)
     if not data_dir.is_dir():

@@ -42,7 +42,7 @@ NOTEBOOKS = {
         ("code", "post_mgo = brdffit.fit_mcmc(mgo, 'blinn', lsq=lsq_mgo, max_steps=steps, seed=2)\nprint(post_mgo.summary())"),
         ("md", "## The uncertainty report\n\nOne folder per fit: Markdown, a self-contained HTML page, the JSON, a corner "
                "plot, traces, and the fit with its posterior predictive band."),
-        ("code", "from brdffit._report import write_fit_report\nfrom IPython.display import Image, display\n"
+        ("code", "from brdffit._report._pages import write_fit_report\nfrom IPython.display import Image, display\n"
                  "page = write_fit_report(al, post_al, OUT / 'aluminium_mcmc')\nprint(page)\n"
                  "display(Image(filename=str(OUT / 'aluminium_mcmc' / 'figures' / 'corner.png'), width=520))"),
         ("code", "import json\nprint(json.dumps({k: post_al.to_json()['params'][k] for k in ('c3', 'n')}, indent=1))"),
@@ -69,7 +69,7 @@ NOTEBOOKS = {
                "in quick mode the notebook runs the quick benchmark itself). Timings are after compilation, medians "
                "of repeats, on the machine named in the first line."),
         ("code", SETUP),
-        ("code", "import json\nfrom brdffit import _bench\nstored = ROOT / 'bench' / 'results.json'\n"
+        ("code", "import json, sys\nsys.path.insert(0, str(ROOT / 'bench'))\nimport brdffit_bench as _bench\nstored = ROOT / 'bench' / 'results.json'\n"
                  "results = json.loads(stored.read_text()) if stored.exists() and not QUICK else _bench.run(quick=True)\n"
                  "print(results['machine'])"),
         ("code", "from IPython.display import Markdown, display\ndisplay(Markdown(_bench.to_markdown(results)))"),

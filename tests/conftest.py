@@ -1,6 +1,11 @@
 import os
 import shutil
+import sys
 import tempfile
+from pathlib import Path
+
+# the benchmark runner and its NumPy reference live in bench/, outside the package
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "bench"))
 
 # One persistent compilation cache for the whole run, shared by the xdist workers and the notebook kernels
 # they start (they inherit the environment): each solver program is compiled once per run, not once per

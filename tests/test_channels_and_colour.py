@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._albedo import directional_albedo
-from brdffit._colour import colour_kind, encode_srgb, fit_colours, hex_colour, to_linear_srgb, to_xyz
-from brdffit._priors import priors_for
-from brdffit._synth import CHANNEL_TINTS
+from brdffit._analysis._albedo import directional_albedo
+from brdffit._analysis._colour import colour_kind, encode_srgb, fit_colours, hex_colour, to_linear_srgb, to_xyz
+from brdffit._fit._priors import priors_for
+from brdffit._data._synth import CHANNEL_TINTS
 
 RGB = "data_synthetic/mgo_blinn_hemisphere_rgb.csv"
 SPECTRAL = "data_synthetic/mgo_blinn_hemisphere_spectral.csv"
@@ -86,7 +86,7 @@ def test_spectral_fit_recovers_kd_and_the_dispersion_of_n(spectral):
 def test_per_channel_kd_with_a_shared_ks_is_solved_exactly():
     from scipy.optimize import lsq_linear
 
-    from brdffit._lsq import _per_channel_with_shared_lsq
+    from brdffit._fit._linear import _per_channel_with_shared_lsq
 
     rng = np.random.default_rng(0)
     for _ in range(60):  # random problems, truths inside and outside the bounds: the bounded optimum, as BVLS
@@ -240,7 +240,7 @@ def test_mitsuba_loads_the_rgb_export_and_keeps_the_channel_ratios(rgb, form):
 
 def test_the_fit_report_of_a_colour_fit_has_swatches_and_colour_spheres(rgb, tmp_path):
     m, r = rgb
-    from brdffit._report import write_fit_report
+    from brdffit._report._pages import write_fit_report
 
     page = write_fit_report(m, r, tmp_path / "rgb")
     md = (tmp_path / "rgb" / "report.md").read_text()

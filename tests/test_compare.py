@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._select import candidates
+from brdffit._analysis._select import candidates
 
 DATA = "data_synthetic"
-# ns per sample as measured once on the development machine (brdffit._compare.evaluation_cost_ns);
+# ns per sample as measured once on the development machine (brdffit._analysis._compare.evaluation_cost_ns);
 # fixed here so that selection tests do not depend on timing noise.
 COSTS = {
     "lambert": 0.5, "blinn-phong-lobe": 4.3, "lambert+blinn-phong-lobe": 4.6, "phong-lobe": 4.9,
@@ -57,14 +57,14 @@ def test_compare_shows_where_phong_fails(mgo_comparison):
 
 def test_comparison_report_and_cli(tmp_path, mgo_comparison):
     m, c = mgo_comparison
-    from brdffit._report import write_comparison_report
+    from brdffit._report._pages import write_comparison_report
 
     page = write_comparison_report(m, c, tmp_path / "rep")
     text = page.read_text()
     assert "data:image/png;base64" in text and "blinn" in text
     assert (tmp_path / "rep" / "figures" / "residuals.svg").exists()
     assert (tmp_path / "rep" / "figures" / "polar.png").stat().st_size > 1000 and "polar view" in text
-    from brdffit._plots import fit_polar
+    from brdffit._report._plots import fit_polar
 
     assert fit_polar(brdffit.load(f"{DATA}/mgo_blinn_hemisphere.csv"), list(c.results), tmp_path / "p") is None
     assert json.loads((tmp_path / "rep" / "compare.json").read_text())["best_aic"] == "blinn"
@@ -72,16 +72,16 @@ def test_comparison_report_and_cli(tmp_path, mgo_comparison):
 
 def test_identifiability_in_words():
     al = brdffit.fit(brdffit.load(f"{DATA}/aluminium_blinn_in-plane.csv"), "blinn")
-    lines = brdffit._compare.identifiability(al)
-    assert any("n is poorly determined" in l and "grazing" in l for l in lines)
+    lines = brdffit._analysis._compare.identifiability(al)
+    assert any("n is poorly determined" in line and "grazing" in line for line in lines)
     # a few samples around one specular peak cannot separate the diffuse from the specular part
     m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv").at_incidence(30.0)
     sparse = m.select(np.abs(m.signed_theta_o - 38) <= 6)
     r = brdffit.fit(sparse, "blinn", fixed={"n": 1.8, "c3": 0.35})
-    lines = brdffit._compare.identifiability(r)
-    assert any(l.startswith("kd and ks trade off") and "far from the specular peak" in l for l in lines), lines
+    lines = brdffit._analysis._compare.identifiability(r)
+    assert any(line.startswith("kd and ks trade off") and "far from the specular peak" in line for line in lines), lines
     good = brdffit.fit(brdffit.load(f"{DATA}/mgo_blinn_hemisphere.csv"), "blinn")
-    assert brdffit._compare.identifiability(good) == [
+    assert brdffit._analysis._compare.identifiability(good) == [
         "all parameters are determined by these data (no strong correlations, no flags)"]
 
 
@@ -117,7 +117,7 @@ def test_select_rejects_an_empty_scene():
 
 
 def test_incidence_groups_bin_scattered_data_by_ten_degrees():
-    from brdffit._compare import incidence_groups
+    from brdffit._analysis._compare import incidence_groups
 
     plane = brdffit.load("data_synthetic/mgo_blinn_in-plane.csv")
     assert [g for g, _ in incidence_groups(plane)] == ["10", "30", "50", "70"]

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._lsq import _bounded_linear_lsq
+from brdffit._fit._linear import _bounded_linear_lsq
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data_synthetic"
@@ -62,7 +62,7 @@ def test_converges_from_default_starts_with_ten_percent_noise(c3):
 def test_same_optimum_as_scipy_least_squares():
     from scipy.optimize import least_squares
 
-    from brdffit._numpy_reference import blinn_brdf, cosines
+    from numpy_reference import blinn_brdf, cosines
 
     m = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
     cos = cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
@@ -200,7 +200,7 @@ def test_cli_fit_json_and_exit_codes(tmp_path):
 
 
 def test_bench_ratios_and_sections():
-    from brdffit._bench import _with_ratios
+    from brdffit_bench import _with_ratios
     from brdffit._cli import main
 
     rows = _with_ratios([{"case": "brdffit lsq", "seconds": 0.002}, {"case": "scipy least_squares trf", "seconds": 0.005},

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import brdffit
 from brdffit import MeasurementError
@@ -84,7 +85,8 @@ def test_warnings_for_repeated_geometries(tmp_path):
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.binary(max_size=400) | st.text(alphabet="theta_iphosbrdf,0123456789.-e#:;\n\r \"nai", max_size=300).map(str.encode))
+@given(data=st.binary(max_size=400)
+       | st.text(alphabet="theta_iphosbrdf,0123456789.-e#:;\n\r \"nai", max_size=300).map(str.encode))
 def test_arbitrary_bytes_raise_only_measurement_error(tmp_path, data):
     for suffix in (".csv", ".astm", ".binary"):
         p = tmp_path / f"fuzz{suffix}"
@@ -134,7 +136,7 @@ def test_astm_truncated_is_rejected(tmp_path):
 
 
 def _merl_file(tmp_path, rng):
-    from brdffit._io_merl import DIMS
+    from brdffit._data._io._merl import DIMS
 
     n = int(np.prod(DIMS))
     tables = rng.random((3, n)) * 10

@@ -7,8 +7,8 @@ import pytest
 
 import brdffit
 from brdffit import MeasurementError
-from brdffit._noise import estimate_one, floor_scale
-from brdffit._residuals import scales, solid_angle_weights
+from brdffit._fit._noise import estimate_one, floor_scale
+from brdffit._fit._residuals import scales, solid_angle_weights
 
 
 @pytest.mark.parametrize("a, b", [(1e-3, 0.05), (1e-2, 0.0), (1e-6, 0.1)])

@@ -7,9 +7,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import reference as ref
 
 import brdffit
-import reference as ref
 
 COS_EXTREMES = [1.0, np.nextafter(1.0, 0.0), 1 - 1e-12, 1 - 1e-6, 0.999, 0.9, 0.5, 0.1, 1e-5, 0.0]
 TOL = {jnp.float64: 1e-12, jnp.float32: 1e-5}

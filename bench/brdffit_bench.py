@@ -1,0 +1,415 @@
+"""The speed-for-accuracy benchmarks behind ``brdffit bench``: brdffit against its peers in one run.
+
+Every timing is after compilation (compile time reported apart), with
+``block_until_ready`` inside brdffit's calls, the median of repeats. Peers
+(scipy, lmfit) are optional: a section whose peer is missing says so.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import numpy_reference as ref  # bench/ is on sys.path (brdffit._cli._load_bench, tests/conftest.py)
+
+from brdffit import fit, fit_many, synthesize
+
+TRUTH = {"kd": 0.6, "ks": 1.0, "c3": 0.35, "n": 1.8}
+GENERIC_START = [0.5, 1.0, 0.5, 1.5]  # kd, ks, c3, n: what a peer without a grid would start from
+
+
+def _median_time(fn, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
+def machine() -> str:
+    import jax
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        model_name = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name"))
+    except (OSError, StopIteration):
+        model_name = cpu
+    return (f"{model_name}, {os.cpu_count()} cores, Python {platform.python_version()}, jax {jax.__version__} "
+            f"on {jax.devices()[0].platform} x{len(jax.devices())}")
+
+
+def _param_error(params: dict, truth=TRUTH) -> float:
+    return max(abs(params[k] - v) / abs(v) for k, v in truth.items() if k in params)
+
+
+def _scipy_fit(m, method: str, start=GENERIC_START):
+    from scipy.optimize import least_squares
+
+    cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
+    bounds = ([0, 0, 1e-6, 1], [1, np.inf, 1, np.inf]) if method == "trf" else (-np.inf, np.inf)
+    return least_squares(lambda p: (m.brdf - ref.blinn_brdf(p, cos)) / m.sigma, start, method=method, bounds=bounds,
+                         xtol=1e-12, ftol=1e-12, gtol=1e-12)
+
+
+# three starts spread over n like brdffit's three ranges of n: the like-for-like multi-start peer
+MULTI_STARTS = [[0.5, 1.0, 0.5, 1.3], [0.5, 1.0, 0.5, 2.5], [0.5, 1.0, 0.5, 10.0]]
+
+
+def _scipy_multistart(m):
+    return min((_scipy_fit(m, "trf", start) for start in MULTI_STARTS), key=lambda sol: sol.cost)
+
+
+def _with_ratios(rows: list[dict]) -> list[dict]:
+    """Each brdffit row gains its speed-up over scipy's single-start and three-start trf in the same run."""
+    peers = {"x_scipy_trf": "scipy least_squares trf", "x_scipy_trf_3_starts": "scipy least_squares trf, 3 starts"}
+    times = {key: next((r["seconds"] for r in rows if r["case"] == case), None) for key, case in peers.items()}
+    for r in rows:
+        if r["case"].startswith("brdffit"):
+            r.update({key: t / r["seconds"] for key, t in times.items() if t is not None})
+    return rows
+
+
+def _lmfit_fit(m):
+    import lmfit
+
+    cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
+    p = lmfit.Parameters()
+    for (k, v), (lo, hi) in zip(zip(("kd", "ks", "c3", "n"), GENERIC_START), ((0, 1), (0, None), (1e-6, 1), (1, None))):
+        p.add(k, value=v, min=lo, max=hi if hi is not None else np.inf)
+    resid = lambda q: (m.brdf - ref.blinn_brdf([q["kd"], q["ks"], q["c3"], q["n"]], cos)) / m.sigma  # noqa: E731
+    return lmfit.minimize(resid, p, method="leastsq", xtol=1e-12, ftol=1e-12)
+
+
+def bench_single_fit(samples: int, repeats: int) -> list[dict]:
+    """One blinn fit of `samples` samples: brdffit (grid + LM) vs scipy trf/lm and lmfit from a generic start."""
+    m = synthesize("mgo", pattern="hemisphere", samples=samples, seed=100)
+    t0 = time.perf_counter()
+    first = fit(m, "blinn")
+    first_call = time.perf_counter() - t0
+    warm = _median_time(lambda: fit(m, "blinn"), repeats)
+    rows = [{"case": f"brdffit lsq float64 ({samples} samples)", "seconds": warm, "compile_s": first_call - warm,
+             "param_error": _param_error(first.params), "converged": first.converged}]
+    r1 = fit(m, "blinn", refine=1)
+    rows.append({"case": "brdffit lsq float64, refine=1", "seconds": _median_time(lambda: fit(m, "blinn", refine=1), repeats),
+                 "param_error": _param_error(r1.params), "converged": r1.converged})
+    r32 = fit(m, "blinn", dtype="float32")
+    rows.append({"case": "brdffit lsq float32", "seconds": _median_time(lambda: fit(m, "blinn", dtype="float32"), repeats),
+                 "param_error": _param_error(r32.params), "converged": r32.converged,
+                 "agreement_with_float64": _param_error(r32.params, first.params)})
+    rs = fit(m, "lambert+trowbridge-reitz+v-groove+schlick")
+    rows.append({"case": "brdffit lsq, Schlick instead of exact Fresnel",
+                 "seconds": _median_time(lambda: fit(m, "lambert+trowbridge-reitz+v-groove+schlick"), repeats),
+                 "param_error": _param_error(rs.params), "converged": rs.converged})
+    try:
+        for method in ("trf", "lm"):
+            sol = _scipy_fit(m, method)
+            params = dict(zip(("kd", "ks", "c3", "n"), sol.x))
+            rows.append({"case": f"scipy least_squares {method}", "seconds": _median_time(lambda: _scipy_fit(m, method), repeats),
+                         "param_error": _param_error(params), "converged": bool(sol.success),
+                         "agreement_with_brdffit": _param_error(params, first.params)})
+        multi = _scipy_multistart(m)
+        params = dict(zip(("kd", "ks", "c3", "n"), multi.x))
+        rows.append({"case": "scipy least_squares trf, 3 starts", "seconds": _median_time(lambda: _scipy_multistart(m), repeats),
+                     "param_error": _param_error(params), "converged": bool(multi.success),
+                     "agreement_with_brdffit": _param_error(params, first.params)})
+        lm = _lmfit_fit(m)
+        params = {k: lm.params[k].value for k in ("kd", "ks", "c3", "n")}
+        rows.append({"case": "lmfit leastsq", "seconds": _median_time(lambda: _lmfit_fit(m), repeats),
+                     "param_error": _param_error(params), "converged": bool(lm.success),
+                     "agreement_with_brdffit": _param_error(params, first.params)})
+    except ImportError as err:
+        rows.append({"case": f"peers skipped ({err.name} not installed: pip install 'brdffit[peers]')"})
+    return _with_ratios(rows)
+
+
+def bench_sizes(sizes, repeats: int) -> list[dict]:
+    rows = []
+    for n in sizes:
+        m = synthesize("mgo", pattern="hemisphere", samples=n, seed=n)
+        r = fit(m, "blinn")
+        rows.append({"case": f"brdffit lsq, {n} samples", "seconds": _median_time(lambda: fit(m, "blinn"), repeats),
+                     "param_error": _param_error(r.params), "converged": r.converged})
+        try:
+            rows.append({"case": f"scipy trf, {n} samples", "seconds": _median_time(lambda: _scipy_fit(m, "trf"), repeats)})
+        except ImportError:
+            pass
+    return rows
+
+
+def _problems(count: int, samples: int = 200):
+    rng = np.random.default_rng(7)
+    return [synthesize("mgo", pattern="hemisphere", samples=samples, seed=i,
+                       params={"c3": float(rng.uniform(0.1, 0.8)), "n": float(rng.uniform(1.3, 2.5))})
+            for i in range(count)]
+
+
+def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
+    """Many problems of 200 samples in one vmapped solve, against a scipy loop over some of them."""
+    all_ms = _problems(max(counts))
+    chunk = 256  # the default: a vmapped batch advances in lockstep, so smaller chunks waste fewer steps
+    rows = []
+    # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
+    fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
+    for count in counts:
+        ms = all_ms[:count]
+        t0 = time.perf_counter()
+        rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine)
+        dt = time.perf_counter() - t0
+        rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine})", "seconds": dt,
+                     "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count})
+    try:
+        sub = all_ms[:scipy_count]
+        t0 = time.perf_counter()
+        for m in sub:
+            _scipy_fit(m, "trf")
+        dt = time.perf_counter() - t0
+        rows.append({"case": f"scipy trf loop, {scipy_count} problems", "seconds": dt, "per_problem_ms": dt / scipy_count * 1e3})
+        t0 = time.perf_counter()
+        for m in sub:
+            _scipy_multistart(m)
+        dt3 = time.perf_counter() - t0
+        rows.append({"case": f"scipy trf loop, 3 starts, {scipy_count} problems", "seconds": dt3,
+                     "per_problem_ms": dt3 / scipy_count * 1e3})
+        for r in rows:
+            if r["case"].startswith("brdffit"):
+                r["x_scipy_trf"] = dt / scipy_count * 1e3 / r["per_problem_ms"]
+                r["x_scipy_trf_3_starts"] = dt3 / scipy_count * 1e3 / r["per_problem_ms"]
+    except ImportError:
+        pass
+    return rows
+
+
+def bench_model_choice(repeats: int) -> list[dict]:
+    """blinn vs blinn-phong on data that need the full model (mgo) and data that do not (blinn-phong-made)."""
+    rows = []
+    for label, m in (("mgo (needs the facet model)", synthesize("mgo", pattern="in-plane", seed=11)),
+                     ("blinn-phong-made data", synthesize("mgo", model="blinn-phong", pattern="in-plane", seed=12))):
+        for name in ("blinn", "blinn-phong"):
+            r = fit(m, name)
+            rows.append({"case": f"{name} on {label}", "seconds": _median_time(lambda: fit(m, name), repeats),
+                         "rmse_rel": r.rmse_rel, "aic": r.aic, "converged": r.converged})
+    return rows
+
+
+def bench_throughput(n: int, repeats: int) -> list[dict]:
+    """Forward BRDF evaluations per second, float32/float64, against NumPy and a memory-bandwidth bound."""
+    import jax
+    import jax.numpy as jnp
+
+    from brdffit import Geometry, model
+
+    rng = np.random.default_rng(0)
+    ang = [rng.uniform(0, 85, n), rng.uniform(-180, 180, n), rng.uniform(0, 85, n), rng.uniform(-180, 180, n)]
+    g64 = Geometry.from_degrees(*ang)
+    m = model("blinn")
+    rows = []
+    for dtype in (jnp.float64, jnp.float32):
+        geom = g64.astype(dtype)
+        p = {k: jnp.asarray(v, dtype) for k, v in TRUTH.items()}
+        f = jax.jit(m.brdf)
+        f(p, geom).block_until_ready()
+        dt = _median_time(lambda: f(p, geom).block_until_ready(), repeats)
+        rows.append({"case": f"brdffit blinn brdf {np.dtype(dtype).name}", "samples_per_s": n / dt})
+    cos = tuple(np.asarray(x) for x in (g64.n_dot_l, g64.n_dot_e, g64.n_dot_h, g64.e_dot_h))
+    dt = _median_time(lambda: ref.blinn_brdf(list(TRUTH.values()), cos), repeats)
+    rows.append({"case": "NumPy blinn brdf float64", "samples_per_s": n / dt})
+    big = np.ones(max(n, 1 << 22))
+    dt = _median_time(lambda: big.copy(), repeats)
+    bandwidth = 2 * big.nbytes / dt  # read + write
+    rows.append({"case": "memory-bound limit float64 (4 cosines in, 1 value out = 40 B/sample, at the "
+                         f"measured copy bandwidth {bandwidth / 1e9:.1f} GB/s)", "samples_per_s": bandwidth / 40})
+    return rows
+
+
+def _ess_per_second(chain: np.ndarray, seconds: float) -> float:
+    import emcee
+
+    tau = emcee.autocorr.integrated_time(chain, tol=0)
+    n_eff = chain.shape[0] * chain.shape[1] / np.max(tau)
+    return n_eff / seconds
+
+
+def bench_mcmc(steps: int, walker_counts=(32, 128, 256, 512)) -> list[dict]:
+    """Effective samples per second (smallest over the parameters), brdffit vs emcee + NumPy vs lmfit's emcee.
+
+    brdffit runs emcee's stretch move and its default differential-evolution moves (de_moves) at several
+    walker counts; the peers run 32 walkers with a per-walker NumPy log-probability, emcee with
+    both moves, lmfit with its default (stretch). Ratios are against lmfit and against emcee + NumPy with
+    the same moves and 32 walkers.
+    """
+    import emcee
+
+    from brdffit import de_moves, fit_mcmc
+
+    m = synthesize("mgo", pattern="in-plane", seed=13)
+    lsq = fit(m, "blinn")
+    rows = []
+    configs = [(w, moves) for moves in ("stretch", "de") for w in walker_counts]
+    for walkers, moves in configs:
+        mv = de_moves() if moves == "de" else emcee.moves.StretchMove()
+        fit_mcmc(m, "blinn", lsq=lsq, max_steps=250, tau_factor=1e9, n_walkers=walkers, moves=mv)  # compile
+        t0 = time.perf_counter()
+        r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=1, n_walkers=walkers, moves=mv)
+        dt = time.perf_counter() - t0
+        rows.append({"case": f"brdffit mcmc (jitted, vectorised), {moves} moves, {steps} steps x {walkers} walkers",
+                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(r.extra["_chain"], dt),
+                     "tau_max": r.extra["diagnostics"]["tau_max"]})
+    cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
+    lo, hi = np.array([0, 1e-4, 1e-4, 1.001]), np.array([1, 1e3, 1, 1e4])
+
+    def log_prob(p):
+        if np.any(p < lo) or np.any(p > hi):
+            return -np.inf
+        return -0.5 * np.sum(((m.brdf - ref.blinn_brdf(p, cos)) / m.sigma) ** 2)
+
+    start = np.array([lsq.params[k] for k in ("kd", "ks", "c3", "n")])
+    rng = np.random.default_rng(1)
+    p0 = start * (1 + 1e-4 * rng.standard_normal((32, 4)))
+    for moves in ("de", "stretch"):
+        sampler = emcee.EnsembleSampler(32, 4, log_prob, moves=de_moves() if moves == "de" else None)
+        t0 = time.perf_counter()
+        sampler.run_mcmc(p0, steps)
+        dt = time.perf_counter() - t0
+        chain = sampler.get_chain(discard=steps // 5)
+        rows.append({"case": f"emcee with a per-walker NumPy log-probability, {moves} moves, {steps} steps x 32 walkers",
+                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(chain, dt),
+                     "tau_max": float(np.max(emcee.autocorr.integrated_time(chain, tol=0)))})
+    try:
+        import lmfit
+
+        p = lmfit.Parameters()
+        for k, v, a, b in zip(("kd", "ks", "c3", "n"), start, lo, hi):
+            p.add(k, value=v, min=a, max=b)
+        resid = lambda q: (m.brdf - ref.blinn_brdf([q["kd"], q["ks"], q["c3"], q["n"]], cos)) / m.sigma  # noqa: E731
+        t0 = time.perf_counter()
+        res = lmfit.Minimizer(resid, p).emcee(steps=steps, nwalkers=32, is_weighted=True, progress=False, seed=1,
+                                              pos=p0)
+        dt = time.perf_counter() - t0
+        rows.append({"case": f"lmfit Minimizer.emcee (stretch moves), {steps} steps x 32 walkers", "seconds": dt,
+                     "ess_per_s": _ess_per_second(res.chain[steps // 5:], dt)})
+        lmfit_rate = rows[-1]["ess_per_s"]
+    except ImportError:
+        rows.append({"case": "lmfit skipped (not installed)"})
+        lmfit_rate = None
+    numpy_rate = {r["moves"]: r["ess_per_s"] for r in rows if r["case"].startswith("emcee")}
+    for r in rows:
+        if r["case"].startswith("brdffit"):
+            r["x_lmfit"] = r["ess_per_s"] / lmfit_rate if lmfit_rate else None
+            r["x_emcee_numpy_same_moves"] = r["ess_per_s"] / numpy_rate[r["moves"]]
+    return rows
+
+
+def bench_chain_length(lengths, reference_steps: int) -> list[dict]:
+    """Error of the posterior mean and std (in posterior std units) against a long reference chain."""
+    from brdffit import fit_mcmc
+
+    m = synthesize("mgo", pattern="in-plane", seed=14)
+    lsq = fit(m, "blinn")
+    ref_r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=reference_steps, tau_factor=1e9, seed=99)
+    ref_post = ref_r.extra["posterior"]
+    rows = []
+    for steps in lengths:
+        t0 = time.perf_counter()
+        r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=steps)
+        dt = time.perf_counter() - t0
+        post = r.extra["posterior"]
+        mean_err = max(abs(post[k]["mean"] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post)
+        std_err = max(abs(post[k]["std"] / ref_post[k]["std"] - 1) for k in ref_post)
+        rows.append({"case": f"mcmc {steps} steps", "seconds": dt, "mean_error_in_sd": mean_err,
+                     "std_rel_error": std_err, "tau_max": r.extra["diagnostics"]["tau_max"]})
+    rows.append({"case": "least-squares covariance (for comparison)", "seconds": None,
+                 "mean_error_in_sd": max(abs(lsq.params[k] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post),
+                 "std_rel_error": max(abs(lsq.stderr[k] / ref_post[k]["std"] - 1) for k in ref_post)})
+    return rows
+
+
+def bench_cli_cache() -> list[dict]:
+    """End-to-end ``brdffit fit`` in a fresh process: cold cache, then warm (persistent compilation cache)."""
+    data = Path(__file__).resolve().parents[1] / "data_synthetic" / "mgo_blinn_in-plane.csv"  # bench/ beside it
+    if not data.exists():
+        return [{"case": "cli cold/warm skipped (no data_synthetic/ beside the package)"}]
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
+        for label in ("cold (empty compilation cache)", "warm (persistent compilation cache)"):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"],
+                           check=True, env=env, capture_output=True)
+            rows.append({"case": f"brdffit fit end to end, {label}", "seconds": time.perf_counter() - t0})
+    return rows
+
+
+SECTIONS = ("single_fit", "sizes", "batched", "model_choice", "throughput", "mcmc", "chain_length", "cli")
+
+
+def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
+    """The sections in ``only`` (all by default). ``quick`` shrinks every size so the run is a smoke test (no
+    timing claims)."""
+    unknown = set(only) - set(SECTIONS)
+    if unknown:
+        raise ValueError(f"unknown bench section(s) {', '.join(sorted(unknown))}; choose from {', '.join(SECTIONS)}")
+    sections = {
+        "single_fit": lambda: bench_single_fit(500 if quick else 2000, 2 if quick else 7),
+        "sizes": lambda: bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5),
+        "batched": lambda: bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100),
+        "model_choice": lambda: bench_model_choice(1 if quick else 5),
+        "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),
+        "mcmc": lambda: bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000),
+        "chain_length": lambda: bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000),
+        "cli": bench_cli_cache,
+    }
+    out = {"machine": machine(), "quick": quick}
+    for name in SECTIONS:
+        if name in only and not (quick and name == "cli"):  # two fresh processes: too slow for the smoke test
+            out[name] = sections[name]()
+    return out
+
+
+def to_markdown(results: dict) -> str:
+    lines = [f"Machine: {results['machine']}" + (" (quick mode: sizes too small for claims)" if results["quick"] else ""), ""]
+    for section, rows in results.items():
+        if not isinstance(rows, list):
+            continue
+        keys = [k for k in dict.fromkeys(k for r in rows for k in r) if k != "case"]
+        lines += [f"### {section}", "", "| case | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]
+        for r in rows:
+            cells = [_cell(r.get(k)) for k in keys]
+            lines.append(f"| {r['case']} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _cell(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    if isinstance(v, float):
+        return f"{v:.3g}" if math.isfinite(v) else str(v)
+    return str(v)
+
+
+def pareto_plot(results: dict, path) -> list:
+    """Time against parameter error for every single-fit configuration (and MCMC), log-log."""
+    from brdffit._report._pages._plots import STYLE, plt, save
+
+    pts = [(r["case"], r["seconds"], r["param_error"]) for r in results["single_fit"]
+           if r.get("seconds") and r.get("param_error") is not None]
+    with plt.rc_context(STYLE):
+        fig, ax = plt.subplots(figsize=(6, 4))
+        for label, t, e in pts:
+            ax.loglog(t, max(e, 1e-12), "o")
+            ax.annotate(label, (t, max(e, 1e-12)), fontsize=7, xytext=(4, 2), textcoords="offset points")
+        ax.set_xlabel("seconds per fit (after compilation)")
+        ax.set_ylabel("largest relative parameter error vs truth")
+        ax.set_title("speed vs accuracy (2000-sample blinn fit)")
+        return save(fig, path)

@@ -1,0 +1,1 @@
+"""Analysis: comparing models, choosing the cheapest adequate one, albedo and colour."""

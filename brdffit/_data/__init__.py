@@ -1,0 +1,1 @@
+"""Data: measurements, channels, material cards, synthesis, and the file readers (io/)."""

@@ -1,0 +1,119 @@
+"""Whether a fitted model describes the data: a verdict on the fit, not on the optimizer (docs/conventions.md section 5).
+
+Judged from the residuals against the noise — sigma from the file, the noise model the fit estimated, or,
+for the other residual kinds, the noise model estimated from the fit's residuals here — so it means the
+same whichever residual was minimised:
+
+1. **Trivial models.** Against the same sigma, chi^2 of the fit must beat predicting zero and, for a model
+   with a specular lobe, Lambert alone (the best kd/pi per channel, weighted).
+2. **Structure beyond the noise.** The normalised residuals z = (y - f)/sigma are grouped, in equal-count
+   bins, by the angle between the viewing and the mirror direction (within MIRROR_REGION degrees) and, at
+   grazing (theta_i or theta_o >= GRAZING degrees), by the steeper of the two. In each bin sum(z)/sqrt(count) is N(0, 1) if
+   the model is right; one beyond the Bonferroni bound at family level FAMILY_ALPHA means a systematic misfit.
+3. **Spectral plausibility.** In a fit of several channels, kd or ks at a bound in every channel.
+"""
+
+from __future__ import annotations
+
+import math
+from statistics import NormalDist
+
+import numpy as np
+
+from .._data._channels import Channels, base_name
+from .._data._measurements import Measurements
+from ._noise import estimate as estimate_noise
+from ._noise import floor_scale
+from ._results import FitResult
+
+MIRROR_REGION = 40.0  # degrees from the mirror direction that the lobe test looks at
+GRAZING = 70.0  # degrees: theta_i or theta_o at least this is 'grazing'
+FAMILY_ALPHA = 1e-3  # chance that a correct model is called inadequate by the structure test (before correlations)
+MIN_BIN = 30  # samples per bin at least
+DESCRIBED_NOT = "the model does not describe the data"
+
+
+def _sigma(m: Measurements, r: FitResult, f: np.ndarray, index: np.ndarray, labels) -> np.ndarray:
+    if m.sigma is not None and r.residual == "absolute":
+        return m.sigma_of(r.quantity)
+    s = floor_scale(m, r.quantity)
+    noise = r.noise
+    if noise is None:
+        noise = estimate_noise(m.values_of(r.quantity) - f, f, s, index, labels)
+    return noise.sigma(f, s, index)
+
+
+def _bin_stats(z: np.ndarray, key: np.ndarray, max_bins: int) -> tuple[np.ndarray, np.ndarray]:
+    """Equal-count bins of ``key``: (each bin's sum(z)/sqrt(count), each bin's central key)."""
+    n_bins = int(min(max_bins, z.size // MIN_BIN))
+    if n_bins < 1:
+        return np.zeros(0), np.zeros(0)
+    order = np.argsort(key, kind="stable")
+    parts = np.array_split(order, n_bins)
+    return (np.array([z[p].sum() / math.sqrt(p.size) for p in parts]),
+            np.array([float(np.median(key[p])) for p in parts]))
+
+
+def _mirror_angle(m: Measurements) -> np.ndarray:
+    ti, pi_, to, po = (np.radians(a) for a in (m.theta_i, m.phi_i, m.theta_o, m.phi_o))
+    mirror = np.stack([-np.sin(ti) * np.cos(pi_), -np.sin(ti) * np.sin(pi_), np.cos(ti)])
+    view = np.stack([np.sin(to) * np.cos(po), np.sin(to) * np.sin(po), np.cos(to)])
+    return np.degrees(np.arccos(np.clip(np.sum(mirror * view, axis=0), -1.0, 1.0)))
+
+
+def judge(m: Measurements, r: FitResult) -> FitResult:
+    """``r`` with ``adequate`` set and, when it is False, a warning saying how the model fails and what to try."""
+    labels = r.channels if r.channels else ("all",)
+    index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
+    f = r.predict(m)
+    y = m.values_of(r.quantity)
+    if not (np.all(np.isfinite(f)) and r.converged):
+        return r.replace(adequate=False if not np.all(np.isfinite(f)) else None)
+    sigma = _sigma(m, r, f, index, labels)
+    z = (y - f) / sigma
+    problems: list[str] = []
+    chi2 = float(np.sum(z * z))
+    chi2_zero = float(np.sum((y / sigma) ** 2))
+    w = 1.0 / sigma**2
+    lam = np.zeros_like(y)
+    for c in range(len(labels)):  # the best Lambert (kd/pi in BRDF, kd cos/pi in intensity) per channel
+        sel = index == c
+        basis = (m.cos_theta_i[sel] if r.quantity == "intensity" else np.ones(sel.sum())) / math.pi
+        kd = float(np.clip(np.sum(w[sel] * basis * y[sel]) / max(np.sum(w[sel] * basis * basis), 1e-300), 0, 1))
+        lam[sel] = kd * basis
+    chi2_lambert = float(np.sum(((y - lam) / sigma) ** 2))
+    has_lobe = any(base_name(k) in ("ks",) for k in r.estimates)
+    if chi2 >= chi2_zero:
+        problems.append(f"the fit is no better than predicting zero (chi^2 {chi2:.4g} against {chi2_zero:.4g})")
+    elif has_lobe and chi2 >= chi2_lambert:
+        problems.append(f"the fit is no better than Lambert alone (chi^2 {chi2:.4g} against {chi2_lambert:.4g})")
+    psi = _mirror_angle(m)
+    near = psi <= MIRROR_REGION
+    graze = (m.theta_o >= GRAZING) | (m.theta_i >= GRAZING)
+    lobe_stats, lobe_at = _bin_stats(z[near], psi[near], 20)
+    steepest = np.maximum(m.theta_i, m.theta_o)
+    graze_stats, graze_at = _bin_stats(z[graze], steepest[graze], 8)
+    n_tests = max(lobe_stats.size + graze_stats.size, 1)
+    bound = NormalDist().inv_cdf(1 - FAMILY_ALPHA / (2 * n_tests))
+    if lobe_stats.size and np.max(np.abs(lobe_stats)) > bound:
+        j = int(np.argmax(np.abs(lobe_stats)))
+        side = "above" if lobe_stats[j] > 0 else "below"
+        problems.append(f"structured residuals around the mirror direction: near {lobe_at[j]:.3g} degrees from it the "
+                        f"data lie {side} the model by {abs(lobe_stats[j]):.3g} standard errors (bound {bound:.2f}); "
+                        "try a second lobe (a clear coat over a base), or another distribution")
+    if graze_stats.size and np.max(np.abs(graze_stats)) > bound:
+        j = int(np.argmax(np.abs(graze_stats)))
+        side = "above" if graze_stats[j] > 0 else "below"
+        problems.append(f"structured residuals at grazing: where the steeper of theta_i and theta_o is near {graze_at[j]:.3g} "
+                        f"degrees the data lie {side} "
+                        f"the model by {abs(graze_stats[j]):.3g} standard errors (bound {bound:.2f}); try another "
+                        "shadowing or Fresnel term, or fit a narrower theta range (--max-theta in select)")
+    if r.channels:
+        for base in ("kd", "ks"):
+            named = [e for k, e in r.estimates.items() if base_name(k) == base and k != base and not e.fixed]
+            if len(named) > 1 and all(e.note and "bound" in e.note for e in named):
+                problems.append(f"{base} sits at a bound in every channel: the spectrum is not plausible")
+    if not problems:
+        return r.replace(adequate=True)
+    text = f"{DESCRIBED_NOT}: " + "; ".join(problems)
+    return r.replace(adequate=False, warnings=(text,) + r.warnings)

@@ -1,0 +1,94 @@
+"""Many problems through the jitted solver: chunks of one compiled shape, the batch axis sharded over every
+JAX device (jax.sharding, a one-dimensional mesh), and the Levenberg-Marquardt second pass for the
+problems whose Gauss-Newton continuation failed."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+from jax.sharding import NamedSharding, PartitionSpec
+
+from .._data._measurements import Measurements
+from ._objective import Spec
+from ._problem import pack, padded_length
+from ._solve import RESULT_NAMES, _continue_batch, _continue_single, _solve_batch, _solve_single
+
+RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
+
+
+def _to32(tree):
+    return jax.tree_util.tree_map(lambda x: np.asarray(x, np.float32) if np.issubdtype(np.asarray(x).dtype, np.floating)
+                                  else x, tree)
+
+
+def _mesh_sharding():
+    devices = jax.devices()
+    mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
+    return NamedSharding(mesh, PartitionSpec("batch")), len(devices)
+
+
+def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
+               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
+    """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
+    start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it)."""
+    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
+    for raw in raws:
+        raw["continuation"] = spec.continuation.__name__
+    retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["theta"]))]
+    if spec.continuation is optx.LevenbergMarquardt or not retry:
+        return raws
+    safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
+    # chunks of RETRY_CHUNK (the last padded with copies): one more batch shape, compiled once, not one per count
+    retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
+    picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
+    searches = [{k: raws[i][k] for k in ("u_start", "search_steps", "agree", "search_stride")} for i in picked]
+    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches)
+    for i, raw in zip(retry, again):
+        raw["continuation"] = f"LevenbergMarquardt (after GaussNewton: {RESULT_NAMES[int(raws[i]['code'])]})"
+        raws[i] = raw
+    return raws
+
+
+def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
+                chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[dict] | None = None,
+                progress=None) -> list[dict]:
+    """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
+    ``searches``, one per problem) only the finish from each problem's search result."""
+    sharding, n_dev = _mesh_sharding()
+    out: list[dict] = []
+    length = padded_length(max(len(m) for m in ms))
+    # every chunk has the same size (a multiple of the device count), so all share one compilation
+    chunk = -(-min(chunk_size, len(ms)) // n_dev) * n_dev
+    for lo in range(0, len(ms), chunk):
+        part = list(ms[lo:lo + chunk])
+        n_real = len(part)
+        part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
+        data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype, channels=spec.channels)
+        fixed_arr = {k: np.full((len(part),), v, dtype=np.dtype(dtype)) for k, v in fixed.items()}
+        if searches is None:
+            grid, groups = grid_and_groups
+            rest = (np.asarray(grid, dtype=np.dtype(dtype)), groups)  # NumPy: jit transfers it with the call
+            solve = _solve_single if len(part) == 1 else _solve_batch
+        else:
+            block = list(searches[lo:lo + chunk])
+            block += [block[-1]] * (chunk - n_real)
+            rest = ({k: np.stack([b[k] for b in block]) for k in block[0]},)
+            solve = _continue_single if len(part) == 1 else _continue_batch
+        if n_dev > 1:
+            data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
+        if dtype == jnp.float32:
+            # single precision end to end: with x64 on, optimistix's own constants would promote to float64
+            with jax.enable_x64(False):
+                data, fixed_arr, first = _to32((data, fixed_arr, rest[0]))
+                raw = jax.device_get(solve(spec, data, fixed_arr, first, *rest[1:]))
+        else:
+            raw = jax.device_get(solve(spec, data, fixed_arr, *rest))
+        out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
+        if progress is not None:
+            progress(n_real)
+    return out

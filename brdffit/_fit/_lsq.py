@@ -1,0 +1,337 @@
+"""Least-squares fits with optimistix: multi-start variable projection (brdffit._fit._solve), honest
+uncertainties from the Jacobian, the default noise model's passes, batches (brdffit._fit._batch).
+
+For the 'absolute', 'relative', 'e1', 'ngan' and noise-model residuals the projected optimum is the
+optimum; the log residuals are not linear in kd, ks, so a joint Levenberg-Marquardt polish over all
+parameters follows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+
+import jax.numpy as jnp
+import numpy as np
+
+from .._data._channels import DEFAULT_PER_CHANNEL, base_name
+from .._data._measurements import Measurements
+from .._models._model import Model
+from .._models._model import model as make_model
+from ._adequacy import judge
+from ._batch import _run_batch
+from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
+from ._noise import estimate as estimate_noise
+from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
+from ._problem import common_quantity
+from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
+from ._results import FitError, FitResult, ParameterEstimate
+from ._solve import RESULT_NAMES, _start_grid
+from ._transforms import Transform
+
+MAX_STEPS = 200
+_RESULT_MESSAGES = {
+    "max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
+    "nonlinear_max_steps_reached": "the step limit was reached; raise max_steps or fix a parameter the data do not determine",
+    "nonlinear_divergence": "the solver diverged; try --residual log or fix n",
+    "nonfinite": "non-finite residuals appeared; check the data for zeros with the log residual, or fix n",
+    "singular": "a singular linear system; a parameter is not determined: fix it with --fix",
+    "nonfinite_input": "non-finite input; check the data",
+}
+CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
+CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
+POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
+# for the amplitudes (kd, ks): stderr above half the value, i.e. the 95 % interval reaches zero (a spectral fit's
+# dim channels have kd 0.01 +- 0.003: measured, not undetermined)
+POORLY_DETERMINED_AMPLITUDE = 0.5
+
+
+
+def _t_quantile_975(dof: int) -> float:
+    """Student t 97.5 % quantile by the Cornish-Fisher expansion (error < 1e-3 for dof >= 3)."""
+    z = 1.959963984540054
+    if dof <= 0:
+        return math.inf
+    v = float(dof)
+    return z + (z**3 + z) / (4 * v) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * v**2) + (
+        3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
+
+
+def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
+    """Covariance from J by SVD (pseudo-inverse); also the singular values (for identifiability)."""
+    if jac.shape[1] == 0:
+        return np.zeros((0, 0)), np.zeros(0)
+    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    tiny = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, dtype=bool)
+    inv = np.where(tiny, 1.0 / np.where(tiny, s, 1.0) ** 2, np.inf)
+    with np.errstate(invalid="ignore"):
+        cov = (vt.T * np.where(np.isfinite(inv), inv, 0.0)) @ vt * scale
+        # directions with no information: infinite variance on the parameters they touch
+        undetermined = (np.abs(vt[~tiny]) > 1e-6).any(axis=0) if (~tiny).any() else np.zeros(jac.shape[1], bool)
+    cov[undetermined, :] = np.inf
+    cov[:, undetermined] = np.inf
+    return cov, s
+
+
+def _scale_of(value: float, tr: Transform) -> float:
+    """How far the value is from 'nothing': its distance from a finite lower bound (n - 1, c3, kd), else |value|."""
+    return max(value - tr.lower if math.isfinite(tr.lower) else abs(value), 1e-300)
+
+
+def _describe_code(code: int) -> str:
+    name = RESULT_NAMES[code] if 0 <= code < len(RESULT_NAMES) else str(code)
+    return _RESULT_MESSAGES.get(name, f"optimistix reported {name!r}")
+
+
+def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], n_starts: int) -> FitResult:
+    names = spec.free_names
+    n = len(m)
+    r = raw["residual"][:n]  # padding sits after the real samples
+    jac = raw["jacobian"][:n]
+    theta = raw["theta"]
+    rss = float(np.sum(r * r))
+    k = len(names)
+    dof = n - k
+    has_sigma = m.sigma is not None and spec.kind == "absolute"
+    scale = 1.0 if has_sigma else (rss / dof if dof > 0 else math.inf)
+    cov, singular_values = _covariance(jac, scale)
+    transforms = _transforms(spec)
+    t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
+    notes: list[str] = []
+    estimates: dict[str, ParameterEstimate] = {}
+    finite = bool(np.all(np.isfinite(theta))) and math.isfinite(rss)
+    for name in spec.all_names:
+        if name in fixed:
+            estimates[name] = ParameterEstimate(float(fixed[name]), None, None, fixed=True)
+            continue
+        i = names.index(name)
+        value = float(theta[i])
+        var = float(cov[i, i]) if cov.size else math.nan
+        se = math.sqrt(var) if math.isfinite(var) and var >= 0 else None
+        tr = transforms[name]
+        side = tr.at_bound(value)
+        note = None
+        ci = None
+        if se is not None:
+            ci = (max(value - t * se, tr.lower), min(value + t * se, tr.upper))
+        if side is not None:
+            bound = tr.lower if side == "lower" else tr.upper
+            note = f"{name} sits at its {side} bound {bound:g}: the interval is one-sided"
+            if base_name(name) == "n" and side == "upper" and bound == N_WORKING_MAX:
+                note += (" (brdffit's working maximum for n: beyond it F0 > 0.9996). The data only bound n from below, "
+                         "as for a metal, whose F is nearly 1; grazing-angle samples would constrain it")
+            notes.append(note)
+        elif se is None or se > (POORLY_DETERMINED_AMPLITUDE if base_name(name) in ("kd", "ks") else
+                                  POORLY_DETERMINED) * _scale_of(value, tr):
+            what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
+            note = f"{name} is {what} by these data"
+            if base_name(name) == "n" and value > 10:
+                note += ": for a metal F is nearly 1 except at grazing angles, so only a lower bound is meaningful; " \
+                        "grazing-angle samples (theta above 80 degrees) would constrain it"
+            notes.append(note)
+        estimates[name] = ParameterEstimate(value, se, ci, note=note)
+    if has_sigma and dof > 0 and rss / dof > CHI2_DOF_WARNING:
+        notes.append(f"chi^2/dof = {rss / dof:.3g}: the model does not describe the data within their sigma "
+                     "(a missing component, outliers, or sigma underestimated); the stated uncertainties are too small")
+    code = int(raw["code"])
+    converged = finite and code == 0
+    if not finite:
+        message = "the fit produced non-finite values; check the data (zeros with the log residual?) or fix n"
+    elif code != 0:
+        message = _describe_code(code)
+        y_all = m.values_of(spec.quantity)
+        if spec.kind in LOG_KINDS and np.any(y_all <= 0):
+            message += (f" ({int(np.sum(y_all <= 0))} values are zero or negative: a logarithmic residual magnifies "
+                        "the noise at the floor; the default residual (floor-proportional) or e2 handles them)")
+    else:
+        message = f"converged in {int(raw['steps'])} steps"
+        if spec.nonlinear:
+            message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
+                        f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
+            if int(raw["search_stride"]) > 1:
+                message += f" in the search on a 1-in-{int(raw['search_stride'])} subsample"
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sd = np.sqrt(np.diag(cov))
+        corr = cov / np.outer(sd, sd)
+    y = m.values_of(spec.quantity)
+    diff = y - raw["fitted"][:n]
+    rmse = float(np.sqrt(np.mean(diff**2)))
+    detector = floor_scale(m, spec.quantity)  # the instrument's own units: its noise floor is constant there
+    signal = float(np.sqrt(np.mean((y / detector) ** 2)))
+    unexplained = float(np.sqrt(np.mean((diff / detector) ** 2))) / signal if signal else math.inf
+    rmse_rel = float(np.sqrt(np.mean((diff / np.where(y != 0, y, 1.0)) ** 2)))
+    if has_sigma:
+        aic, bic = rss + 2 * k, rss + k * math.log(n)
+    else:
+        aic = n * math.log(max(rss, 1e-300) / n) + 2 * k
+        bic = n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
+    return FitResult(
+        model=spec.model.name, method="lsq", converged=converged, message=message, estimates=estimates,
+        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss, aic=aic, bic=bic,
+        chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
+        correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
+        source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
+        extra={"components": spec.model.components_form, "singular_values": singular_values.tolist(),
+               "n_starts": n_starts, "steps": int(raw["steps"]), "continuation": raw["continuation"],
+               "fixed": dict(fixed),
+               "metadata": dict(m.metadata)},
+    )
+
+
+# --- public API -----------------------------------------------------------------------------
+
+
+def _parse_options(model, residual, fixed, bounds, ms: Sequence[Measurements]):
+    m = make_model(model)
+    has_sigma = all(x.sigma is not None for x in ms)
+    kind = check_kind(residual) if residual is not None else default_kind(has_sigma)
+    return m, kind, dict(fixed or {}), dict(bounds or {})
+
+
+def fit_many(
+    measurements: Sequence[Measurements],
+    model: str | Model,
+    *,
+    residual: str | None = None,
+    fixed: Mapping[str, float] | None = None,
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+    cosine_weight: bool = False,
+    max_steps: int = MAX_STEPS,
+    rtol: float = 1e-10,
+    refine: int = 3,
+    chunk_size: int = 256,
+    dtype=jnp.float64,
+    per_channel: Sequence[str] = DEFAULT_PER_CHANNEL,
+    throw: bool = False,
+    progress=None,
+) -> list[FitResult]:
+    """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
+
+    Problems may have different sample counts (they are padded with zero
+    weight). ``refine`` is how many starts Levenberg-Marquardt runs from: the best
+    grid point in each of that many ranges of the last nonlinear parameter (n when
+    fitted); 3 (the default) guards against a start in the wrong basin, at the
+    cost of two more short runs on the search subsample.
+    ``chunk_size`` bounds memory; each chunk's batch axis is split over all JAX
+    devices. Returns one FitResult per problem, in order.
+
+    Data with several channels (a ``channel`` column: R, G, B or wavelengths)
+    are fitted jointly: the parameters in ``per_channel`` (kd and ks by default;
+    add 'n' for spectral data) get one value per channel, named 'kd[R]', the
+    rest (roughness) are shared (brdffit._channels).
+    """
+    ms = list(measurements)
+    if not ms:
+        return []
+    m, kind, fixed, bounds = _parse_options(model, residual, fixed, bounds, ms)
+    if dtype in ("float32", np.float32):
+        dtype = jnp.float32
+    elif dtype in ("float64", np.float64):
+        dtype = jnp.float64
+    # the noise model's passes are weighted least squares: 'absolute' with the model's sigma
+    spec = _make_spec(m, "absolute" if kind == NOISE_MODEL else kind, common_quantity(ms), fixed, bounds, max_steps,
+                      rtol, refine, channels_of(ms, per_channel))
+    grid, groups = _start_grid(spec)  # cached: building it costs more than a small fit
+    if kind == NOISE_MODEL:
+        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    else:
+        raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+        results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
+        results = [judge(x, r) for x, r in zip(ms, results)]
+    if dtype == jnp.float32:
+        results = [_float32_check(r) for r in results]
+    if throw:
+        failed = [f"{r.source}: {r.message}" for r in results if not r.converged]
+        if failed:
+            raise FitError("; ".join(failed))
+    return results
+
+
+def _in_units_of(m: Measurements, sigma: np.ndarray, quantity: str) -> np.ndarray:
+    """sigma computed in ``quantity`` units, converted to the units of ``m``'s own values."""
+    if m.quantity == quantity:
+        return sigma
+    return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i
+
+
+def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
+                      progress) -> list[FitResult]:
+    """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
+
+    Pass 0 weights by the floor alone (least squares in the detector's units); each later pass weights by
+    the noise model estimated from the previous pass's residuals and predictions, every pass a full
+    multi-start fit (the weights can move the basin)."""
+    labels = spec.channels.labels if spec.channels.joint else ("all",)
+    floors = [floor_scale(x, spec.quantity) for x in ms]
+    # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
+    plain = [x.replace(sigma=_in_units_of(x, s, spec.quantity)) for x, s in zip(ms, floors)]
+    index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
+    raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    unweighted = list(raws)
+    weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
+    todo = list(range(len(ms)))
+    for n_pass in range(1, MAX_PASSES + 1):
+        fresh = {}
+        for i in todo:
+            f = raws[i]["fitted"][:len(ms[i])]
+            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity) - f, f, floors[i], index[i], labels, n_pass)
+            first[i] = first[i] or fresh[i]
+        todo = [i for i in todo if not fresh[i].close_to(used[i])]
+        if not todo or n_pass == MAX_PASSES:
+            break
+        for i in todo:
+            used[i] = fresh[i]
+            f = raws[i]["fitted"][:len(ms[i])]
+            sigma = _in_units_of(ms[i], used[i].sigma(f, floors[i], index[i]), spec.quantity)
+            weighted[i] = plain[i].replace(sigma=sigma)
+        again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups)
+        for i, raw in zip(todo, again):
+            raws[i] = raw
+    results = []
+    for i, x in enumerate(weighted):
+        noise = dataclasses.replace(used[i], settled=i not in todo)
+        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid)), noise))
+        if r.adequate is False:
+            # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
+            # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
+            # (measured on the Cornell paints: 43-51 % unexplained weighted, 4-7 % with the floor alone).
+            # without sigma: its covariance scales by the floor-weighted residuals' own variance
+            plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
+            if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
+                sigma = _in_units_of(ms[i], first[i].sigma(unweighted[i]["fitted"][:len(x)], floors[i], index[i]),
+                                     spec.quantity)
+                kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
+                                   dataclasses.replace(first[i], applied=False))
+                note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
+                        f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
+                        "fit, which reproduces the measured signal, is reported; its uncertainties treat the misfit "
+                        "as noise")
+                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)))
+        results.append(r)
+    return results
+
+
+def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel) -> FitResult:
+    """``r`` as a fit under the noise model: its name, the likelihood with the estimated sigma in AIC/BIC."""
+    rss = float(np.sum(((x.values_of(spec.quantity) - r.predict(x)) / x.sigma_of(spec.quantity)) ** 2))
+    k = r.n_params + noise.n_params
+    m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
+    notes = r.warnings + (() if noise.settled else (
+        f"the noise model had not settled after {MAX_PASSES} passes (a and b still changing by more than 2 %): "
+        "the weights, and so the uncertainties, are approximate",))
+    passes = f"{noise.passes} pass" + ("es" if noise.passes > 1 else "")
+    return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
+                     warnings=notes, message=f"{r.message}; noise model estimated in {passes}")
+
+
+def _float32_check(r: FitResult) -> FitResult:
+    """A float32 fit says when single precision limits it (stderr below float32 resolution)."""
+    eps = float(np.finfo(np.float32).eps)
+    weak = [k for k, e in r.estimates.items() if not e.fixed and e.stderr is not None
+            and e.stderr < 30 * eps * abs(e.value)]
+    if not weak:
+        return r
+    msg = (f"float32: the statistical uncertainty of {', '.join(weak)} is below ~30 float32 ulps; "
+           "rounding limits this fit — refit in float64 for the last digits")
+    return r.replace(warnings=r.warnings + (msg,))

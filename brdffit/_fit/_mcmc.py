@@ -1,0 +1,407 @@
+"""Posterior fits with emcee's ensemble sampler, differential-evolution moves by default.
+
+References:
+    Foreman-Mackey, D., Hogg, D. W., Lang, D. & Goodman, J. (2013). emcee: the
+    MCMC hammer. PASP 125, 306-312.
+    Goodman, J. & Weare, J. (2010). Ensemble samplers with affine invariance.
+    Comm. App. Math. Comp. Sci. 5(1), 65-80.
+    ter Braak, C. J. F. (2006). A Markov chain Monte Carlo version of the genetic algorithm
+    differential evolution. Statistics and Computing 16, 239-249.
+
+The log-probability is jitted and vmapped over walkers (emcee's
+``vectorize=True``), converted to NumPy once per call. Walkers start in a
+small ball around the least-squares optimum. The chain runs until it is
+longer than ``tau_factor`` integrated autocorrelation times and tau has
+settled (changed by < 1 %), up to ``max_steps``; burn-in is 2 tau_max and
+thinning tau_min / 2 (emcee's documented recipe).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+
+import emcee
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .._data._channels import DEFAULT_PER_CHANNEL
+from .._data._measurements import Measurements
+from .._models._model import model as make_model
+from ._lsq import fit_many
+from ._noise import noise_sigma
+from ._objective import _full_residual, _make_spec, channels_of, linear_gram_logdet, project_natural
+from ._priors import Prior, priors_for
+from ._problem import pack
+from ._residuals import NOISE_MODEL, check_kind, default_kind
+from ._results import FitError, FitResult, ParameterEstimate
+
+CHECK_EVERY = 250
+
+
+def de_moves():
+    """Differential-evolution proposals (ter Braak 2006), brdffit's default moves.
+
+    Measured on the MgO blinn posterior: tau 13 steps against 43 for emcee's stretch move, 3-5x the
+    effective samples per second at equal walkers (bench/results.json); in the calibration
+    (bench/calibration.py, 100 data sets) the same coverage and interval widths as the stretch move
+    (within 0.02), at 3.0 s a fit. Without emcee's snooker move, which in emcee 3.1.6 is biased: on an
+    exact 4-D Gaussian (32 walkers, 20 000 steps) it alone gives standard deviations 9-11 % too small
+    and the usual 0.8/0.2 DE/snooker mixture 1.2 % too small, while DE alone and stretch are right
+    within 0.5 % (its snooker direction ``delta / sqrt(|delta|)`` is not a unit vector).
+    """
+    return emcee.moves.DEMove()
+
+
+def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, data, geom, fixed):
+    """Log posterior (up to a constant) for a batch of walkers.
+
+    ``marginal``: kd and ks are integrated out analytically (flat priors within their bounds): for fixed
+    nonlinear parameters the likelihood is Gaussian in them, so the marginal is the projected chi^2 (at the
+    bounded optimum) and the volume factor -1/2 log det of their normal matrix (Laplace, exact when no
+    bound is active)."""
+    prior = dict(zip(names, priors))
+    lows = jnp.array([p.space_bounds[0] for p in priors])
+    highs = jnp.array([p.space_bounds[1] for p in priors])
+    n = jnp.sum(data.weight > 0)
+
+    def one(u):
+        inside = jnp.all((u >= lows) & (u <= highs))
+        safe = jnp.where(inside, u, 0.5 * (lows + highs))
+        params = {**fixed, **{k: prior[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
+        if marginal:
+            r = project_natural(spec, data, geom, fixed, params)[1]
+            chi2 = jnp.sum(r * r) + linear_gram_logdet(spec, data, geom, params)
+        else:
+            r = _full_residual(spec, data, geom, params)
+            chi2 = jnp.sum(r * r)
+        if infer_noise:
+            s = prior["noise"].to_natural(safe[names.index("noise")])
+            ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
+        else:
+            ll = -0.5 * chi2
+        return jnp.where(inside & jnp.isfinite(ll), ll, -jnp.inf)
+
+    return jax.vmap(one)(walkers)
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
+def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, *leaves):
+    """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
+    emcee's many calls cheaper to dispatch than passing the pytrees."""
+    data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
+    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, data, geom, fixed)
+
+
+def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool):
+    """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
+    leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
+    leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
+    static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
+    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, *leaves))
+
+
+def _describe_moves(moves) -> str:
+    pairs = moves if isinstance(moves, (list, tuple)) else [(moves, 1.0)]
+    pairs = [p if isinstance(p, tuple) else (p, 1.0) for p in pairs]
+    return ", ".join(f"{type(mv).__name__} {w:g}" for mv, w in pairs)
+
+
+def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
+    if path is None:
+        if resume:
+            raise ValueError("--resume needs a checkpoint: give --report DIR (or checkpoint=PATH)")
+        return None, 0
+    p = Path(path)
+    if resume and not p.exists():
+        raise ValueError(f"{p}: no checkpoint to resume from")
+    p.parent.mkdir(parents=True, exist_ok=True)
+    backend = emcee.backends.HDFBackend(str(p))
+    if resume:
+        done = backend.iteration
+        if backend.shape != (n_walkers, ndim):
+            raise ValueError(f"{p}: the checkpoint has {backend.shape} walkers x dims, this fit needs {(n_walkers, ndim)}")
+        return backend, done
+    backend.reset(n_walkers, ndim)
+    return backend, 0
+
+
+def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
+    centre, spread = [], []
+    for k in names:
+        lo, hi = priors[k].space_bounds
+        if k == "noise":
+            value = math.sqrt(2 * lsq.cost / max(lsq.n_samples - lsq.n_params, 1))
+            c, s = priors[k].to_space(max(value, 1e-300)), 0.01
+        else:
+            e = lsq.estimates[k]
+            c = priors[k].to_space(e.value)
+            se = e.stderr if e.stderr is not None and math.isfinite(e.stderr) else 1e-3 * max(abs(e.value), 1e-3)
+            s = 0.1 * abs(priors[k].to_space(e.value + se) - c)  # a tenth of the lsq standard error, mapped
+        width = hi - lo
+        centre.append(min(max(c, lo + 1e-3 * width), hi - 1e-3 * width))
+        spread.append(min(max(s, 1e-8 * width), 1e-2 * width))
+    centre, spread = np.array(centre), np.array(spread)
+    ball = centre + spread * rng.standard_normal((n_walkers, len(names)))
+    lo = np.array([priors[k].space_bounds[0] for k in names])
+    hi = np.array([priors[k].space_bounds[1] for k in names])
+    return np.clip(ball, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
+
+
+def _run(sampler, state, done, max_steps, tau_factor, progress):
+    """Sample in blocks until N > tau_factor * tau and tau has settled, or max_steps."""
+    from tqdm import tqdm
+
+    old_tau = np.inf
+    converged, tau = False, None
+    with tqdm(total=max_steps, initial=done, desc="mcmc", unit="step", disable=not progress, leave=False) as bar:
+        while sampler.iteration < max_steps:
+            block = min(CHECK_EVERY, max_steps - sampler.iteration)
+            state = sampler.run_mcmc(state, block, progress=False)
+            bar.update(block)
+            tau = sampler.get_autocorr_time(tol=0)
+            if np.all(np.isfinite(tau)) and np.all(sampler.iteration > tau_factor * tau) and np.all(
+                    np.abs(old_tau - tau) < 0.01 * tau):
+                converged = True
+                break
+            old_tau = tau
+    return converged, np.asarray(tau)
+
+
+def _piles_against(u: np.ndarray, bound: float, upper: bool, bins: int = 10) -> bool:
+    """Whether the posterior's density (in sampling space) at a prior bound is at least half its peak.
+
+    A histogram from the far 0.5 % quantile to the bound: the bin touching the
+    bound holding >= half the fullest bin's count means the mode is at the
+    bound, so a symmetric interval would mislead and a one-sided bound is right.
+    Ten bins, not more: with 20 the edge bin of the aluminium n posterior (density
+    falling gently to the bound, edge/peak near 0.5) flipped the verdict between
+    chains of different seeds (0.47 and 0.55); with 10 both give 0.58-0.61.
+    """
+    far = np.quantile(u, 0.005 if upper else 0.995)
+    if far == bound:
+        return True
+    counts, _ = np.histogram(u, bins=np.linspace(min(far, bound), max(far, bound), bins + 1))
+    edge = counts[-1] if upper else counts[0]
+    return bool(edge >= 0.5 * counts.max())
+
+
+def _summary(chain_space: np.ndarray, natural: np.ndarray, names, priors, tau, acceptance):
+    """Per-parameter posterior summary in natural units, with one-sided bounds where the posterior piles up."""
+    import arviz as az  # imported here: ArviZ is slow to import and chatty
+
+    out = {}
+    for i, k in enumerate(names):
+        x = natural[..., i].reshape(-1)
+        q = np.quantile(x, [0.025, 0.05, 0.16, 0.5, 0.84, 0.95, 0.975])
+        u = chain_space[..., i].reshape(-1)
+        lo, hi = priors[k].space_bounds
+        bound = None
+        at_upper, at_lower = _piles_against(u, hi, upper=True), _piles_against(u, lo, upper=False)
+        if at_upper and not at_lower:
+            bound = {"side": "lower", "value": float(q[1]),
+                     "text": f"{k} > {q[1]:.4g} at 95 % (the posterior runs to the prior's upper bound {priors[k].upper:g})"}
+        elif at_lower and not at_upper:
+            bound = {"side": "upper", "value": float(q[5]),
+                     "text": f"{k} < {q[5]:.4g} at 95 % (the posterior runs to the prior's lower bound {priors[k].lower:g})"}
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ess = float(az.ess(np.ascontiguousarray(natural[..., i].T)))  # (walkers, draws)
+        out[k] = {"mean": float(x.mean()), "median": float(q[3]), "std": float(x.std(ddof=1)),
+                  "q2.5": float(q[0]), "q16": float(q[2]), "q84": float(q[4]), "q97.5": float(q[6]),
+                  "ess": ess, "tau": float(tau[i]), "acceptance": float(acceptance), "prior": priors[k].describe(),
+                  "one_sided": bound}
+    return out
+
+
+def fit_mcmc(
+    measurements: Measurements,
+    model,
+    *,
+    residual: str | None = None,
+    fixed: Mapping[str, float] | None = None,
+    priors: Mapping[str, Prior | tuple] | None = None,
+    cosine_weight: bool = False,
+    seed: int = 0,
+    n_walkers: int | None = None,
+    max_steps: int = 20000,
+    tau_factor: float = 50.0,
+    checkpoint: str | None = None,
+    resume: bool = False,
+    progress: bool = False,
+    throw: bool = False,
+    lsq: FitResult | None = None,
+    per_channel=DEFAULT_PER_CHANNEL,
+    moves=None,
+) -> FitResult:
+    """Sample the posterior of ``model``'s parameters given ``measurements``.
+
+    Likelihood: Gaussian on the chosen residuals (brdffit._residuals); with
+    sigma in the file and the absolute residual, sigma is the noise; otherwise
+    a noise scale 'noise' is inferred jointly. Priors: brdffit._priors, per
+    parameter, overridable with ``priors``. The returned FitResult has
+    method 'mcmc', medians as values, posterior std as stderr, 95 % intervals
+    (one-sided where the posterior piles against a prior bound), and in
+    ``extra`` the posterior summary, the diagnostics and the least-squares
+    result it started from. ``result.extra['_samples']`` holds the thinned
+    samples (natural units) for plots; it is not written to JSON. Several
+    channels are sampled jointly, as in least squares (``per_channel``); a
+    prior given for 'kd' applies to every 'kd[...]'. ``moves``: emcee's moves,
+    default :func:`de_moves` (differential evolution); ``emcee.moves.StretchMove()``
+    is emcee's own default.
+    """
+    m = make_model(model)
+    fixed = dict(fixed or {})
+    kind = check_kind(residual) if residual is not None else default_kind(measurements.sigma is not None)
+    lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight,
+                          per_channel=per_channel)[0]
+    if kind == NOISE_MODEL:
+        # the likelihood's sigma is the noise model the least-squares fit estimated (plugged in, not sampled)
+        measurements = measurements.replace(sigma=noise_sigma(measurements, lsq))
+        kind = "absolute"
+    spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0, channels=channels_of([measurements], per_channel))
+    infer_noise = not (kind == "absolute" and measurements.sigma is not None)
+    # several channels: kd and ks (one pair per channel) are integrated out, so a 31-channel file samples
+    # the few nonlinear parameters only, at about the cost of one channel (their draws follow the chain)
+    marginal = spec.channels.joint and bool(spec.linear) and kind in ("absolute", "relative", "e1", "ngan")
+    linear_names = {e for n, _, _ in spec.linear for e in spec.channels.names_of(n)}
+    sampled = [k for k in spec.free_names if not (marginal and k in linear_names)]
+    names = sampled + (["noise"] if infer_noise else [])
+    prior = priors_for(names, priors)
+    data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
+                                                             channels=spec.channels))
+    fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal)
+    ndim = len(names)
+    n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
+    n_sampled = ndim
+    rng = np.random.default_rng(seed)
+    backend, done = _backend(checkpoint, resume, n_walkers, ndim)
+    moves = de_moves() if moves is None else moves
+    sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
+                                    parameter_names=None, moves=moves)
+    sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
+    state = None if done else _initial_ball(lsq, names, prior, n_walkers, rng)
+    converged, tau = _run(sampler, state if state is not None else sampler.get_last_sample(), done, max_steps,
+                          tau_factor, progress)
+    n_steps = sampler.iteration
+    tau_max = float(np.max(tau)) if np.all(np.isfinite(tau)) else float(n_steps)
+    burn = int(min(2 * tau_max, n_steps // 2))
+    thin = max(1, int(0.5 * np.min(tau))) if np.all(np.isfinite(tau)) else 1
+    chain = sampler.get_chain(discard=burn, thin=thin)  # (draws, walkers, ndim) in sampling space
+    natural = np.stack([np.asarray(prior[k].to_natural(chain[..., i])) for i, k in enumerate(names)], axis=-1)
+    acceptance = float(np.mean(sampler.acceptance_fraction))
+    summary = _summary(chain, natural, names, prior, tau, acceptance)
+    if marginal:
+        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, natural, infer_noise, rng)
+        summary.update(_linear_summary(extra_names, extra_draws, acceptance))
+        natural = np.concatenate([natural, extra_draws], axis=-1)
+        names = names + extra_names
+        prior.update({k: priors_for([k])[k] for k in extra_names})  # their bounds, for the intervals below
+    estimates, notes = {}, []
+    for k in spec.all_names:
+        if k in fixed:
+            estimates[k] = ParameterEstimate(float(fixed[k]), None, None, fixed=True)
+            continue
+        s = summary[k]
+        if s["one_sided"]:
+            b = s["one_sided"]
+            ci = (b["value"], prior[k].upper) if b["side"] == "lower" else (prior[k].lower, b["value"])
+            notes.append(b["text"])
+            estimates[k] = ParameterEstimate(s["median"], s["std"], ci, note=b["text"])
+        else:
+            estimates[k] = ParameterEstimate(s["median"], s["std"], (s["q2.5"], s["q97.5"]))
+    if converged:
+        message = (f"converged: {n_steps} steps x {n_walkers} walkers, longer than {tau_factor:g} autocorrelation "
+                   f"times (tau_max {tau_max:.1f}); acceptance {acceptance:.2f}")
+    else:
+        message = (f"NOT converged: the chain reached max_steps = {max_steps} before it was {tau_factor:g} "
+                   f"autocorrelation times long (tau_max {tau_max:.1f}); raise max_steps or continue with --resume")
+        warnings.warn(message, RuntimeWarning, stacklevel=2)
+    if not 0.15 <= acceptance <= 0.7:
+        notes.append(f"acceptance fraction {acceptance:.2f} is outside 0.15-0.7: the sampler is mixing poorly")
+    flat = natural.reshape(-1, natural.shape[-1])
+    corr = np.corrcoef(flat.T) if flat.shape[1] > 1 else np.ones((1, 1))
+    diagnostics = {"n_steps": n_steps, "n_walkers": n_walkers, "burn": burn, "thin": thin, "tau_max": tau_max,
+                   "tau_factor": tau_factor, "acceptance": acceptance, "converged": converged,
+                   "ess_min": float(min(s["ess"] for s in summary.values() if math.isfinite(s["ess"]))), "seed": seed,
+                   "noise_inferred": infer_noise, "n_sampled": n_sampled,
+                   "linear_integrated": marginal,
+                   "moves": _describe_moves(moves)}
+    result = FitResult(
+        model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
+        n_samples=lsq.n_samples, residual=lsq.residual, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
+        unexplained=lsq.unexplained, noise=lsq.noise, adequate=lsq.adequate,
+        bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
+        warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
+        extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,
+               "lsq": lsq.to_json(), "priors": {k: summary[k]["prior"] for k in names},
+               "_samples": flat, "_sample_names": tuple(names), "_chain": chain},
+    )
+    if throw and not result.converged:
+        raise FitError(message)
+    return result
+
+
+def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng) -> tuple[list[str], np.ndarray]:
+    """kd, ks for each posterior draw of the nonlinear parameters: from their conditional Gaussian
+    N(beta_hat, G^-1) per channel (G the weighted normal matrix), kept inside their bounds by rejection
+    (a draw still outside after 32 tries takes the bounded optimum)."""
+    linear = [n for n, _, _ in spec.linear]
+    lower = np.array([lo for _, lo, _ in spec.linear])
+    upper = np.array([hi for _, _, hi in spec.linear])
+    flat = natural.reshape(-1, natural.shape[-1])
+    keys = [k for k in names if k != "noise"]
+    cols = jnp.asarray(flat[:, [names.index(k) for k in keys]])
+    scale = flat[:, names.index("noise")] if infer_noise else np.ones(len(flat))
+    betas, grams = _conditional_linear(spec, tuple(keys), data, data.geometry, fixed, cols)
+    betas, grams = np.asarray(betas), np.asarray(grams)  # (draws, C, k), (draws, C, k, k)
+    cov = np.linalg.inv(grams + 1e-13 * np.trace(grams, axis1=-2, axis2=-1)[..., None, None] * np.eye(len(linear)))
+    cov *= (scale**2)[:, None, None, None]
+    chol = np.linalg.cholesky(0.5 * (cov + np.swapaxes(cov, -1, -2)))
+    out = betas.copy()
+    pending = np.ones(betas.shape[:2], bool)
+    for _ in range(32):
+        trial = betas + np.einsum("dcij,dcj->dci", chol, rng.standard_normal(betas.shape))
+        ok = pending & np.all((trial >= lower) & (trial <= upper), axis=-1)
+        out[ok] = trial[ok]
+        pending &= ~ok
+        if not pending.any():
+            break
+    labels = spec.channels.labels
+    extra_names = [f"{n}[{c}]" for n in linear for c in labels]
+    draws = np.stack([out[:, j, i] for i in range(len(linear)) for j in range(len(labels))], axis=-1)
+    return extra_names, draws.reshape(natural.shape[:-1] + (len(extra_names),))
+
+
+@functools.partial(jax.jit, static_argnums=(0, 1))
+def _conditional_linear(spec, keys, data, geom, fixed, cols):
+    def one(row):
+        params = {**fixed, **{k: row[i] for i, k in enumerate(keys)}}
+        solved = project_natural(spec, data, geom, fixed, params)[0]
+        basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+        names = [n for n, _, _ in spec.linear]
+        wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
+        gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel,
+                                   num_segments=len(spec.channels.labels))
+        beta = jnp.stack([jnp.stack([solved[f"{n}[{c}]"] for n in names]) for c in spec.channels.labels])
+        return beta, gram
+
+    return jax.vmap(one)(cols)
+
+
+def _linear_summary(names, draws, acceptance) -> dict:
+    out = {}
+    flat = draws.reshape(-1, draws.shape[-1])
+    for i, k in enumerate(names):
+        x = flat[:, i]
+        q = np.quantile(x, [0.025, 0.16, 0.5, 0.84, 0.975])
+        out[k] = {"mean": float(x.mean()), "median": float(q[2]), "std": float(x.std(ddof=1)), "q2.5": float(q[0]),
+                  "q16": float(q[1]), "q84": float(q[3]), "q97.5": float(q[4]), "ess": math.nan, "tau": math.nan,
+                  "acceptance": float(acceptance), "prior": "flat within its bounds (integrated analytically)",
+                  "one_sided": None}
+    return out

@@ -1,0 +1,148 @@
+"""The noise model of real goniophotometers: an additive detector floor plus a proportional part.
+
+    sigma_i^2 = (a s_i)^2 + (b f_i)^2
+
+f_i is the model's prediction (not the noisy datum, which may be zero or negative), a the floor in
+detector units (value x cos(theta_o): a detector collects BRDF x cos(theta_o), so a constant detector
+floor is a / cos(theta_o) in BRDF), b the relative part (source flicker, speckle, calibration). Both are
+estimated per channel, since a spectrometer's floor depends on the wavelength.
+
+Estimation: for fixed residuals the negative log-likelihood
+    sum_i r_i^2 / sigma_i^2 + log sigma_i^2
+is profiled over a (a^2 = mean(r^2 / (s^2 + rho^2 f^2)) given rho = b / a), then minimised over log rho
+on a grid refined by golden section. The fit alternates weighted least squares with this estimate
+(generalized least squares with an estimated variance function: Carroll & Ruppert 1988, chapter 2)
+until a and b settle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._data._measurements import Measurements
+
+MAX_PASSES = 5  # weighted passes at most; two or three usually settle (Carroll & Ruppert's advice)
+SETTLED = 0.02  # relative change of a and b between passes below which the weights have settled
+_LOG_RHO = np.linspace(-4.0, 10.0, 141)  # rho * max(f / s) from 1e-4 (floor only) to 1e10 (proportional only)
+
+
+def floor_scale(m: Measurements, quantity: str) -> np.ndarray:
+    """s_i: a detector floor of 1 in ``quantity`` units (1/cos(theta_o) for BRDF, cos(theta_i)/cos(theta_o) for
+    intensity), computed without cancellation near grazing."""
+    cos_o = np.sin(np.radians(90.0 - m.theta_o))
+    s = 1.0 / cos_o
+    return s * m.cos_theta_i if quantity == "intensity" else s
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseModel:
+    """Estimated noise: ``floor[c]`` (a, in detector units) and ``proportional[c]`` (b) for each channel label."""
+
+    channels: tuple[str, ...]
+    floor: tuple[float, ...]
+    proportional: tuple[float, ...]
+    passes: int = 0
+    settled: bool = True
+    applied: bool = True  # False: estimated, but the reported fit is unweighted (brdffit._lsq._noise_model_fits)
+
+    def sigma(self, f: np.ndarray, s: np.ndarray, index: np.ndarray) -> np.ndarray:
+        a, b = np.asarray(self.floor)[index], np.asarray(self.proportional)[index]
+        return np.sqrt((a * s) ** 2 + (b * f) ** 2)
+
+    def close_to(self, other: NoiseModel | None) -> bool:
+        if other is None:
+            return False
+        mine, theirs = np.array(self.floor + self.proportional), np.array(other.floor + other.proportional)
+        scale = np.maximum(np.abs(mine), 1e-300)
+        return bool(np.all(np.abs(mine - theirs) <= SETTLED * scale + 1e-12 * np.max(scale)))
+
+    @property
+    def n_params(self) -> int:
+        return 2 * len(self.floor)
+
+    def to_json(self) -> dict[str, Any]:
+        rows = {c: {"floor": a, "proportional": b} for c, a, b in zip(self.channels, self.floor, self.proportional)}
+        return {"model": "sigma^2 = (floor / cos(theta_o))^2 + (proportional * f)^2 (floor in detector units, "
+                         "value x cos(theta_o))", "channels": rows, "passes": self.passes, "settled": self.settled,
+                "weights": "the noise model" if self.applied else
+                "the floor alone: the model does not describe the data, and the floor-weighted fit reproduces the "
+                "signal better"}
+
+    def describe(self) -> str:
+        if len(self.floor) == 1:
+            return f"noise: floor {self.floor[0]:.3g} (detector units), proportional {100 * self.proportional[0]:.3g} %"
+        a, b = np.asarray(self.floor), np.asarray(self.proportional)
+        return (f"noise per channel: floor {a.min():.3g}-{a.max():.3g} (detector units), proportional "
+                f"{100 * b.min():.3g}-{100 * b.max():.3g} %")
+
+
+def _profile_nll(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, rho: float) -> tuple[float, float]:
+    v = s2 + rho * rho * f2
+    a2 = float(np.mean(r2 / v))
+    return r2.size * math.log(max(a2, 1e-300)) + float(np.sum(np.log(v))), a2
+
+
+def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, float]:
+    """Maximum-likelihood (a, b) for residuals ``r`` of predictions ``f`` with floor scales ``s``."""
+    r2, f2, s2 = r * r, f * f, s * s
+    if not r.size:
+        return 1.0, 0.0
+    q_max = float(np.max(np.abs(f) / s)) or 1.0
+    rhos = np.concatenate([[0.0], 10.0 ** _LOG_RHO / q_max])
+    nll = np.array([_profile_nll(r2, f2, s2, rho)[0] for rho in rhos])
+    j = int(np.argmin(nll))
+    if 0 < j < len(rhos) - 1:  # golden section in log rho between the neighbours
+        lo, hi = math.log(max(rhos[j - 1], rhos[1] / 10)), math.log(rhos[j + 1])
+        g = (math.sqrt(5) - 1) / 2
+        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+        f1, f2_ = _profile_nll(r2, f2, s2, math.exp(x1))[0], _profile_nll(r2, f2, s2, math.exp(x2))[0]
+        for _ in range(40):
+            if f1 < f2_:
+                hi, x2, f2_ = x2, x1, f1
+                x1 = hi - g * (hi - lo)
+                f1 = _profile_nll(r2, f2, s2, math.exp(x1))[0]
+            else:
+                lo, x1, f1 = x1, x2, f2_
+                x2 = lo + g * (hi - lo)
+                f2_ = _profile_nll(r2, f2, s2, math.exp(x2))[0]
+        rho = math.exp(0.5 * (lo + hi))
+    else:
+        rho = float(rhos[j])
+    a2 = _profile_nll(r2, f2, s2, rho)[1]
+    # exact data (no noise): keep sigma positive, at a level far below any real noise
+    a = max(math.sqrt(a2), 1e-12 * float(np.sqrt(np.mean(f2 / s2))) + 1e-300)
+    return a, rho * a
+
+
+def estimate(r: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, labels: Sequence[str],
+             passes: int = 0, settled: bool = True) -> NoiseModel:
+    """One (a, b) per channel label (``index`` maps each sample to its label)."""
+    pairs = [estimate_one(r[index == c], f[index == c], s[index == c]) for c in range(len(labels))]
+    return NoiseModel(tuple(labels), tuple(p[0] for p in pairs), tuple(p[1] for p in pairs), passes, settled)
+
+
+def log_likelihood_terms(sigma: np.ndarray) -> float:
+    """sum log(2 pi sigma^2): the normalisation that chi^2 alone leaves out when sigma is estimated."""
+    return float(np.sum(np.log(2 * math.pi * sigma * sigma)))
+
+
+def noise_sigma(m: Measurements, r) -> np.ndarray:
+    """The sigma of fit ``r``'s noise model at the samples of ``m``, in the units of ``m``'s values."""
+    from .._data._channels import Channels
+
+    index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
+    f, s = r.predict(m), floor_scale(m, r.quantity)
+    if r.noise.applied:
+        sigma = r.noise.sigma(f, s, index)
+    else:  # the fit was weighted by the floor alone: its level per channel from the fit's own residuals
+        z = (m.values_of(r.quantity) - f) / s
+        level = np.sqrt(np.bincount(index, z * z) / np.maximum(np.bincount(index), 1))
+        sigma = level[index] * s
+    if m.quantity == r.quantity:
+        return sigma
+    return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i

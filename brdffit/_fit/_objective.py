@@ -1,0 +1,209 @@
+"""The objective both fits share: a fit's static Spec, the variable-projection residual, the full residual.
+
+Nonlinear parameters (roughness, n) live in an unconstrained space (brdffit._fit._transforms); kd and ks
+enter linearly and are solved exactly, within their bounds, for every trial of the nonlinear ones
+(variable projection, Golub & Pereyra 1973; brdffit._fit._linear). Least squares (brdffit._fit._lsq) and
+MCMC (brdffit._fit._mcmc) both build on this module, neither on the other.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import types
+from collections.abc import Mapping, Sequence
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from .._data._channels import DEFAULT_PER_CHANNEL, Channels
+from .._data._measurements import Measurements
+from .._models._model import Model
+from ._linear import _bounded_linear_lsq, _bounded_lsq_from_gram, _per_channel_with_shared_lsq
+from ._problem import Data
+from ._residuals import residual
+from ._transforms import Transform
+
+N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
+
+
+class Spec(eqx.Module):
+    """Everything static about a fit: one compilation per Spec and array shape."""
+
+    model: Model = eqx.field(static=True)
+    kind: str = eqx.field(static=True)
+    quantity: str = eqx.field(static=True)
+    nonlinear: tuple[tuple[str, Transform], ...] = eqx.field(static=True)
+    linear: tuple[tuple[str, float, float], ...] = eqx.field(static=True)
+    fixed: tuple[str, ...] = eqx.field(static=True)
+    max_steps: int = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    refine: int = eqx.field(static=True, default=3)
+    channels: Channels = eqx.field(static=True, default=Channels())
+    # the solver that takes the best start to convergence on all the data (see _finish)
+    continuation: type = eqx.field(static=True, default=optx.GaussNewton)
+
+    @property
+    def all_names(self) -> tuple[str, ...]:
+        """Every parameter in model order, per-channel ones once per channel ('kd[R]', ...)."""
+        return self.channels.expand(self.model.param_names, self.fixed)
+
+    @property
+    def free_names(self) -> tuple[str, ...]:
+        free = {n for n, _ in self.nonlinear} | {e for n, _, _ in self.linear for e in self.channels.names_of(n)}
+        return tuple(n for n in self.all_names if n in free)
+
+
+def _natural(spec: Spec, u, fixed):
+    return {**fixed, **{n: tr.to_natural(u[i]) for i, (n, tr) in enumerate(spec.nonlinear)}}
+
+
+def _projected(spec: Spec, data: Data, geom, fixed, u):
+    """Nonlinear parameters -> (all parameters with kd, ks solved exactly, weighted linear residual).
+
+    In a joint fit of several channels kd and ks are solved per channel (the
+    samples of the other channels weighted out): the problem is block-diagonal.
+    With kd per channel and ks shared (a white highlight) it is solved exactly
+    by :func:`_per_channel_with_shared_lsq`.
+    """
+    return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
+
+
+def linear_gram_logdet(spec: Spec, data: Data, geom, params):
+    """sum over channels of log det of the weighted normal matrix of the linear parameters (kd, ks) at
+    ``params``' nonlinear values: the Laplace (here exact, Gaussian) volume factor of integrating them out."""
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+    names = [n for n, _, _ in spec.linear]
+    if not names:
+        return jnp.zeros((), data.y.dtype)
+    wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
+    n_ch = max(len(spec.channels.labels), 1)
+    gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
+    ridge = 1e-13 * jnp.trace(gram, axis1=1, axis2=2)[:, None, None] * jnp.eye(len(names), dtype=wc.dtype)
+    return jnp.sum(jnp.linalg.slogdet(gram + ridge)[1])
+
+
+def project_natural(spec: Spec, data: Data, geom, fixed, params):
+    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``)."""
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+    offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
+    w = data.weight / data.linear_divisor
+    names = [n for n, _, _ in spec.linear]
+    if not names:
+        return params, w * (data.y - offset)
+    cols = jnp.stack([basis[n] for n in names], axis=1)
+    lower, upper = [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear]
+    split = [spec.channels.is_per_channel(n) for n in names]
+    if any(split) and not all(split):  # one per-channel, one shared (kd per channel, a white ks)
+        labels = spec.channels.labels
+        i, j = split.index(True), split.index(False)
+        sums = [jax.ops.segment_sum(u * v * w * w, data.channel, num_segments=len(labels)) for u, v in
+                ((cols[:, i], cols[:, i]), (cols[:, i], cols[:, j]), (cols[:, j], cols[:, j]),
+                 (cols[:, i], data.y - offset), (cols[:, j], data.y - offset))]
+        per, shared = _per_channel_with_shared_lsq(*sums, (lower[i], upper[i]), (lower[j], upper[j]))
+        params.update({f"{names[i]}[{c}]": per[k] for k, c in enumerate(labels)})
+        params[names[j]] = shared
+        fit = offset + cols[:, i] * per[data.channel] + cols[:, j] * shared
+    elif all(split):
+        labels = spec.channels.labels
+        # each channel's normal equations by segment sums: O(N k^2), not O(channels N k) as with masks
+        wc = cols * w[:, None]
+        wy = (data.y - offset) * w
+        n_ch = len(labels)
+        gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
+        h = jax.ops.segment_sum(wc * wy[:, None], data.channel, num_segments=n_ch)
+        betas = jax.vmap(lambda g, hh: _bounded_lsq_from_gram(g, hh, lower, upper))(gram, h)
+        params.update({f"{n}[{c}]": betas[j, i] for i, n in enumerate(names) for j, c in enumerate(labels)})
+        fit = offset + jnp.sum(cols * betas[data.channel], axis=1)
+    else:
+        beta = _bounded_linear_lsq(cols * w[:, None], (data.y - offset) * w, lower, upper)
+        params.update({n: beta[i] for i, n in enumerate(names)})
+        fit = offset + cols @ beta
+    return params, w * (data.y - fit)
+
+
+def _evaluate(spec: Spec, data: Data, geom, params):
+    """The model at every sample; ``params`` may hold per-channel names."""
+    return spec.model.evaluate(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+
+
+def _full_residual(spec: Spec, data: Data, geom, params):
+    f = _evaluate(spec, data, geom, params)
+    return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
+
+
+def _cost(spec: Spec, data: Data, geom, fixed, u):
+    r = _projected(spec, data, geom, fixed, u)[1]
+    return jnp.sum(r * r)
+
+
+@functools.lru_cache(maxsize=64)
+def _transforms(spec: Spec) -> Mapping[str, Transform]:
+    out = {n: tr for n, tr in spec.nonlinear}
+    out.update({e: Transform(lo, hi) for n, lo, hi in spec.linear for e in spec.channels.names_of(n)})
+    return types.MappingProxyType(out)  # cached and shared: read-only
+
+
+def _channels_for(m: Model, channels: Channels) -> Channels:
+    """The per-channel parameters that ``m`` has: the default amplitudes (kd, ks) apply where the model has
+    them (a candidate without a lobe has no ks to split); any other name must be a parameter of ``m``."""
+    if not channels.joint:
+        return channels
+    unknown = set(channels.per_channel) - set(m.param_names) - set(DEFAULT_PER_CHANNEL)
+    if unknown:
+        raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
+                         f"({', '.join(m.param_names)})")
+    return dataclasses.replace(channels, per_channel=tuple(p for p in channels.per_channel if p in m.param_names))
+
+
+def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
+               max_steps: int, rtol: float, refine: int = 3, channels: Channels = Channels()) -> Spec:
+    return _cached_spec(m, kind, quantity, tuple(sorted((k, float(v)) for k, v in fixed.items())),
+                        tuple(sorted((k, tuple(map(float, v))) for k, v in bounds.items())), max_steps, rtol,
+                        refine, channels)
+
+
+@functools.lru_cache(maxsize=64)  # a Spec is immutable; building one costs as much as a fifth of a small fit
+def _cached_spec(m: Model, kind: str, quantity: str, fixed_items: tuple, bounds_items: tuple,
+                 max_steps: int, rtol: float, refine: int, channels: Channels) -> Spec:
+    fixed, bounds = dict(fixed_items), dict(bounds_items)
+    unknown = set(fixed) | set(bounds)
+    unknown -= set(m.param_names)
+    if unknown:
+        raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
+                         f"its parameters are {', '.join(m.param_names)}")
+    channels = _channels_for(m, channels)
+    nonlinear, linear = [], []
+    for p in m.parameters:
+        if p.name in fixed:
+            if not p.contains(float(fixed[p.name])):
+                raise ValueError(f"fixed {p.name} = {fixed[p.name]} is outside its domain "
+                                 f"[{p.lower}, {p.upper}]")
+            continue
+        lo, hi = bounds.get(p.name, (p.lower, p.upper))
+        lo, hi = max(float(lo), p.lower), min(float(hi), p.upper)
+        if not lo < hi:
+            raise ValueError(f"bounds for {p.name} ({lo}, {hi}) are empty within its domain [{p.lower}, {p.upper}]")
+        if p.linear:
+            linear.append((p.name, lo, hi))
+        elif p.name == "n":
+            tr = Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")
+            nonlinear += [(e, tr) for e in channels.names_of(p.name)]
+        else:
+            nonlinear += [(e, Transform(lo, hi)) for e in channels.names_of(p.name)]
+    if refine < 1:
+        raise ValueError(f"refine must be >= 1, not {refine}")
+    return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine,
+                channels)
+
+
+def channels_of(ms: Sequence[Measurements], per_channel: Sequence[str] = DEFAULT_PER_CHANNEL) -> Channels:
+    """The channels of a joint fit: every problem must have the same channel labels."""
+    labels = {x.channels for x in ms}
+    if len(labels) > 1:
+        raise ValueError("the problems in one batch have different channels (" +
+                         "; ".join(f"{x.source}: {', '.join(x.channels) or 'none'}" for x in ms[:3]) +
+                         "): fit them in separate batches, or one channel at a time")
+    return Channels(labels.pop(), tuple(per_channel))

@@ -1,0 +1,74 @@
+"""Measurements packed into padded, batched arrays for the jitted solvers."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+from jax import Array
+
+from .._data._channels import Channels
+from .._data._measurements import Measurements
+from .._terms._geometry import Geometry
+from ._residuals import scales, solid_angle_weights
+
+PAD_MULTIPLE = 128  # sample counts are padded up to this, so nearby sizes share one compilation
+
+
+class Data(eqx.Module):
+    """One problem (or a batch, with a leading axis): angles, values, residual scales, weights.
+
+    The cosines are computed from the angles inside the jitted solver, so
+    packing a batch is plain NumPy work.
+    """
+
+    theta_i: Array
+    phi_i: Array
+    theta_o: Array
+    phi_o: Array
+    y: Array
+    divisor: Array  # residual divisor of the chosen kind (sigma, |y| + eps, ...)
+    linear_divisor: Array  # divisor for the variable-projection stage (relative for 'log', |y| + 1/cos for 'e2')
+    weight: Array  # 0 on padding; cos(theta_i) when cosine weighting is on, else 1
+    eps: Array  # the log residuals' offset, per sample
+    channel: Array  # channel index per sample (0 for a plain fit; brdffit._channels)
+
+    @property
+    def geometry(self) -> Geometry:
+        return Geometry.from_degrees(self.theta_i, self.phi_i, self.theta_o, self.phi_o)
+
+
+def common_quantity(ms: Sequence[Measurements]) -> str:
+    quantities = {m.quantity for m in ms}
+    return quantities.pop() if len(quantities) == 1 else "brdf"
+
+
+def padded_length(n: int) -> int:
+    return max(PAD_MULTIPLE, -(-n // PAD_MULTIPLE) * PAD_MULTIPLE)
+
+
+def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bool = False,
+         length: int | None = None, dtype=jnp.float64, channels: Channels = Channels()) -> Data:
+    """Stack problems of possibly different sizes into (B, N) arrays padded with weight 0."""
+    n = length or padded_length(max(len(m) for m in ms))
+    rows = []
+    for m in ms:
+        y = m.values_of(quantity)
+        sigma = m.sigma_of(quantity)
+        radiance = m.cos_theta_i if quantity == "brdf" else np.ones(len(m))  # the quantity -> reflected radiance
+        solid = solid_angle_weights(m.theta_i, m.theta_o, m.phi_o, m.phi_i, m.incidence_groups()) \
+            if kind == "ngan" else None
+        divisor, eps = scales(kind, y, sigma, radiance, solid)
+        linear_divisor = scales("relative", y, None)[0] if kind == "log" else divisor
+        weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))
+        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight, eps]
+        pad = n - len(m)
+        # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
+        fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0]
+        index = np.concatenate([channels.index_of(m.channel, len(m)), np.zeros(pad, np.int32)])
+        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [index])
+    cols = [np.stack(c) for c in zip(*rows)]
+    # NumPy leaves: jit moves them to the device in one call, cheaper than an eager jnp.asarray per field
+    return Data(*(np.asarray(c, dtype=np.dtype(dtype)) for c in cols[:-1]), np.asarray(cols[-1]))

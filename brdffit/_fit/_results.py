@@ -1,0 +1,166 @@
+"""Fit results: immutable, with the JSON form of docs/conventions.md section 5."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .._data._channels import Channels, base_name
+
+
+class FitError(RuntimeError):
+    """Raised by ``fit(..., throw=True)`` when a fit did not converge; the message says why and what to try."""
+
+
+@dataclasses.dataclass(frozen=True)
+class ParameterEstimate:
+    value: float
+    stderr: float | None = None
+    ci95: tuple[float, float] | None = None
+    fixed: bool = False
+    note: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"value": _num(self.value), "stderr": _num(self.stderr),
+                               "ci95": None if self.ci95 is None else [_num(self.ci95[0]), _num(self.ci95[1])]}
+        if self.fixed:
+            out["fixed"] = True
+        if self.note:
+            out["note"] = self.note
+        return out
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class FitResult:
+    """One fitted model. ``params`` is name -> value; ``estimates`` carries stderr and intervals.
+
+    ``converged`` is False whenever the optimum cannot be trusted; ``message``
+    says why in words. Parameter values are never NaN: a failed fit reports the
+    best point it reached and says it failed.
+    """
+
+    model: str
+    method: str
+    converged: bool
+    message: str
+    estimates: Mapping[str, ParameterEstimate]
+    n_samples: int
+    residual: str
+    rmse: float
+    rmse_rel: float
+    cost: float
+    aic: float
+    bic: float
+    chi2_dof: float | None = None
+    correlation: np.ndarray | None = None
+    correlation_names: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    quantity: str = "brdf"
+    source: str = ""
+    channels: tuple[str, ...] = ()
+    unexplained: float = math.nan  # rms(y - f) / rms(y): the fraction of the signal the fit leaves (predicting 0: 1)
+    noise: Any = None  # brdffit._noise.NoiseModel when the noise model was estimated
+    adequate: bool | None = None  # whether the model describes the data (brdffit._adequacy); None: not judged
+    extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    @property
+    def params(self) -> dict[str, float]:
+        return {k: e.value for k, e in self.estimates.items()}
+
+    @property
+    def stderr(self) -> dict[str, float | None]:
+        return {k: e.stderr for k, e in self.estimates.items()}
+
+    @property
+    def ci95(self) -> dict[str, tuple[float, float] | None]:
+        return {k: e.ci95 for k, e in self.estimates.items()}
+
+    def channel_params(self, label: str | None = None) -> dict[str, float]:
+        """One channel's parameters under their plain names ('kd', not 'kd[R]'); ``params`` for a plain fit."""
+        if not self.channels:
+            return self.params
+        if label not in self.channels:
+            raise ValueError(f"this fit's channels are {', '.join(self.channels)}, not {label!r}")
+        return Channels(self.channels).of(self.params, label)
+
+    def sample_params(self, m) -> dict[str, Any]:
+        """Parameters for evaluating the model at each sample of ``m`` (per-channel ones as arrays over samples)."""
+        if not self.channels:
+            return self.params
+        channels = Channels(self.channels, tuple({base_name(k) for k in self.params if k != base_name(k)}))
+        index = channels.index_of(m.channel, len(m))
+        return {k: np.asarray(v) for k, v in channels.per_sample(self.params, index).items()}
+
+    def predict(self, m) -> np.ndarray:
+        """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""
+        from .._models._model import model
+
+        mod = model(self.extra.get("components", self.model))
+        return np.asarray(mod.evaluate(self.sample_params(m), m.geometry(), self.quantity))
+
+    @property
+    def n_params(self) -> int:
+        return sum(not e.fixed for e in self.estimates.values())
+
+    def replace(self, **changes) -> FitResult:
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self) -> dict[str, Any]:
+        out = {
+            "model": self.model, "method": self.method, "converged": bool(self.converged), "message": self.message,
+            "n_samples": int(self.n_samples), "quantity": self.quantity, "residual": self.residual,
+            "params": {k: e.to_json() for k, e in self.estimates.items()},
+            "rmse": _num(self.rmse), "rmse_rel": _num(self.rmse_rel), "unexplained": _num(self.unexplained),
+            "cost": _num(self.cost),
+            "aic": _num(self.aic), "bic": _num(self.bic), "chi2_dof": _num(self.chi2_dof),
+            "n_params": self.n_params, "warnings": list(self.warnings), "source": self.source,
+            "adequate": self.adequate, "noise": None if self.noise is None else self.noise.to_json(),
+        }
+        if self.channels:
+            out["channels"] = list(self.channels)
+        if self.correlation is not None:
+            out["correlation"] = {"names": list(self.correlation_names),
+                                  "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]}
+        out.update({k: v for k, v in self.extra.items() if k not in out and not k.startswith("_")})
+        return out
+
+    def to_json_text(self) -> str:
+        return json.dumps(self.to_json(), indent=2, default=_json_default)
+
+    def summary(self) -> str:
+        lines = [f"{self.model} ({self.method}, residual {self.residual}): "
+                 f"{'converged' if self.converged else 'NOT converged'} — {self.message}"]
+        for k, e in self.estimates.items():
+            if e.fixed:
+                lines.append(f"  {k:>10} = {e.value:.6g} (fixed)")
+                continue
+            se = "n/a" if e.stderr is None else f"{e.stderr:.3g}"
+            ci = "" if e.ci95 is None else f"  95% [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]"
+            lines.append(f"  {k:>10} = {e.value:.6g} ± {se}{ci}")
+        lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), relative {self.rmse_rel:.4g}, "
+                     f"unexplained {100 * self.unexplained:.3g} % of the signal; "
+                     f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
+        if self.noise is not None:
+            lines.append(f"  {self.noise.describe()}")
+        lines += [f"  note: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def _json_default(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))

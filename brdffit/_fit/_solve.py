@@ -1,0 +1,201 @@
+"""The jitted solve of one problem (or a vmapped batch): basin search on a grid of starts, short
+Levenberg-Marquardt runs, Gauss-Newton continuation on all the data, the log residual's polish, the
+Jacobian. Result codes are optimistix's, mapped to brdffit's own list through optimistix's public
+RESULTS members."""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from .._data._channels import base_name
+from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms
+from ._problem import Data
+
+REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
+SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
+SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
+# optimistix's outcomes, by position: brdffit's integer result codes (0 = successful)
+RESULT_NAMES = ("successful", "max_steps_reached", "nonlinear_max_steps_reached", "nonlinear_divergence", "singular",
+                "breakdown", "stagnation", "nonfinite", "nonfinite_input", "conlim")
+DIVERGED = RESULT_NAMES.index("nonlinear_divergence")
+
+
+def result_code(result) -> jax.Array:
+    """An optimistix RESULTS value as an integer index into RESULT_NAMES (len(RESULT_NAMES): another outcome)."""
+    code = jnp.array(len(RESULT_NAMES))
+    for i in reversed(range(len(RESULT_NAMES))):
+        code = jnp.where(result == getattr(optx.RESULTS, RESULT_NAMES[i]), i, code)
+    return code
+
+
+def _solver(spec: Spec, dtype, rtol: float | None = None, kind: type = optx.LevenbergMarquardt):
+    """``kind`` at the fit's tolerance (or a looser one), never tighter than a few ulps of ``dtype``: in
+    float32 the default 1e-10 cannot be met, and undamped Gauss-Newton would then step to the limit."""
+    rtol = spec.rtol if rtol is None else max(rtol, spec.rtol)
+    rtol = max(rtol, 4 * float(jnp.finfo(dtype).eps))
+    return kind(rtol=rtol, atol=rtol)
+
+
+def _refine(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, kind=optx.LevenbergMarquardt):
+    """Variable-projection least squares from u0: (u, optimistix result code, cost, steps)."""
+    sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1],
+                             _solver(spec, data.y.dtype, rtol, kind), u0, max_steps=steps, throw=False)
+    return sol.value, result_code(sol.result), _cost(spec, data, geom, fixed, sol.value), sol.stats["num_steps"]
+
+
+def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
+    """Grid of starts -> short LM runs from the best point in each range of the last parameter (lax.map)
+    -> the lowest cost: (u, steps, agree, stride). For more than SEARCH_SAMPLES samples the grid and the
+    short runs use a strided subsample."""
+    sub, sub_geom, stride = _search_subsample(data, geom)
+    grid_costs = jax.vmap(lambda u: _cost(spec, sub, sub_geom, fixed, u))(starts)
+    grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
+    # the best grid point within each group of the last parameter's values (n, when it is
+    # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
+    best_starts = jnp.stack([jnp.argmin(jnp.where(groups == g, grid_costs, jnp.inf)) for g in range(spec.refine)])
+    # Short runs from each of the best grid points (a start that wanders off cannot hold a whole
+    # vmapped batch in lockstep for max_steps); they only rank the basins, so a loose tolerance
+    # (SEARCH_RTOL) ends them sooner. Levenberg-Marquardt, not Gauss-Newton: on 300 varied problems
+    # Gauss-Newton short runs ended in a worse basin 7 (blinn) and 11 (torrance-sparrow) times, by up
+    # to 8 % in cost. (Vmapping them instead of lax.map was measured slower, batched and alone: all run as long
+    # as the slowest; one 2000-sample fit 5.9 against 4.0 ms, compile 7.1 against 4.5 s.)
+    short = min(REFINE_STEPS, spec.max_steps)
+    us, codes, costs, steps = jax.lax.map(
+        lambda u0: _refine(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
+    costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
+    best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues
+    agree = jnp.sum((codes == 0) & (costs <= costs[best] * (1 + 1e-6)))  # on the search subsample when subsampled
+    return us[best], steps[best], agree, jnp.array(stride)
+
+
+def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
+    """The search's best start continues on all the data at the fit's tolerance with ``spec.continuation``
+    -> polish (log residual) -> Jacobian and the outputs ``_result`` reads.
+
+    The continuation starts inside the basin, where undamped Gauss-Newton needs fewer and cheaper steps
+    than Levenberg-Marquardt (measured: 11 steps against 19, 0.13 against 0.25 ms a step on 2000
+    samples). It is not safeguarded, so a continuation that fails, or ends above its start's cost, returns
+    a failure code, and the host continues that problem again from the same start with
+    ``continuation=LevenbergMarquardt`` (``_run_batch``)."""
+    code = jnp.array(0)
+    u_start, search_steps = u, n_steps
+    if spec.nonlinear:
+        start_cost = _cost(spec, data, geom, fixed, u)
+        short = min(REFINE_STEPS, spec.max_steps)
+        u, code, end_cost, more = _refine(spec, data, geom, fixed, u, max(spec.max_steps - short, 1),
+                                          kind=spec.continuation)
+        code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), DIVERGED, code)
+        n_steps = n_steps + more
+    params, _ = _projected(spec, data, geom, fixed, u)
+    names = spec.free_names
+    theta = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
+
+    if spec.kind == "log" and names:
+        transforms = _transforms(spec)
+        z0 = jnp.stack([transforms[n].to_unconstrained(theta[i]) for i, n in enumerate(names)])
+
+        def unpack(z):
+            return {**fixed, **{n: transforms[n].to_natural(z[i]) for i, n in enumerate(names)}}
+
+        sol = optx.least_squares(lambda z, _: _full_residual(spec, data, geom, unpack(z)), _solver(spec, data.y.dtype), z0,
+                                 max_steps=spec.max_steps, throw=False)
+        polished = unpack(sol.value)
+        theta = jnp.stack([polished[n] for n in names])
+        code = jnp.where(code == 0, result_code(sol.result), code)
+        n_steps = n_steps + sol.stats["num_steps"]
+
+    def with_free(th):
+        return {**fixed, **{n: th[i] for i, n in enumerate(names)}}
+
+    def natural_residual(th):
+        return _full_residual(spec, data, geom, with_free(th))
+
+    r = natural_residual(theta)
+    jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
+    fitted = _evaluate(spec, data, geom, with_free(theta))
+    return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
+                search_stride=stride, u_start=u_start, search_steps=search_steps)
+
+
+def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
+    """One problem: the search for the basin, then the finish on all the data."""
+    geom = data.geometry  # once per problem, outside the solver loops
+    if spec.nonlinear:
+        u, steps, agree, stride = _search(spec, data, geom, fixed, starts, groups)
+    else:
+        u, steps, agree, stride = jnp.zeros((0,), data.y.dtype), jnp.array(0), jnp.array(1), jnp.array(1)
+    return _finish(spec, data, geom, fixed, u, steps, agree, stride)
+
+
+def _continue_one(spec: Spec, data: Data, fixed, search):
+    """The finish alone, from a search already done (the fallback's second pass)."""
+    return _finish(spec, data, data.geometry, fixed, search["u_start"], search["search_steps"], search["agree"],
+                   search["search_stride"])
+
+
+def _search_subsample(data: Data, geom):
+    """Every k-th sample, k chosen so that at most SEARCH_SAMPLES remain (the data themselves when fewer);
+    returns (data, geometry, k)."""
+    n = data.y.shape[0]
+    stride = -(-n // SEARCH_SAMPLES)
+    if stride == 1:
+        return data, geom, 1
+    take = lambda x: x[::stride] if jnp.ndim(x) and x.shape[0] == n else x  # noqa: E731
+    return jax.tree_util.tree_map(take, data), jax.tree_util.tree_map(take, geom), stride
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
+    return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts, groups))(data, fixed)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
+    """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
+    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
+    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups))
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _continue_batch(spec: Spec, data: Data, fixed, search):
+    return jax.vmap(lambda d, f, s: _continue_one(spec, d, f, s))(data, fixed, search)
+
+
+@functools.partial(jax.jit, static_argnums=0)
+def _continue_single(spec: Spec, data: Data, fixed, search):
+    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
+    return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one))
+
+
+@functools.lru_cache(maxsize=64)
+def _start_grid(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
+    """z-space starts (the product of each free nonlinear parameter's start values, inside its bounds),
+    and for each start its group: which of ``spec.refine`` contiguous ranges of the last parameter it is in.
+
+    A per-channel parameter (n per wavelength) starts every channel at the same value: one axis, not one per channel.
+    """
+    params = {p.name: p for p in spec.model.parameters}
+    transforms = {base_name(n): tr for n, tr in spec.nonlinear}
+    axes = []
+    for name, tr in transforms.items():
+        vals = [v for v in params[name].starts if tr.lower < v < tr.upper]
+        if not vals:  # user bounds exclude every default start: spread starts over the bounded range
+            hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
+            vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
+        axes.append([float(tr.to_unconstrained(v)) for v in vals])
+    if not axes:
+        return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)  # fresh each call: nothing to share
+    grid = np.array(list(itertools.product(*axes)), dtype=float)
+    grid = grid[:, [list(transforms).index(base_name(n)) for n, _ in spec.nonlinear]]
+    last = len(axes[-1])
+    groups = ((np.tile(np.arange(last), len(grid) // last) * min(spec.refine, last)) // last).astype(np.int32)
+    grid.setflags(write=False)  # shared by every fit with this spec (lru_cache)
+    groups.setflags(write=False)
+    return grid, groups

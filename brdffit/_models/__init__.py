@@ -1,0 +1,1 @@
+"""Models: parameters, components and the Model they assemble (presets and component lists)."""

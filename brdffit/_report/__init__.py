@@ -1,0 +1,1 @@
+"""Reports: figures, report pages and renderer export."""

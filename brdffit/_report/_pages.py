@@ -1,0 +1,189 @@
+"""Report folders: Markdown and a self-contained HTML page linking every figure, plus the JSON."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+from .._data._io import write_atomic
+
+
+def _fmt(x) -> str:
+    return "—" if x is None else f"{x:.5g}"
+
+
+def _params_table(result) -> list[list[str]]:
+    rows = [["parameter", "value", "stderr", "95 % interval", "note"]]
+    for k, e in result.estimates.items():
+        ci = "fixed" if e.fixed else ("—" if e.ci95 is None else f"[{_fmt(e.ci95[0])}, {_fmt(e.ci95[1])}]")
+        rows.append([k, _fmt(e.value), _fmt(e.stderr), ci, e.note or ""])
+    return rows
+
+
+def _lsq_vs_mcmc_table(result) -> list[list[str]]:
+    lsq = result.extra["lsq"]["params"]
+    rows = [["parameter", "least squares (value ± stderr, 95 %)", "posterior (median ± std, 95 %)"]]
+    for k, e in result.estimates.items():
+        if e.fixed:
+            continue
+        start = lsq[k]
+        lci = "—" if start["ci95"] is None else f"[{_fmt(start['ci95'][0])}, {_fmt(start['ci95'][1])}]"
+        rows.append([k, f"{_fmt(start['value'])} ± {_fmt(start['stderr'])} {lci}",
+                     f"{_fmt(e.value)} ± {_fmt(e.stderr)} [{_fmt(e.ci95[0])}, {_fmt(e.ci95[1])}]"])
+    return rows
+
+
+def _md_table(rows) -> str:
+    out = ["| " + " | ".join(rows[0]) + " |", "|" + "---|" * len(rows[0])]
+    out += ["| " + " | ".join(r) + " |" for r in rows[1:]]
+    return "\n".join(out)
+
+
+def _html_table(rows) -> str:
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in rows[0])
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in r) + "</tr>" for r in rows[1:])
+    return f"<table><tr>{head}</tr>{body}</table>"
+
+
+class Page:
+    """Sections of text, tables and figures rendered to both Markdown and self-contained HTML."""
+
+    def __init__(self, title: str, folder: Path):
+        self.title, self.folder = title, folder
+        self.md: list[str] = [f"# {title}", ""]
+        self.html: list[str] = [f"<h1>{html.escape(title)}</h1>"]
+
+    def heading(self, text: str):
+        self.md += [f"## {text}", ""]
+        self.html.append(f"<h2>{html.escape(text)}</h2>")
+
+    def text(self, text: str):
+        self.md += [text, ""]
+        self.html.append(f"<p>{html.escape(text)}</p>")
+
+    def table(self, rows):
+        self.md += [_md_table(rows), ""]
+        self.html.append(_html_table(rows))
+
+    def figure(self, paths: Sequence[Path], caption: str):
+        png = next(p for p in paths if p.suffix == ".png")
+        rel = png.relative_to(self.folder)
+        self.md += [f"![{caption}]({rel})", "", f"*{caption}* ([SVG]({rel.with_suffix('.svg')}))", ""]
+        data = base64.b64encode(png.read_bytes()).decode()
+        self.html.append(f'<figure><img src="data:image/png;base64,{data}" alt="{html.escape(caption)}">'
+                         f'<figcaption>{html.escape(caption)} — <a href="{rel}">PNG</a>, '
+                         f'<a href="{rel.with_suffix(".svg")}">SVG</a></figcaption></figure>')
+
+    def write(self) -> Path:
+        write_atomic(self.folder / "report.md", "\n".join(self.md) + "\n")
+        style = ("body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+                 "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:3px 8px;font-size:90%}"
+                 "img{max-width:100%}figure{margin:1em 0}")
+        doc = (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(self.title)}</title>"
+               f"<style>{style}</style></head><body>{''.join(self.html)}</body></html>")
+        return write_atomic(self.folder / "report.html", doc)
+
+
+def write_fit_report(m, result, folder) -> Path:
+    """One folder per fit: report.md, report.html (figures embedded), fit.json and figures/."""
+    from . import _plots
+
+    folder = Path(folder)
+    figs = folder / "figures"
+    page = Page(f"brdffit: {result.model} fit to {Path(m.source).name}", folder)
+    page.text(f"{'Converged' if result.converged else 'NOT converged'} ({result.method}, residual "
+              f"{result.residual}): {result.message}")
+    if m.metadata:
+        page.heading("Measurement")
+        page.table([["key", "value"]] + [[k, str(v)] for k, v in m.metadata.items()])
+    page.heading("Parameters")
+    page.table(_params_table(result))
+    page.text(f"RMSE {result.rmse:.4g} ({result.quantity}), relative {result.rmse_rel:.4g}; "
+              f"AIC {result.aic:.6g}, BIC {result.bic:.6g}; {result.n_samples} samples.")
+    for w in result.warnings:
+        page.text(f"Note: {w}")
+    samples = result.extra.get("_samples")
+    names = result.extra.get("_sample_names", ())
+    page.heading("Fit over the data")
+    page.figure(_plots.fit_curves(m, [result], figs / "fit", samples=samples, sample_names=names),
+                "data and fitted model" + (" with the 95 % posterior predictive band of the mean" if samples is not None else ""))
+    polar = _plots.fit_polar(m, [result], figs / "polar")
+    if polar:
+        page.figure(polar, "the seed's polar view: intensity in the plane of incidence, data and fit")
+    if len(m.in_plane()) < len(m):
+        page.figure(_plots.residual_map(m, result, figs / "residual_map"), "relative residuals over (θi, θo)")
+        page.figure(_plots.hemisphere_map(m, figs / "hemisphere"), "the data over the viewing hemisphere")
+    if result.channels:
+        _channels_section(page, result, figs)
+    page.heading("Rendered")
+    page.figure(_plots.render_spheres({result.model: result}, figs / "spheres"),
+                "a sphere of the fitted material lit from the camera (0°) and from the side (80°), as in Blinn's "
+                "metal vs ceramic comparison")
+    if result.method == "mcmc":
+        page.heading("Least squares and posterior side by side")
+        page.table(_lsq_vs_mcmc_table(result))
+        d = result.extra["diagnostics"]
+        page.text(f"{d['n_walkers']} walkers x {d['n_steps']} steps; burn-in {d['burn']}, thin {d['thin']}; "
+                  f"tau_max {d['tau_max']:.1f}; acceptance {d['acceptance']:.2f}; smallest ESS {d['ess_min']:.0f}. "
+                  "Priors: " + "; ".join(f"{k}: {v}" for k, v in result.extra["priors"].items()))
+        post = result.extra["posterior"]
+        page.table([["parameter", "mean", "median", "std", "2.5 %", "16 %", "84 %", "97.5 %", "ESS", "tau"]] + [
+            [k] + [_fmt(s[c]) for c in ("mean", "median", "std", "q2.5", "q16", "q84", "q97.5", "ess", "tau")]
+            for k, s in post.items()])
+        page.figure(_plots.corner_plot(samples, names, figs / "corner"), "posterior (corner plot)")
+        page.figure(_plots.trace_plot(result.extra["_chain"], names, figs / "trace"), "walker traces (sampling space)")
+    write_atomic(folder / "fit.json", result.to_json_text())
+    return page.write()
+
+
+def _channels_section(page: Page, result, figs: Path) -> None:
+    """Per-channel parameters and, for R, G, B or spectral channels, the colours (colour-science)."""
+    from .._analysis._colour import fit_colours
+    from . import _plots
+
+    page.heading("Channels")
+    page.text(f"{len(result.channels)} channels ({', '.join(result.channels)}) fitted jointly: the parameters "
+              "named 'name[channel]' take one value per channel, the others are shared.")
+    page.figure(_plots.channel_parameters(result, figs / "channel_parameters"), "per-channel parameters, 95 % intervals")
+    colours = fit_colours(result)
+    if colours is None:
+        page.text("These channel labels have no colour (label them R, G, B or by wavelength in nm for swatches).")
+        return
+    kinds = [k for k in colours if isinstance(colours[k], dict)]
+    page.text(f"Colours under {colours['illuminant']} for the {colours['observer']}, in {colours['space']} "
+              "(IEC 61966-2-1); R, G, B channels are taken as linear sRGB.")
+    page.table([["", "X, Y, Z", "linear sRGB", "hex", "in gamut"]] + [
+        [k, ", ".join(f"{v:.4f}" for v in colours[k]["xyz"]), ", ".join(f"{v:.4f}" for v in colours[k]["srgb_linear"]),
+         colours[k]["hex"], str(colours[k]["in_gamut"])] for k in kinds])
+    page.figure(_plots.swatches([(k, [("", colours[k]["hex"])]) for k in kinds], figs / "swatches"), "colour swatches")
+    write_atomic(page.folder / "colours.json", json.dumps(colours, indent=2))
+
+
+def write_comparison_report(m, comparison, folder) -> Path:
+    """One folder per comparison: every model over the data, residuals per incidence angle, the table."""
+    from . import _plots
+
+    folder = Path(folder)
+    figs = folder / "figures"
+    page = Page(f"brdffit: model comparison on {Path(m.source).name}", folder)
+    page.heading("Models")
+    page.table(comparison.table_rows())
+    page.heading("Data and every model in the plane of incidence")
+    page.figure(_plots.fit_curves(m, comparison.results, figs / "models"), "data and models")
+    polar = _plots.fit_polar(m, comparison.results, figs / "polar")
+    if polar:
+        page.figure(polar, "the seed's polar view: intensity in the plane of incidence, data and every model")
+    if len(m.in_plane()):
+        page.figure(_plots.residuals_by_incidence(m, comparison.results, figs / "residuals"),
+                    "relative residuals against viewing angle, per incidence angle")
+    if len(m.in_plane()) < len(m):
+        for r in comparison.results:
+            page.figure(_plots.residual_map(m, r, figs / f"residual_map_{r.model}"), f"{r.model}: residual map")
+    page.heading("Identifiability")
+    for line in comparison.identifiability_lines():
+        page.text(line)
+    write_atomic(folder / "compare.json", json.dumps(comparison.to_json(), indent=2))
+    return page.write()
