@@ -261,8 +261,8 @@ def bench_mcmc(steps: int, walker_counts=(32, 128, 256, 512)) -> list[dict]:
         r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=1, n_walkers=walkers, moves=mv)
         dt = time.perf_counter() - t0
         rows.append({"case": f"brdffit mcmc (jitted, vectorised), {moves} moves, {steps} steps x {walkers} walkers",
-                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(r.extra["_chain"], dt),
-                     "tau_max": r.extra["diagnostics"]["tau_max"]})
+                     "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(r.posterior.chain, dt),
+                     "tau_max": r.posterior.diagnostics["tau_max"]})
     cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
     lo, hi = np.array([0, 1e-4, 1e-4, 1.001]), np.array([1, 1e3, 1, 1e4])
 
@@ -315,17 +315,17 @@ def bench_chain_length(lengths, reference_steps: int) -> list[dict]:
     m = synthesize("mgo", pattern="in-plane", seed=14)
     lsq = fit(m, "blinn")
     ref_r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=reference_steps, tau_factor=1e9, seed=99)
-    ref_post = ref_r.extra["posterior"]
+    ref_post = ref_r.posterior.summary
     rows = []
     for steps in lengths:
         t0 = time.perf_counter()
         r = fit_mcmc(m, "blinn", lsq=lsq, max_steps=steps, tau_factor=1e9, seed=steps)
         dt = time.perf_counter() - t0
-        post = r.extra["posterior"]
+        post = r.posterior.summary
         mean_err = max(abs(post[k]["mean"] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post)
         std_err = max(abs(post[k]["std"] / ref_post[k]["std"] - 1) for k in ref_post)
         rows.append({"case": f"mcmc {steps} steps", "seconds": dt, "mean_error_in_sd": mean_err,
-                     "std_rel_error": std_err, "tau_max": r.extra["diagnostics"]["tau_max"]})
+                     "std_rel_error": std_err, "tau_max": r.posterior.diagnostics["tau_max"]})
     rows.append({"case": "least-squares covariance (for comparison)", "seconds": None,
                  "mean_error_in_sd": max(abs(lsq.params[k] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post),
                  "std_rel_error": max(abs(lsq.stderr[k] / ref_post[k]["std"] - 1) for k in ref_post)})

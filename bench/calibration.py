@@ -60,8 +60,8 @@ def main():
         times["lsq"] += t1 - t0
         times["mcmc"] += t2 - t1
         used += 1
-        samples = post.extra["_samples"]
-        names = list(post.extra["_sample_names"])
+        samples = post.posterior.samples
+        names = list(post.posterior.sample_names)
         for k in PRIOR:
             x = samples[:, names.index(k)]
             e = lsq.estimates[k]

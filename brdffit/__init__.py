@@ -39,6 +39,7 @@ from ._fit._priors import Prior as Prior
 from ._fit._results import FitError as FitError  # noqa: E402
 from ._fit._results import FitResult as FitResult
 from ._fit._results import ParameterEstimate as ParameterEstimate
+from ._fit._results import Posterior as Posterior
 from ._models._model import COMPONENTS as COMPONENTS  # noqa: E402
 from ._models._model import PRESETS as PRESETS
 from ._models._model import Model as Model

@@ -38,7 +38,7 @@ NOTEBOOKS = {
                "autocorrelation times long. The prior on n is flat in the normal-incidence reflectance F0, so for "
                "the metal the posterior piles up against F0 = 1 and reads as a lower bound on n."),
         ("code", "steps = 1500 if QUICK else 20000\npost_al = brdffit.fit_mcmc(al, 'blinn', lsq=lsq_al, max_steps=steps, seed=1)\n"
-                 "print(post_al.summary())\nprint(post_al.extra['posterior']['n'])"),
+                 "print(post_al.summary())\nprint(post_al.posterior.summary['n'])"),
         ("code", "post_mgo = brdffit.fit_mcmc(mgo, 'blinn', lsq=lsq_mgo, max_steps=steps, seed=2)\nprint(post_mgo.summary())"),
         ("md", "## The uncertainty report\n\nOne folder per fit: Markdown, a self-contained HTML page, the JSON, a corner "
                "plot, traces, and the fit with its posterior predictive band."),

@@ -11,8 +11,8 @@ import pytest
 import brdffit
 from brdffit._analysis._albedo import directional_albedo
 from brdffit._analysis._colour import colour_kind, encode_srgb, fit_colours, hex_colour, to_linear_srgb, to_xyz
-from brdffit._fit._priors import priors_for
 from brdffit._data._synth import CHANNEL_TINTS
+from brdffit._fit._priors import priors_for
 
 RGB = "data_synthetic/mgo_blinn_hemisphere_rgb.csv"
 SPECTRAL = "data_synthetic/mgo_blinn_hemisphere_spectral.csv"

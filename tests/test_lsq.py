@@ -60,9 +60,8 @@ def test_converges_from_default_starts_with_ten_percent_noise(c3):
 
 
 def test_same_optimum_as_scipy_least_squares():
-    from scipy.optimize import least_squares
-
     from numpy_reference import blinn_brdf, cosines
+    from scipy.optimize import least_squares
 
     m = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
     cos = cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
@@ -122,7 +121,7 @@ def test_sharded_batch_on_two_cpu_devices(tmp_path):
         # a problem whose Gauss-Newton continuation fails: the second pass runs sharded too
         f"hard = brdffit.synthesize({HARD!r}, pattern='in-plane', params={HARD_PARAMS!r}, floor=1e-12, seed=3)\n"
         "rs += brdffit.fit_many([hard, ms[0]], 'blinn', chunk_size=2, residual='absolute')[:1]\n"
-        "json.dump([r.params for r in rs] + [rs[-1].extra['continuation']], open(sys.argv[1], 'w'))\n"
+        "json.dump([r.params for r in rs] + [rs[-1].continuation], open(sys.argv[1], 'w'))\n"
     )
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     out = tmp_path / "p.json"
@@ -201,6 +200,7 @@ def test_cli_fit_json_and_exit_codes(tmp_path):
 
 def test_bench_ratios_and_sections():
     from brdffit_bench import _with_ratios
+
     from brdffit._cli import main
 
     rows = _with_ratios([{"case": "brdffit lsq", "seconds": 0.002}, {"case": "scipy least_squares trf", "seconds": 0.005},

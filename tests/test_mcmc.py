@@ -22,8 +22,8 @@ def test_linear_gaussian_posterior_matches_the_analytic_one():
     a = np.stack([np.asarray(basis["kd"]), np.asarray(basis["ks"])], axis=1) / m.sigma[:, None]
     cov = np.linalg.inv(a.T @ a)
     mean = cov @ a.T @ (m.brdf / m.sigma)
-    post = r.extra["posterior"]
-    samples = r.extra["_samples"]
+    post = r.posterior.summary
+    samples = r.posterior.samples
     assert r.converged
     for i, k in enumerate(("kd", "ks")):
         sd = math.sqrt(cov[i, i])
@@ -31,8 +31,8 @@ def test_linear_gaussian_posterior_matches_the_analytic_one():
         assert abs(post[k]["std"] / sd - 1) < 0.08, k
     rho = cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])
     assert abs(np.corrcoef(samples.T)[0, 1] - rho) < 0.05
-    assert 0.2 < r.extra["diagnostics"]["acceptance"] < 0.8
-    assert r.extra["diagnostics"]["n_steps"] > 50 * r.extra["diagnostics"]["tau_max"]
+    assert 0.2 < r.posterior.diagnostics["acceptance"] < 0.8
+    assert r.posterior.diagnostics["n_steps"] > 50 * r.posterior.diagnostics["tau_max"]
 
 
 def test_mgo_posterior_contains_the_truth():
@@ -42,7 +42,7 @@ def test_mgo_posterior_contains_the_truth():
     for k, truth in dict(c3=0.35, n=1.8).items():
         lo, hi = r.ci95[k]
         assert lo < truth < hi, (k, lo, hi)
-    lsq = r.extra["lsq"]["params"]
+    lsq = r.posterior.start.to_json()["params"]
     # for a well-determined, nearly Gaussian posterior, LSQ stderr and posterior std agree
     for k in ("kd", "ks", "c3", "n"):
         assert r.stderr[k] == pytest.approx(lsq[k]["stderr"], rel=0.15)
@@ -55,11 +55,11 @@ def test_aluminium_posterior_on_n_is_one_sided():
     # (at 2-5 % noise the same pattern bounds n on both sides; see the notes in the README)
     m = brdffit.synthesize("aluminium", pattern="in-plane", noise=0.10, seed=1)
     r = brdffit.fit(m, "blinn", method="mcmc", seed=3)
-    n = r.extra["posterior"]["n"]
+    n = r.posterior.summary["n"]
     assert n["one_sided"] is not None and n["one_sided"]["side"] == "lower"
     assert n["one_sided"]["value"] < 200 and "n >" in r.estimates["n"].note
     assert r.ci95["n"][1] == pytest.approx(1e4)  # up to the prior's upper bound
-    assert r.extra["posterior"]["c3"]["one_sided"] is None
+    assert r.posterior.summary["c3"]["one_sided"] is None
 
 
 def test_noise_scale_is_inferred_without_sigma():
@@ -67,8 +67,8 @@ def test_noise_scale_is_inferred_without_sigma():
     exact = brdffit.synthesize("mgo", pattern="hemisphere", samples=300, noise=0.0, floor=0.0, seed=5)
     realized = np.std((m.value - exact.value) / m.value)  # the relative noise this draw actually has
     r = brdffit.fit(m.replace(sigma=None), "blinn", method="mcmc", residual="relative", seed=4)
-    post = r.extra["posterior"]["noise"]
-    assert r.extra["diagnostics"]["noise_inferred"]
+    post = r.posterior.summary["noise"]
+    assert r.posterior.diagnostics["noise_inferred"]
     assert post["median"] == pytest.approx(realized, rel=0.03)
     assert abs(post["median"] - 0.03) < 3 * post["std"]
 
@@ -86,7 +86,7 @@ def test_chain_limit_gives_converged_false_and_resume_continues(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         more = brdffit.fit(m, "blinn", method="mcmc", seed=5, max_steps=500, checkpoint=str(path), resume=True)
-    assert more.extra["diagnostics"]["n_steps"] == 500
+    assert more.posterior.diagnostics["n_steps"] == 500
     again = emcee.backends.HDFBackend(str(path), read_only=True).get_chain()
     np.testing.assert_array_equal(again[:250], first)
     with pytest.raises(ValueError, match="no checkpoint"):

@@ -63,9 +63,9 @@ def test_eight_decades_of_dynamic_range():
         assert _assert_honest(r, truth, ("kd", "c3", "n"))
         if residual == "absolute":
             # undamped Gauss-Newton cycles here; Levenberg-Marquardt takes over and says why
-            assert r.extra["continuation"] == "LevenbergMarquardt (after GaussNewton: nonlinear_max_steps_reached)"
+            assert r.continuation == "LevenbergMarquardt (after GaussNewton: nonlinear_max_steps_reached)"
         else:
-            assert r.extra["continuation"] == "GaussNewton"
+            assert r.continuation == "GaussNewton"
 
 
 def test_data_only_near_grazing():
@@ -107,7 +107,7 @@ def test_batch_fallback_matches_single_fits():
     hard = _eight_decades()
     easy = brdffit.synthesize("glass", pattern="in-plane", params={"c3": 0.2}, seed=8)
     batch = brdffit.fit_many([hard, easy], "blinn", residual="absolute")
-    assert batch[0].extra["continuation"].startswith("LevenbergMarquardt") and batch[1].extra["continuation"] == "GaussNewton"
+    assert batch[0].continuation.startswith("LevenbergMarquardt") and batch[1].continuation == "GaussNewton"
     for r, m in zip(batch, (hard, easy)):
         alone = brdffit.fit(m, "blinn", residual="absolute")
         assert r.converged and alone.converged

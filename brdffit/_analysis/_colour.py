@@ -104,7 +104,7 @@ def fit_colours(r) -> dict | None:
 
     if not r.channels or colour_kind(r.channels) is None:
         return None
-    mod = model(r.extra.get("components", r.model))
+    mod = model(r.components or r.model)
     per_channel = [r.channel_params(c) for c in r.channels]
     out = {"channels": list(r.channels), "observer": OBSERVER, "illuminant": ILLUMINANT, "space": "sRGB"}
     for name, values in (("diffuse albedo kd", [p.get("kd", 0.0) for p in per_channel]),

@@ -92,7 +92,7 @@ def identifiability(r: FitResult) -> list[str]:
                             "lobe's amplitude" if "n" in pair else
                             "denser samples around the specular peak separate them")
                     lines.append(f"{names[i]} and {names[j]} trade off (correlation {rho:+.3f}): {hint}")
-    sv = r.extra.get("singular_values") or []
+    sv = list(r.singular_values)
     if len(sv) > 1 and sv[-1] > 0:
         cond = sv[0] / sv[-1]
         if cond > 1e8:
@@ -111,7 +111,7 @@ class Comparison:
     source: str
 
     def row(self, r: FitResult) -> dict:
-        return {"model": r.model, "components": r.extra.get("components", r.model), "converged": r.converged,
+        return {"model": r.model, "components": (r.components or r.model), "converged": r.converged,
                 "rmse": r.rmse, "rmse_rel": r.rmse_rel, "chi2_dof": r.chi2_dof, "aic": r.aic, "bic": r.bic,
                 "n_params": r.n_params, "cost_ns_per_sample": self.costs[r.model], "params": r.params,
                 "residuals_by_incidence": self.by_incidence[r.model], "identifiability": identifiability(r),

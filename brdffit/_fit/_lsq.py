@@ -168,14 +168,13 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         bic = n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
     return FitResult(
         model=spec.model.name, method="lsq", converged=converged, message=message, estimates=estimates,
-        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss, aic=aic, bic=bic,
+        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss,
+        aic=aic, bic=bic,
         chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
         correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
         source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
-        extra={"components": spec.model.components_form, "singular_values": singular_values.tolist(),
-               "n_starts": n_starts, "steps": int(raw["steps"]), "continuation": raw["continuation"],
-               "fixed": dict(fixed),
-               "metadata": dict(m.metadata)},
+        components=spec.model.components_form, singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
+        steps=int(raw["steps"]), continuation=raw["continuation"], fixed=dict(fixed), metadata=dict(m.metadata),
     )
 
 

@@ -38,7 +38,7 @@ from ._objective import _full_residual, _make_spec, channels_of, linear_gram_log
 from ._priors import Prior, priors_for
 from ._problem import pack
 from ._residuals import NOISE_MODEL, check_kind, default_kind
-from ._results import FitError, FitResult, ParameterEstimate
+from ._results import FitError, FitResult, ParameterEstimate, Posterior
 
 CHECK_EVERY = 250
 
@@ -246,8 +246,8 @@ def fit_mcmc(
     parameter, overridable with ``priors``. The returned FitResult has
     method 'mcmc', medians as values, posterior std as stderr, 95 % intervals
     (one-sided where the posterior piles against a prior bound), and in
-    ``extra`` the posterior summary, the diagnostics and the least-squares
-    result it started from. ``result.extra['_samples']`` holds the thinned
+    ``posterior`` (:class:`brdffit.Posterior`) the summary, the diagnostics and the least-squares
+    result it started from. ``result.posterior.samples`` holds the thinned
     samples (natural units) for plots; it is not written to JSON. Several
     channels are sampled jointly, as in least squares (``per_channel``); a
     prior given for 'kd' applies to every 'kd[...]'. ``moves``: emcee's moves,
@@ -338,9 +338,8 @@ def fit_mcmc(
         unexplained=lsq.unexplained, noise=lsq.noise, adequate=lsq.adequate,
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
         warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
-        extra={"components": m.components_form, "posterior": summary, "diagnostics": diagnostics,
-               "lsq": lsq.to_json(), "priors": {k: summary[k]["prior"] for k in names},
-               "_samples": flat, "_sample_names": tuple(names), "_chain": chain},
+        components=m.components_form, fixed=lsq.fixed, metadata=lsq.metadata,
+        posterior=Posterior(summary, diagnostics, {k: summary[k]["prior"] for k in names}, flat, tuple(names), chain, lsq),
     )
     if throw and not result.converged:
         raise FitError(message)

@@ -43,6 +43,24 @@ def _num(x):
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
+class Posterior:
+    """What an MCMC fit adds: the per-parameter summary (median, quantiles, ESS, tau, one-sided bounds), the
+    chain's diagnostics, the priors in words, the thinned samples and chain, and the least-squares start."""
+
+    summary: Mapping[str, Mapping[str, Any]]
+    diagnostics: Mapping[str, Any]
+    priors: Mapping[str, str]
+    samples: np.ndarray  # (draws, parameters) in natural units, thinned after burn-in
+    sample_names: tuple[str, ...]
+    chain: np.ndarray  # (draws, walkers, sampled parameters) in sampling space
+    start: FitResult
+
+    def to_json(self) -> dict[str, Any]:
+        return {"posterior": dict(self.summary), "diagnostics": dict(self.diagnostics), "lsq": self.start.to_json(),
+                "priors": dict(self.priors)}
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
 class FitResult:
     """One fitted model. ``params`` is name -> value; ``estimates`` carries stderr and intervals.
 
@@ -73,7 +91,14 @@ class FitResult:
     unexplained: float = math.nan  # rms(y - f) / rms(y): the fraction of the signal the fit leaves (predicting 0: 1)
     noise: Any = None  # brdffit._noise.NoiseModel when the noise model was estimated
     adequate: bool | None = None  # whether the model describes the data (brdffit._adequacy); None: not judged
-    extra: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    components: str = ""  # the model in component form ('lambert+trowbridge-reitz+v-groove+fresnel')
+    fixed: Mapping[str, float] = dataclasses.field(default_factory=dict)
+    metadata: Mapping[str, str] = dataclasses.field(default_factory=dict)  # the measurement file's
+    singular_values: tuple[float, ...] = ()  # of the Jacobian at the optimum (identifiability)
+    n_starts: int = 0
+    steps: int = 0
+    continuation: str = ""  # the solver that finished the fit ('GaussNewton', or LM after a GN failure)
+    posterior: Posterior | None = None  # MCMC only
 
     @property
     def params(self) -> dict[str, float]:
@@ -107,7 +132,7 @@ class FitResult:
         """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""
         from .._models._model import model
 
-        mod = model(self.extra.get("components", self.model))
+        mod = model(self.components or self.model)
         return np.asarray(mod.evaluate(self.sample_params(m), m.geometry(), self.quantity))
 
     @property
@@ -133,7 +158,11 @@ class FitResult:
         if self.correlation is not None:
             out["correlation"] = {"names": list(self.correlation_names),
                                   "matrix": [[_num(v) for v in row] for row in np.asarray(self.correlation)]}
-        out.update({k: v for k, v in self.extra.items() if k not in out and not k.startswith("_")})
+        out.update({"components": self.components or self.model, "singular_values": list(self.singular_values),
+                    "n_starts": self.n_starts, "steps": self.steps, "continuation": self.continuation,
+                    "fixed": dict(self.fixed), "metadata": dict(self.metadata)})
+        if self.posterior is not None:
+            out.update(self.posterior.to_json())
         return out
 
     def to_json_text(self) -> str:

@@ -42,7 +42,7 @@ def to_mitsuba_dict(result: FitResult) -> dict:
     """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit of blinn or a trowbridge-reitz form.
 
     Per-channel fits export 'rgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
-    m = make_model(result.extra.get("components", result.model))
+    m = make_model(result.components or result.model)
     if m.lobe is None or m.lobe.name != "trowbridge-reitz":
         raise ValueError(f"Mitsuba export needs a trowbridge-reitz (GGX) lobe; {m.components_form} has "
                          f"{m.lobe.name if m.lobe else 'none'}")
@@ -96,7 +96,7 @@ def to_mitsuba_xml(result: FitResult) -> str:
 
 def to_plain_json(result: FitResult) -> dict:
     """Renderer-neutral: the parameters, the model's component form, and the GGX mapping when there is one."""
-    out = {"model": result.extra.get("components", result.model), "params": result.params,
+    out = {"model": (result.components or result.model), "params": result.params,
            "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (docs/conventions.md)"}
     if result.channels:
         out["channels"] = {c: result.channel_params(c) for c in result.channels}

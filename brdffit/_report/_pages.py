@@ -24,7 +24,7 @@ def _params_table(result) -> list[list[str]]:
 
 
 def _lsq_vs_mcmc_table(result) -> list[list[str]]:
-    lsq = result.extra["lsq"]["params"]
+    lsq = result.posterior.start.to_json()["params"]
     rows = [["parameter", "least squares (value ± stderr, 95 %)", "posterior (median ± std, 95 %)"]]
     for k, e in result.estimates.items():
         if e.fixed:
@@ -105,8 +105,8 @@ def write_fit_report(m, result, folder) -> Path:
               f"AIC {result.aic:.6g}, BIC {result.bic:.6g}; {result.n_samples} samples.")
     for w in result.warnings:
         page.text(f"Note: {w}")
-    samples = result.extra.get("_samples")
-    names = result.extra.get("_sample_names", ())
+    samples = (result.posterior.samples if result.posterior is not None else None)
+    names = (result.posterior.sample_names if result.posterior is not None else ())
     page.heading("Fit over the data")
     page.figure(_plots.fit_curves(m, [result], figs / "fit", samples=samples, sample_names=names),
                 "data and fitted model" + (" with the 95 % posterior predictive band of the mean" if samples is not None else ""))
@@ -125,16 +125,17 @@ def write_fit_report(m, result, folder) -> Path:
     if result.method == "mcmc":
         page.heading("Least squares and posterior side by side")
         page.table(_lsq_vs_mcmc_table(result))
-        d = result.extra["diagnostics"]
+        d = result.posterior.diagnostics
         page.text(f"{d['n_walkers']} walkers x {d['n_steps']} steps; burn-in {d['burn']}, thin {d['thin']}; "
                   f"tau_max {d['tau_max']:.1f}; acceptance {d['acceptance']:.2f}; smallest ESS {d['ess_min']:.0f}. "
-                  "Priors: " + "; ".join(f"{k}: {v}" for k, v in result.extra["priors"].items()))
-        post = result.extra["posterior"]
+                  "Priors: " + "; ".join(f"{k}: {v}" for k, v in result.posterior.priors.items()))
+        post = result.posterior.summary
         page.table([["parameter", "mean", "median", "std", "2.5 %", "16 %", "84 %", "97.5 %", "ESS", "tau"]] + [
             [k] + [_fmt(s[c]) for c in ("mean", "median", "std", "q2.5", "q16", "q84", "q97.5", "ess", "tau")]
             for k, s in post.items()])
         page.figure(_plots.corner_plot(samples, names, figs / "corner"), "posterior (corner plot)")
-        page.figure(_plots.trace_plot(result.extra["_chain"], names, figs / "trace"), "walker traces (sampling space)")
+        sampled = names[:result.posterior.chain.shape[-1]]  # kd, ks of several channels are drawn, not sampled
+        page.figure(_plots.trace_plot(result.posterior.chain, sampled, figs / "trace"), "walker traces (sampling space)")
     write_atomic(folder / "fit.json", result.to_json_text())
     return page.write()
 

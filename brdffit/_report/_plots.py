@@ -119,7 +119,7 @@ def fit_polar(m, results, path, max_panels: int = 4) -> list[Path] | None:
             at = plane.at_incidence(ti)
             curves, colours = {}, {}
             for r in results:
-                mod = model(r.extra.get("components", r.model))
+                mod = model(r.components or r.model)
                 for label, _, p, colour in _channel_sets(at, r):
                     name = r.model + (f" {label}" if label else "")
                     curves[name] = (mod, p)
@@ -188,12 +188,12 @@ def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 2
                 ax.semilogy(part.signed_theta_o, part.values_of(q), ".", ms=3, color=colour or "k",
                             label="data" + (f" {label}" if label else ""))
             for j, r in enumerate(results):
-                mod = model(r.extra.get("components", r.model))
+                mod = model(r.components or r.model)
                 for label, _, p, colour in _channel_sets(at, r):
                     ax.semilogy(v, _predict(mod, p, geom, q), styles[j % 4] if label else "-",
                                 color=colour or COLOURS.get(mod.name), label=r.model + (f" {label}" if label else ""))
             if samples is not None and not results[0].channels:  # per channel, bands would hide the data
-                mod = model(results[0].extra.get("components", results[0].model))
+                mod = model(results[0].components or results[0].model)
                 rng = np.random.default_rng(0)
                 draws = samples[rng.choice(len(samples), size=min(n_draws, len(samples)), replace=False)]
                 fixed = {k: e.value for k, e in results[0].estimates.items() if e.fixed}
@@ -333,7 +333,7 @@ def sphere_rgb(r, light_angle_deg: float, size: int = 160) -> np.ndarray:
     converted with colour-science (brdffit._colour), exposed so the brightest 0.5 % of the lit sphere clips."""
     from .._analysis._colour import encode_srgb, to_linear_srgb, to_xyz
 
-    mod = model(r.extra.get("components", r.model))
+    mod = model(r.components or r.model)
     stack = np.stack([sphere_image(mod, r.channel_params(c), light_angle_deg, size) for c in r.channels], axis=-1)
     y = to_xyz(stack, r.channels)[..., 1]
     scale = np.percentile(y[y > 0], 99.5) if np.any(y > 0) else 1.0
@@ -350,7 +350,7 @@ def render_spheres(results, path, angles: Sequence[float] = (0.0, 80.0)) -> list
         fig, axes = plt.subplots(len(angles), len(results), figsize=(2.4 * len(results), 2.4 * len(angles)),
                                  squeeze=False)
         for j, (label, r) in enumerate(results.items()):
-            mod = model(r.extra.get("components", r.model))
+            mod = model(r.components or r.model)
             for i, ang in enumerate(angles):
                 ax = axes[i][j]
                 if r.channels and colour_kind(r.channels):
