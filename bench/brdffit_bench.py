@@ -400,7 +400,7 @@ def _cell(v) -> str:
 
 def pareto_plot(results: dict, path) -> list:
     """Time against parameter error for every single-fit configuration (and MCMC), log-log."""
-    from brdffit._report._pages._plots import STYLE, plt, save
+    from brdffit._report._plots import STYLE, plt, save
 
     pts = [(r["case"], r["seconds"], r["param_error"]) for r in results["single_fit"]
            if r.get("seconds") and r.get("param_error") is not None]

@@ -57,7 +57,7 @@ NOTEBOOKS = {
         ("code", "for row in c.to_json()['models']:\n    inc = row['residuals_by_incidence']\n"
                  "    print(f\"{row['model']:18s}\", {a: (round(inc[a]['rmse_rel'], 3), inc[a].get('peak_model_deg')) for a in ('30', '70')},\n"
                  "          'data peaks at', {a: inc[a].get('peak_data_deg') for a in ('30', '70')})"),
-        ("code", "from brdffit import _plots\nfrom IPython.display import Image, display\nsub = m.select(np.isin(m.theta_i, [30.0, 70.0]))\n"
+        ("code", "from brdffit._report import _plots\nfrom IPython.display import Image, display\nsub = m.select(np.isin(m.theta_i, [30.0, 70.0]))\n"
                  "paths = _plots.residuals_by_incidence(sub, list(c.results), OUT / 'residuals_30_70')\n"
                  "display(Image(filename=str(paths[0])))\npaths = _plots.fit_curves(sub, list(c.results), OUT / 'models_30_70')\n"
                  "display(Image(filename=str(paths[0])))"),

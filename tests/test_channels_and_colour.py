@@ -14,6 +14,8 @@ from brdffit._analysis._colour import colour_kind, encode_srgb, fit_colours, hex
 from brdffit._data._synth import CHANNEL_TINTS
 from brdffit._fit._priors import priors_for
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 RGB = "data_synthetic/mgo_blinn_hemisphere_rgb.csv"
 SPECTRAL = "data_synthetic/mgo_blinn_hemisphere_spectral.csv"
 WAVELENGTHS = ("400", "450", "500", "550", "600", "650", "700")

@@ -8,6 +8,8 @@ import pytest
 import brdffit
 from brdffit._analysis._select import candidates
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 DATA = "data_synthetic"
 # ns per sample as measured once on the development machine (brdffit._analysis._compare.evaluation_cost_ns);
 # fixed here so that selection tests do not depend on timing noise.
@@ -55,7 +57,7 @@ def test_compare_shows_where_phong_fails(mgo_comparison):
     assert 0.8 < rows["blinn"]["chi2_dof"] < 1.2 and rows["phong"]["chi2_dof"] > 50
 
 
-def test_comparison_report_and_cli(tmp_path, mgo_comparison):
+def test_comparison_report(tmp_path, mgo_comparison):
     m, c = mgo_comparison
     from brdffit._report._pages import write_comparison_report
 

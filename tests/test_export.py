@@ -8,6 +8,8 @@ import pytest
 
 import brdffit
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 
 @pytest.fixture(scope="module")
 def mgo_fit():
@@ -70,7 +72,7 @@ def test_mitsuba_evaluates_close_to_the_fit(mgo_fit):
 
 
 def test_rendered_spheres_show_the_highlight_where_h_equals_n(mgo_fit, tmp_path):
-    from brdffit import _plots
+    from brdffit._report import _plots
 
     mod = brdffit.model("blinn")
     img = _plots.sphere_image(mod, mgo_fit.params, 0.0, size=101)

@@ -13,6 +13,8 @@ import pytest
 import brdffit
 from brdffit._fit._linear import _bounded_linear_lsq
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "data_synthetic"
 

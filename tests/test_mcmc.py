@@ -9,6 +9,8 @@ import pytest
 import brdffit
 from brdffit import Prior
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 
 def test_linear_gaussian_posterior_matches_the_analytic_one():
     # kd and ks are linear with c3 and n fixed; flat priors far from the data: the posterior is

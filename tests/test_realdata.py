@@ -12,7 +12,8 @@ import brdffit
 REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata"
 GARNET, KRYLON, PGII = REAL / "cornell_garnet_red.astm", REAL / "cornell_krylon_blue.astm", REAL / "rgl_golden_paper_pgII.txt"
 
-pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason=f"real measurements not found at {REAL}: real-data tests skipped")
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not REAL.is_dir(), reason=f"real measurements not found at {REAL}: real-data tests skipped")]
 
 
 @pytest.fixture(scope="module")

@@ -10,6 +10,8 @@ import pytest
 
 import brdffit
 
+pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
+
 
 def _assert_honest(r, truth, names):
     text = json.dumps(r.to_json())
