@@ -56,8 +56,9 @@ def _write_json(path: str, payload) -> None:
     import json
 
     from ._data._io import write_atomic
+    from ._fit._results import json_default
 
-    write_atomic(path, json.dumps(payload, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o)))
+    write_atomic(path, json.dumps(payload, indent=2, default=json_default))
     print(f"wrote {path}")
 
 

@@ -39,7 +39,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
     for raw in raws:
         raw["continuation"] = spec.continuation.__name__
-    retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["theta"]))]
+    retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["estimate"]))]
     if spec.continuation is optx.LevenbergMarquardt or not retry:
         return raws
     safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)

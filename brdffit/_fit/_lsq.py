@@ -89,7 +89,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     n = len(m)
     r = raw["residual"][:n]  # padding sits after the real samples
     jac = raw["jacobian"][:n]
-    theta = raw["theta"]
+    estimate = raw["estimate"]
     rss = float(np.sum(r * r))
     k = len(names)
     dof = n - k
@@ -100,13 +100,13 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
     notes: list[str] = []
     estimates: dict[str, ParameterEstimate] = {}
-    finite = bool(np.all(np.isfinite(theta))) and math.isfinite(rss)
+    finite = bool(np.all(np.isfinite(estimate))) and math.isfinite(rss)
     for name in spec.all_names:
         if name in fixed:
             estimates[name] = ParameterEstimate(float(fixed[name]), None, None, fixed=True)
             continue
         i = names.index(name)
-        value = float(theta[i])
+        value = float(estimate[i])
         var = float(cov[i, i]) if cov.size else math.nan
         se = math.sqrt(var) if math.isfinite(var) and var >= 0 else None
         tr = transforms[name]

@@ -20,6 +20,7 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 
 from .._data._channels import base_name
+from .._terms._schlick import index_from_reflectance, normal_reflectance
 
 
 @dataclasses.dataclass(frozen=True)
@@ -48,15 +49,14 @@ class Prior:
             return u
         if self.kind == "log-uniform":
             return self.offset + jnp.exp(u)
-        root = jnp.sqrt(u)
-        return (1.0 + root) / (1.0 - root)
+        return index_from_reflectance(u)
 
     def to_space(self, x: float) -> float:
         if self.kind == "uniform":
             return x
         if self.kind == "log-uniform":
             return math.log(max(x - self.offset, 1e-300))
-        return ((x - 1.0) / (x + 1.0)) ** 2
+        return normal_reflectance(x)
 
     def describe(self) -> str:
         if self.kind == "reflectance":

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -166,7 +167,7 @@ class FitResult:
         return out
 
     def to_json_text(self) -> str:
-        return json.dumps(self.to_json(), indent=2, default=_json_default)
+        return json.dumps(self.to_json(), indent=2, default=json_default)
 
     def summary(self) -> str:
         lines = [f"{self.model} ({self.method}, residual {self.residual}): "
@@ -187,9 +188,12 @@ class FitResult:
         return "\n".join(lines)
 
 
-def _json_default(o):
+def json_default(o):
+    """brdffit's one JSON encoder for what ``json`` cannot write: NumPy scalars and arrays, paths."""
     if isinstance(o, np.generic):
         return o.item()
     if isinstance(o, np.ndarray):
         return o.tolist()
-    raise TypeError(type(o))
+    if isinstance(o, os.PathLike):
+        return os.fspath(o)
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")

@@ -17,6 +17,7 @@ import optimistix as optx
 from .._data._channels import base_name
 from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms
 from ._problem import Data
+from ._residuals import LOG_KINDS
 
 REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
 SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
@@ -35,18 +36,18 @@ def result_code(result) -> jax.Array:
     return code
 
 
-def _solver(spec: Spec, dtype, rtol: float | None = None, kind: type = optx.LevenbergMarquardt):
-    """``kind`` at the fit's tolerance (or a looser one), never tighter than a few ulps of ``dtype``: in
+def _solver(spec: Spec, dtype, rtol: float | None = None, solver: type = optx.LevenbergMarquardt):
+    """``solver`` at the fit's tolerance (or a looser one), never tighter than a few ulps of ``dtype``: in
     float32 the default 1e-10 cannot be met, and undamped Gauss-Newton would then step to the limit."""
     rtol = spec.rtol if rtol is None else max(rtol, spec.rtol)
     rtol = max(rtol, 4 * float(jnp.finfo(dtype).eps))
-    return kind(rtol=rtol, atol=rtol)
+    return solver(rtol=rtol, atol=rtol)
 
 
-def _refine(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, kind=optx.LevenbergMarquardt):
+def _run_from(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, solver=optx.LevenbergMarquardt):
     """Variable-projection least squares from u0: (u, optimistix result code, cost, steps)."""
     sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1],
-                             _solver(spec, data.y.dtype, rtol, kind), u0, max_steps=steps, throw=False)
+                             _solver(spec, data.y.dtype, rtol, solver), u0, max_steps=steps, throw=False)
     return sol.value, result_code(sol.result), _cost(spec, data, geom, fixed, sol.value), sol.stats["num_steps"]
 
 
@@ -68,7 +69,7 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     # as the slowest; one 2000-sample fit 5.9 against 4.0 ms, compile 7.1 against 4.5 s.)
     short = min(REFINE_STEPS, spec.max_steps)
     us, codes, costs, steps = jax.lax.map(
-        lambda u0: _refine(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
+        lambda u0: _run_from(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
     costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
     best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues
     agree = jnp.sum((codes == 0) & (costs <= costs[best] * (1 + 1e-6)))  # on the search subsample when subsampled
@@ -89,17 +90,17 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     if spec.nonlinear:
         start_cost = _cost(spec, data, geom, fixed, u)
         short = min(REFINE_STEPS, spec.max_steps)
-        u, code, end_cost, more = _refine(spec, data, geom, fixed, u, max(spec.max_steps - short, 1),
-                                          kind=spec.continuation)
+        u, code, end_cost, more = _run_from(spec, data, geom, fixed, u, max(spec.max_steps - short, 1),
+                                          solver=spec.continuation)
         code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), DIVERGED, code)
         n_steps = n_steps + more
     params, _ = _projected(spec, data, geom, fixed, u)
     names = spec.free_names
-    theta = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
+    estimate = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
 
-    if spec.kind == "log" and names:
+    if spec.kind in LOG_KINDS and names:  # not linear in kd, ks: a joint polish
         transforms = _transforms(spec)
-        z0 = jnp.stack([transforms[n].to_unconstrained(theta[i]) for i, n in enumerate(names)])
+        z0 = jnp.stack([transforms[n].to_unconstrained(estimate[i]) for i, n in enumerate(names)])
 
         def unpack(z):
             return {**fixed, **{n: transforms[n].to_natural(z[i]) for i, n in enumerate(names)}}
@@ -107,7 +108,7 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
         sol = optx.least_squares(lambda z, _: _full_residual(spec, data, geom, unpack(z)), _solver(spec, data.y.dtype), z0,
                                  max_steps=spec.max_steps, throw=False)
         polished = unpack(sol.value)
-        theta = jnp.stack([polished[n] for n in names])
+        estimate = jnp.stack([polished[n] for n in names])
         code = jnp.where(code == 0, result_code(sol.result), code)
         n_steps = n_steps + sol.stats["num_steps"]
 
@@ -117,10 +118,10 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     def natural_residual(th):
         return _full_residual(spec, data, geom, with_free(th))
 
-    r = natural_residual(theta)
-    jac = jax.jacfwd(natural_residual)(theta) if names else jnp.zeros((r.size, 0), r.dtype)
-    fitted = _evaluate(spec, data, geom, with_free(theta))
-    return dict(theta=theta, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
+    r = natural_residual(estimate)
+    jac = jax.jacfwd(natural_residual)(estimate) if names else jnp.zeros((r.size, 0), r.dtype)
+    fitted = _evaluate(spec, data, geom, with_free(estimate))
+    return dict(estimate=estimate, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
                 search_stride=stride, u_start=u_start, search_steps=search_steps)
 
 

@@ -22,9 +22,7 @@ import math
 import jax
 import jax.numpy as jnp
 
-
-def _f0(n: float) -> float:
-    return ((n - 1.0) / (n + 1.0)) ** 2
+from .._terms._schlick import normal_reflectance as _f0
 
 
 @dataclasses.dataclass(frozen=True)

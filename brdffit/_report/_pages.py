@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from .._data._io import write_atomic
+from .._fit._results import json_default
 
 
 def _fmt(x) -> str:
@@ -96,6 +97,14 @@ def write_fit_report(m, result, folder) -> Path:
     page = Page(f"brdffit: {result.model} fit to {Path(m.source).name}", folder)
     page.text(f"{'Converged' if result.converged else 'NOT converged'} ({result.method}, residual "
               f"{result.residual}): {result.message}")
+    if result.adequate is not None:
+        verdict = ("The model describes the data within their noise." if result.adequate else
+                   next((w for w in result.warnings if w.startswith("the model does not describe the data")),
+                        "The model does not describe the data."))
+        page.text(f"Verdict: {verdict[0].upper() + verdict[1:]} Unexplained: {100 * result.unexplained:.3g} % of the "
+                  "signal (predicting zero: 100 %).")
+    if result.noise is not None:
+        page.text(f"Noise model ({result.noise.to_json()['model']}): {result.noise.describe()}.")
     if m.metadata:
         page.heading("Measurement")
         page.table([["key", "value"]] + [[k, str(v)] for k, v in m.metadata.items()])
@@ -160,7 +169,7 @@ def _channels_section(page: Page, result, figs: Path) -> None:
         [k, ", ".join(f"{v:.4f}" for v in colours[k]["xyz"]), ", ".join(f"{v:.4f}" for v in colours[k]["srgb_linear"]),
          colours[k]["hex"], str(colours[k]["in_gamut"])] for k in kinds])
     page.figure(_plots.swatches([(k, [("", colours[k]["hex"])]) for k in kinds], figs / "swatches"), "colour swatches")
-    write_atomic(page.folder / "colours.json", json.dumps(colours, indent=2))
+    write_atomic(page.folder / "colours.json", json.dumps(colours, indent=2, default=json_default))
 
 
 def write_comparison_report(m, comparison, folder) -> Path:
@@ -186,5 +195,5 @@ def write_comparison_report(m, comparison, folder) -> Path:
     page.heading("Identifiability")
     for line in comparison.identifiability_lines():
         page.text(line)
-    write_atomic(folder / "compare.json", json.dumps(comparison.to_json(), indent=2))
+    write_atomic(folder / "compare.json", json.dumps(comparison.to_json(), indent=2, default=json_default))
     return page.write()

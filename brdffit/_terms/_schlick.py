@@ -14,6 +14,17 @@ from jax.typing import ArrayLike
 from ._numerics import clip
 
 
+def normal_reflectance(n):
+    """F0 = ((n - 1)/(n + 1))^2, the Fresnel reflectance at normal incidence (floats or arrays)."""
+    return ((n - 1.0) / (n + 1.0)) ** 2
+
+
+def index_from_reflectance(f0):
+    """The inverse of :func:`normal_reflectance` for n >= 1: n = (1 + sqrt F0)/(1 - sqrt F0)."""
+    root = f0 ** 0.5
+    return (1.0 + root) / (1.0 - root)
+
+
 def schlick(c: ArrayLike, n: ArrayLike) -> Array:
     """F ~ F0 + (1 - F0)(1 - c)^5 with F0 = ((n - 1)/(n + 1))^2.
 
@@ -24,5 +35,5 @@ def schlick(c: ArrayLike, n: ArrayLike) -> Array:
     """
     c, n = jnp.asarray(c), jnp.asarray(n)
     c = clip(c, 0.0, 1.0)
-    f0 = ((n - 1.0) / (n + 1.0)) ** 2
+    f0 = normal_reflectance(n)
     return f0 + (1.0 - f0) * (1.0 - c) ** 5
