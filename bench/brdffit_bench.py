@@ -262,7 +262,7 @@ def bench_mcmc(steps: int, walker_counts=(32, 128, 256, 512)) -> list[dict]:
         dt = time.perf_counter() - t0
         rows.append({"case": f"brdffit mcmc (jitted, vectorised), {moves} moves, {steps} steps x {walkers} walkers",
                      "moves": moves, "seconds": dt, "ess_per_s": _ess_per_second(r.posterior.chain, dt),
-                     "tau_max": r.posterior.diagnostics["tau_max"]})
+                     "tau_max": r.posterior.diagnostics.tau_max})
     cos = ref.cosines(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
     lo, hi = np.array([0, 1e-4, 1e-4, 1.001]), np.array([1, 1e3, 1, 1e4])
 
@@ -325,7 +325,7 @@ def bench_chain_length(lengths, reference_steps: int) -> list[dict]:
         mean_err = max(abs(post[k]["mean"] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post)
         std_err = max(abs(post[k]["std"] / ref_post[k]["std"] - 1) for k in ref_post)
         rows.append({"case": f"mcmc {steps} steps", "seconds": dt, "mean_error_in_sd": mean_err,
-                     "std_rel_error": std_err, "tau_max": r.posterior.diagnostics["tau_max"]})
+                     "std_rel_error": std_err, "tau_max": r.posterior.diagnostics.tau_max})
     rows.append({"case": "least-squares covariance (for comparison)", "seconds": None,
                  "mean_error_in_sd": max(abs(lsq.params[k] - ref_post[k]["mean"]) / ref_post[k]["std"] for k in ref_post),
                  "std_rel_error": max(abs(lsq.stderr[k] / ref_post[k]["std"] - 1) for k in ref_post)})

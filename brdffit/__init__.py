@@ -36,6 +36,7 @@ from ._fit._mcmc import de_moves as de_moves  # noqa: E402
 from ._fit._mcmc import fit_mcmc as fit_mcmc
 from ._fit._priors import DEFAULT_PRIORS as DEFAULT_PRIORS  # noqa: E402
 from ._fit._priors import Prior as Prior
+from ._fit._results import Diagnostics as Diagnostics
 from ._fit._results import FitError as FitError  # noqa: E402
 from ._fit._results import FitResult as FitResult
 from ._fit._results import ParameterEstimate as ParameterEstimate

@@ -33,8 +33,8 @@ def test_linear_gaussian_posterior_matches_the_analytic_one():
         assert abs(post[k]["std"] / sd - 1) < 0.08, k
     rho = cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])
     assert abs(np.corrcoef(samples.T)[0, 1] - rho) < 0.05
-    assert 0.2 < r.posterior.diagnostics["acceptance"] < 0.8
-    assert r.posterior.diagnostics["n_steps"] > 50 * r.posterior.diagnostics["tau_max"]
+    assert 0.2 < r.posterior.diagnostics.acceptance < 0.8
+    assert r.posterior.diagnostics.n_steps > 50 * r.posterior.diagnostics.tau_max
 
 
 def test_mgo_posterior_contains_the_truth():
@@ -70,7 +70,7 @@ def test_noise_scale_is_inferred_without_sigma():
     realized = np.std((m.value - exact.value) / m.value)  # the relative noise this draw actually has
     r = brdffit.fit(m.replace(sigma=None), "blinn", method="mcmc", residual="relative", seed=4)
     post = r.posterior.summary["noise"]
-    assert r.posterior.diagnostics["noise_inferred"]
+    assert r.posterior.diagnostics.noise_inferred
     assert post["median"] == pytest.approx(realized, rel=0.03)
     assert abs(post["median"] - 0.03) < 3 * post["std"]
 
@@ -88,7 +88,7 @@ def test_chain_limit_gives_converged_false_and_resume_continues(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         more = brdffit.fit(m, "blinn", method="mcmc", seed=5, max_steps=500, checkpoint=str(path), resume=True)
-    assert more.posterior.diagnostics["n_steps"] == 500
+    assert more.posterior.diagnostics.n_steps == 500
     again = emcee.backends.HDFBackend(str(path), read_only=True).get_chain()
     np.testing.assert_array_equal(again[:250], first)
     with pytest.raises(ValueError, match="no checkpoint"):

@@ -16,7 +16,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .._data._measurements import Measurements
 from ._objective import Spec
 from ._problem import pack, padded_length
-from ._solve import RESULT_NAMES, _continue_batch, _continue_single, _solve_batch, _solve_single
+from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single
 
 RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
 
@@ -33,30 +33,29 @@ def _mesh_sharding():
 
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
-               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[dict]:
+               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it)."""
     raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
-    for raw in raws:
-        raw["continuation"] = spec.continuation.__name__
-    retry = [i for i, raw in enumerate(raws) if int(raw["code"]) != 0 or not np.all(np.isfinite(raw["estimate"]))]
+    raws = [dataclasses.replace(raw, continuation=spec.continuation.__name__) for raw in raws]
+    retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation is optx.LevenbergMarquardt or not retry:
         return raws
     safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
     # chunks of RETRY_CHUNK (the last padded with copies): one more batch shape, compiled once, not one per count
     retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
     picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
-    searches = [{k: raws[i][k] for k in ("u_start", "search_steps", "agree", "search_stride")} for i in picked]
+    searches = [raws[i].search for i in picked]
     again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches)
     for i, raw in zip(retry, again):
-        raw["continuation"] = f"LevenbergMarquardt (after GaussNewton: {RESULT_NAMES[int(raws[i]['code'])]})"
-        raws[i] = raw
+        why = RESULT_NAMES[int(raws[i].code)] if int(raws[i].code) < len(RESULT_NAMES) else "another outcome"
+        raws[i] = dataclasses.replace(raw, continuation=f"LevenbergMarquardt (after GaussNewton: {why})")
     return raws
 
 
 def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
-                chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[dict] | None = None,
-                progress=None) -> list[dict]:
+                chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[Search] | None = None,
+                progress=None) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result."""
     sharding, n_dev = _mesh_sharding()
@@ -77,7 +76,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         else:
             block = list(searches[lo:lo + chunk])
             block += [block[-1]] * (chunk - n_real)
-            rest = ({k: np.stack([b[k] for b in block]) for k in block[0]},)
+            rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
         if n_dev > 1:
             data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
@@ -88,7 +87,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 raw = jax.device_get(solve(spec, data, fixed_arr, first, *rest[1:]))
         else:
             raw = jax.device_get(solve(spec, data, fixed_arr, *rest))
-        out += [{k: np.asarray(v[i]) for k, v in raw.items()} for i in range(n_real)]
+        out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:
             progress(n_real)
     return out

@@ -27,7 +27,7 @@ from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_o
 from ._problem import common_quantity
 from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
-from ._solve import RESULT_NAMES, _start_grid
+from ._solve import RESULT_NAMES, Solution, _start_grid
 from ._transforms import Transform
 
 MAX_STEPS = 200
@@ -84,12 +84,12 @@ def _describe_code(code: int) -> str:
     return _RESULT_MESSAGES.get(name, f"optimistix reported {name!r}")
 
 
-def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], n_starts: int) -> FitResult:
+def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int) -> FitResult:
     names = spec.free_names
     n = len(m)
-    r = raw["residual"][:n]  # padding sits after the real samples
-    jac = raw["jacobian"][:n]
-    estimate = raw["estimate"]
+    r = raw.residual[:n]  # padding sits after the real samples
+    jac = raw.jacobian[:n]
+    estimate = raw.estimate
     rss = float(np.sum(r * r))
     k = len(names)
     dof = n - k
@@ -134,7 +134,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
     if has_sigma and dof > 0 and rss / dof > CHI2_DOF_WARNING:
         notes.append(f"chi^2/dof = {rss / dof:.3g}: the model does not describe the data within their sigma "
                      "(a missing component, outliers, or sigma underestimated); the stated uncertainties are too small")
-    code = int(raw["code"])
+    code = int(raw.code)
     converged = finite and code == 0
     if not finite:
         message = "the fit produced non-finite values; check the data (zeros with the log residual?) or fix n"
@@ -145,17 +145,17 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
             message += (f" ({int(np.sum(y_all <= 0))} values are zero or negative: a logarithmic residual magnifies "
                         "the noise at the floor; the default residual (floor-proportional) or e2 handles them)")
     else:
-        message = f"converged in {int(raw['steps'])} steps"
+        message = f"converged in {int(raw.steps)} steps"
         if spec.nonlinear:
-            message += (f"; {int(raw['agree'])} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
+            message += (f"; {int(raw.search.agree)} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
                         f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
-            if int(raw["search_stride"]) > 1:
-                message += f" in the search on a 1-in-{int(raw['search_stride'])} subsample"
+            if int(raw.search.search_stride) > 1:
+                message += f" in the search on a 1-in-{int(raw.search.search_stride)} subsample"
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
     y = m.values_of(spec.quantity)
-    diff = y - raw["fitted"][:n]
+    diff = y - raw.fitted[:n]
     rmse = float(np.sqrt(np.mean(diff**2)))
     detector = floor_scale(m, spec.quantity)  # the instrument's own units: its noise floor is constant there
     signal = float(np.sqrt(np.mean((y / detector) ** 2)))
@@ -174,7 +174,7 @@ def _result(spec: Spec, m: Measurements, raw: dict, fixed: Mapping[str, float], 
         correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
         source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
         components=spec.model.components_form, singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
-        steps=int(raw["steps"]), continuation=raw["continuation"], fixed=dict(fixed), metadata=dict(m.metadata),
+        steps=int(raw.steps), continuation=raw.continuation, fixed=dict(fixed), metadata=dict(m.metadata),
     )
 
 
@@ -273,7 +273,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     for n_pass in range(1, MAX_PASSES + 1):
         fresh = {}
         for i in todo:
-            f = raws[i]["fitted"][:len(ms[i])]
+            f = raws[i].fitted[:len(ms[i])]
             fresh[i] = estimate_noise(ms[i].values_of(spec.quantity) - f, f, floors[i], index[i], labels, n_pass)
             first[i] = first[i] or fresh[i]
         todo = [i for i in todo if not fresh[i].close_to(used[i])]
@@ -281,7 +281,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             break
         for i in todo:
             used[i] = fresh[i]
-            f = raws[i]["fitted"][:len(ms[i])]
+            f = raws[i].fitted[:len(ms[i])]
             sigma = _in_units_of(ms[i], used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
         again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups)
@@ -298,7 +298,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             # without sigma: its covariance scales by the floor-weighted residuals' own variance
             plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
-                sigma = _in_units_of(ms[i], first[i].sigma(unweighted[i]["fitted"][:len(x)], floors[i], index[i]),
+                sigma = _in_units_of(ms[i], first[i].sigma(unweighted[i].fitted[:len(x)], floors[i], index[i]),
                                      spec.quantity)
                 kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
                                    dataclasses.replace(first[i], applied=False))

@@ -38,7 +38,7 @@ from ._objective import _full_residual, _make_spec, channels_of, linear_gram_log
 from ._priors import Prior, priors_for
 from ._problem import pack
 from ._residuals import NOISE_MODEL, check_kind, default_kind
-from ._results import FitError, FitResult, ParameterEstimate, Posterior
+from ._results import Diagnostics, FitError, FitResult, ParameterEstimate, Posterior
 
 CHECK_EVERY = 250
 
@@ -326,12 +326,9 @@ def fit_mcmc(
         notes.append(f"acceptance fraction {acceptance:.2f} is outside 0.15-0.7: the sampler is mixing poorly")
     flat = natural.reshape(-1, natural.shape[-1])
     corr = np.corrcoef(flat.T) if flat.shape[1] > 1 else np.ones((1, 1))
-    diagnostics = {"n_steps": n_steps, "n_walkers": n_walkers, "burn": burn, "thin": thin, "tau_max": tau_max,
-                   "tau_factor": tau_factor, "acceptance": acceptance, "converged": converged,
-                   "ess_min": float(min(s["ess"] for s in summary.values() if math.isfinite(s["ess"]))), "seed": seed,
-                   "noise_inferred": infer_noise, "n_sampled": n_sampled,
-                   "linear_integrated": marginal,
-                   "moves": _describe_moves(moves)}
+    ess_min = float(min(s["ess"] for s in summary.values() if math.isfinite(s["ess"])))
+    diagnostics = Diagnostics(n_steps, n_walkers, burn, thin, tau_max, tau_factor, acceptance, converged, ess_min, seed,
+                              infer_noise, n_sampled, marginal, _describe_moves(moves))
     result = FitResult(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
         n_samples=lsq.n_samples, residual=lsq.residual, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,

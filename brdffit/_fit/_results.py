@@ -43,13 +43,36 @@ def _num(x):
     return x if math.isfinite(x) else None
 
 
+@dataclasses.dataclass(frozen=True)
+class Diagnostics:
+    """How an MCMC run went: its length against the autocorrelation time, acceptance, effective samples."""
+
+    n_steps: int
+    n_walkers: int
+    burn: int
+    thin: int
+    tau_max: float
+    tau_factor: float  # the run stops once it is longer than this many autocorrelation times
+    acceptance: float
+    converged: bool
+    ess_min: float
+    seed: int
+    noise_inferred: bool
+    n_sampled: int  # parameters the walkers move (kd, ks of several channels are integrated out)
+    linear_integrated: bool
+    moves: str
+
+    def to_json(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Posterior:
     """What an MCMC fit adds: the per-parameter summary (median, quantiles, ESS, tau, one-sided bounds), the
     chain's diagnostics, the priors in words, the thinned samples and chain, and the least-squares start."""
 
     summary: Mapping[str, Mapping[str, Any]]
-    diagnostics: Mapping[str, Any]
+    diagnostics: Diagnostics
     priors: Mapping[str, str]
     samples: np.ndarray  # (draws, parameters) in natural units, thinned after burn-in
     sample_names: tuple[str, ...]
@@ -57,7 +80,7 @@ class Posterior:
     start: FitResult
 
     def to_json(self) -> dict[str, Any]:
-        return {"posterior": dict(self.summary), "diagnostics": dict(self.diagnostics), "lsq": self.start.to_json(),
+        return {"posterior": dict(self.summary), "diagnostics": self.diagnostics.to_json(), "lsq": self.start.to_json(),
                 "priors": dict(self.priors)}
 
 

@@ -9,6 +9,7 @@ import functools
 import itertools
 import math
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -26,6 +27,28 @@ SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsa
 RESULT_NAMES = ("successful", "max_steps_reached", "nonlinear_max_steps_reached", "nonlinear_divergence", "singular",
                 "breakdown", "stagnation", "nonfinite", "nonfinite_input", "conlim")
 DIVERGED = RESULT_NAMES.index("nonlinear_divergence")
+
+
+class Search(eqx.Module):
+    """Where the basin search left one problem: the continuation's start (and what the message reports)."""
+
+    u_start: jax.Array  # the best start, unconstrained
+    search_steps: jax.Array
+    agree: jax.Array  # how many of the short runs reached the same optimum
+    search_stride: jax.Array  # the search ran on every k-th sample
+
+
+class Solution(eqx.Module):
+    """What the jitted solve returns for one problem (in a batch, every array has a leading axis)."""
+
+    estimate: jax.Array  # the free parameters in natural units, in Spec.free_names order
+    code: jax.Array  # an index into RESULT_NAMES (0: successful)
+    steps: jax.Array
+    residual: jax.Array  # the weighted residual at the estimate, padding included (after the real samples)
+    jacobian: jax.Array  # d residual / d estimate
+    fitted: jax.Array  # the model at every sample
+    search: Search
+    continuation: str = eqx.field(static=True, default="")  # the solver that finished it (set on the host)
 
 
 def result_code(result) -> jax.Array:
@@ -78,7 +101,7 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
 
 def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     """The search's best start continues on all the data at the fit's tolerance with ``spec.continuation``
-    -> polish (log residual) -> Jacobian and the outputs ``_result`` reads.
+    -> polish (log residuals) -> Jacobian: the :class:`Solution` ``_lsq._result`` reads.
 
     The continuation starts inside the basin, where undamped Gauss-Newton needs fewer and cheaper steps
     than Levenberg-Marquardt (measured: 11 steps against 19, 0.13 against 0.25 ms a step on 2000
@@ -121,8 +144,7 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     r = natural_residual(estimate)
     jac = jax.jacfwd(natural_residual)(estimate) if names else jnp.zeros((r.size, 0), r.dtype)
     fitted = _evaluate(spec, data, geom, with_free(estimate))
-    return dict(estimate=estimate, code=code, steps=n_steps, agree=agree, residual=r, jacobian=jac, fitted=fitted,
-                search_stride=stride, u_start=u_start, search_steps=search_steps)
+    return Solution(estimate, code, n_steps, r, jac, fitted, Search(u_start, search_steps, agree, stride))
 
 
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
@@ -135,10 +157,10 @@ def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     return _finish(spec, data, geom, fixed, u, steps, agree, stride)
 
 
-def _continue_one(spec: Spec, data: Data, fixed, search):
+def _continue_one(spec: Spec, data: Data, fixed, search: Search):
     """The finish alone, from a search already done (the fallback's second pass)."""
-    return _finish(spec, data, data.geometry, fixed, search["u_start"], search["search_steps"], search["agree"],
-                   search["search_stride"])
+    return _finish(spec, data, data.geometry, fixed, search.u_start, search.search_steps, search.agree,
+                   search.search_stride)
 
 
 def _search_subsample(data: Data, geom):

@@ -135,8 +135,8 @@ def write_fit_report(m, result, folder) -> Path:
         page.heading("Least squares and posterior side by side")
         page.table(_lsq_vs_mcmc_table(result))
         d = result.posterior.diagnostics
-        page.text(f"{d['n_walkers']} walkers x {d['n_steps']} steps; burn-in {d['burn']}, thin {d['thin']}; "
-                  f"tau_max {d['tau_max']:.1f}; acceptance {d['acceptance']:.2f}; smallest ESS {d['ess_min']:.0f}. "
+        page.text(f"{d.n_walkers} walkers x {d.n_steps} steps; burn-in {d.burn}, thin {d.thin}; "
+                  f"tau_max {d.tau_max:.1f}; acceptance {d.acceptance:.2f}; smallest ESS {d.ess_min:.0f}. "
                   "Priors: " + "; ".join(f"{k}: {v}" for k, v in result.posterior.priors.items()))
         post = result.posterior.summary
         page.table([["parameter", "mean", "median", "std", "2.5 %", "16 %", "84 %", "97.5 %", "ESS", "tau"]] + [
