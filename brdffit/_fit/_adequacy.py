@@ -61,11 +61,12 @@ def _mirror_angle(m: Measurements) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(mirror * view, axis=0), -1.0, 1.0)))
 
 
-def judge(m: Measurements, r: FitResult) -> FitResult:
-    """``r`` with ``adequate`` set and, when it is False, a warning saying how the model fails and what to try."""
+def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResult:
+    """``r`` with ``adequate`` set and, when it is False, a warning saying how the model fails and what to try.
+    ``f``: the fitted values at ``m``'s samples when the caller has them (else ``r.predict(m)``)."""
     labels = r.channels if r.channels else ("all",)
     index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
-    f = r.predict(m)
+    f = r.predict(m) if f is None else np.asarray(f)
     y = m.values_of(r.quantity)
     if not (np.all(np.isfinite(f)) and r.converged):
         return r.replace(adequate=False if not np.all(np.isfinite(f)) else None)

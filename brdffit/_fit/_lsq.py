@@ -237,7 +237,7 @@ def fit_many(
     else:
         raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
         results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
-        results = [judge(x, r) for x, r in zip(ms, results)]
+        results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
     if throw:
@@ -290,7 +290,8 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     results = []
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
-        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid)), noise))
+        f = raws[i].fitted[:len(x)]
+        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid)), noise, f), f)
         if r.adequate is False:
             # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
             # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
@@ -298,22 +299,23 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             # without sigma: its covariance scales by the floor-weighted residuals' own variance
             plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
-                sigma = _in_units_of(ms[i], first[i].sigma(unweighted[i].fitted[:len(x)], floors[i], index[i]),
-                                     spec.quantity)
+                f = unweighted[i].fitted[:len(x)]
+                sigma = _in_units_of(ms[i], first[i].sigma(f, floors[i], index[i]), spec.quantity)
                 kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
-                                   dataclasses.replace(first[i], applied=False))
+                                   dataclasses.replace(first[i], applied=False), f)
                 note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
                         f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
                         "fit, which reproduces the measured signal, is reported; its uncertainties treat the misfit "
                         "as noise")
-                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)))
+                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f)
         results.append(r)
     return results
 
 
-def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel) -> FitResult:
-    """``r`` as a fit under the noise model: its name, the likelihood with the estimated sigma in AIC/BIC."""
-    rss = float(np.sum(((x.values_of(spec.quantity) - r.predict(x)) / x.sigma_of(spec.quantity)) ** 2))
+def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray) -> FitResult:
+    """``r`` (fitted values ``f``) as a fit under the noise model: its name, the likelihood with the estimated
+    sigma in AIC/BIC."""
+    rss = float(np.sum(((x.values_of(spec.quantity) - f) / x.sigma_of(spec.quantity)) ** 2))
     k = r.n_params + noise.n_params
     m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
     notes = r.warnings + (() if noise.settled else (

@@ -87,6 +87,17 @@ def _profile_nll(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, rho: float) -> 
     return r2.size * math.log(max(a2, 1e-300)) + float(np.sum(np.log(v))), a2
 
 
+def _profile_nlls(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, rhos: np.ndarray) -> np.ndarray:
+    """:func:`_profile_nll` for many rho at once, in blocks of rows that keep the work arrays near 2**22 numbers."""
+    out = np.empty(rhos.size)
+    step = max(1, (1 << 22) // max(r2.size, 1))
+    for lo in range(0, rhos.size, step):
+        v = s2[None, :] + (rhos[lo:lo + step, None] ** 2) * f2[None, :]
+        a2 = np.mean(r2[None, :] / v, axis=1)
+        out[lo:lo + step] = r2.size * np.log(np.maximum(a2, 1e-300)) + np.sum(np.log(v), axis=1)
+    return out
+
+
 def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, float]:
     """Maximum-likelihood (a, b) for residuals ``r`` of predictions ``f`` with floor scales ``s``."""
     r2, f2, s2 = r * r, f * f, s * s
@@ -94,25 +105,13 @@ def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, fl
         return 1.0, 0.0
     q_max = float(np.max(np.abs(f) / s)) or 1.0
     rhos = np.concatenate([[0.0], 10.0 ** _LOG_RHO / q_max])
-    nll = np.array([_profile_nll(r2, f2, s2, rho)[0] for rho in rhos])
-    j = int(np.argmin(nll))
-    if 0 < j < len(rhos) - 1:  # golden section in log rho between the neighbours
-        lo, hi = math.log(max(rhos[j - 1], rhos[1] / 10)), math.log(rhos[j + 1])
-        g = (math.sqrt(5) - 1) / 2
-        x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
-        f1, f2_ = _profile_nll(r2, f2, s2, math.exp(x1))[0], _profile_nll(r2, f2, s2, math.exp(x2))[0]
-        for _ in range(40):
-            if f1 < f2_:
-                hi, x2, f2_ = x2, x1, f1
-                x1 = hi - g * (hi - lo)
-                f1 = _profile_nll(r2, f2, s2, math.exp(x1))[0]
-            else:
-                lo, x1, f1 = x1, x2, f2_
-                x2 = lo + g * (hi - lo)
-                f2_ = _profile_nll(r2, f2, s2, math.exp(x2))[0]
-        rho = math.exp(0.5 * (lo + hi))
-    else:
-        rho = float(rhos[j])
+    j = int(np.argmin(_profile_nlls(r2, f2, s2, rhos)))
+    for _ in range(3):  # refine between the neighbours of the best, 0.1 decades -> ~1e-4 decades
+        lo, hi = rhos[max(j - 1, 0)], rhos[min(j + 1, rhos.size - 1)]
+        lo = max(lo, hi * 1e-3)
+        rhos = np.concatenate([[0.0], np.geomspace(lo, hi, 21)]) if lo > 0 else rhos
+        j = int(np.argmin(_profile_nlls(r2, f2, s2, rhos)))
+    rho = float(rhos[j])
     a2 = _profile_nll(r2, f2, s2, rho)[1]
     # exact data (no noise): keep sigma positive, at a level far below any real noise
     a = max(math.sqrt(a2), 1e-12 * float(np.sqrt(np.mean(f2 / s2))) + 1e-300)

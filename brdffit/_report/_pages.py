@@ -8,6 +8,8 @@ import json
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .._data._io import write_atomic
 from .._fit._results import json_default
 
@@ -88,6 +90,20 @@ class Page:
         return write_atomic(self.folder / "report.html", doc)
 
 
+MAX_CORNER = 8  # a corner plot of a 31-channel fit's 64 parameters would be 4096 panels
+
+
+def _corner_names(names: list[str], n_sampled: int) -> list[str]:
+    """The sampled parameters, then drawn ones spread over the rest, MAX_CORNER at most."""
+    if len(names) <= MAX_CORNER:
+        return names
+    first = names[:min(n_sampled, MAX_CORNER)]
+    rest = names[len(first):]
+    room = MAX_CORNER - len(first)
+    picks = [rest[int(i)] for i in np.unique(np.linspace(0, len(rest) - 1, room).round())] if room > 0 else []
+    return first + picks
+
+
 def write_fit_report(m, result, folder) -> Path:
     """One folder per fit: report.md, report.html (figures embedded), fit.json and figures/."""
     from . import _plots
@@ -142,8 +158,11 @@ def write_fit_report(m, result, folder) -> Path:
         page.table([["parameter", "mean", "median", "std", "2.5 %", "16 %", "84 %", "97.5 %", "ESS", "tau"]] + [
             [k] + [_fmt(s[c]) for c in ("mean", "median", "std", "q2.5", "q16", "q84", "q97.5", "ess", "tau")]
             for k, s in post.items()])
-        page.figure(_plots.corner_plot(samples, names, figs / "corner"), "posterior (corner plot)")
         sampled = names[:result.posterior.chain.shape[-1]]  # kd, ks of several channels are drawn, not sampled
+        shown = _corner_names(list(names), len(sampled))
+        caption = "posterior (corner plot)" + ("" if len(shown) == len(names) else
+                                               f"; {len(shown)} of {len(names)} parameters, every one in the table")
+        page.figure(_plots.corner_plot(samples[:, [list(names).index(k) for k in shown]], shown, figs / "corner"), caption)
         page.figure(_plots.trace_plot(result.posterior.chain, sampled, figs / "trace"), "walker traces (sampling space)")
     write_atomic(folder / "fit.json", result.to_json_text())
     return page.write()
