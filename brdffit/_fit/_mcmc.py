@@ -24,7 +24,6 @@ import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
-import emcee
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -54,6 +53,8 @@ def de_moves():
     and the usual 0.8/0.2 DE/snooker mixture 1.2 % too small, while DE alone and stretch are right
     within 0.5 % (its snooker direction ``delta / sqrt(|delta|)`` is not a unit vector).
     """
+    import emcee  # here, not at import: it imports scipy.stats (0.7 s), which a least-squares fit never needs
+
     return emcee.moves.DEMove()
 
 
@@ -120,6 +121,8 @@ def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
     if resume and not p.exists():
         raise ValueError(f"{p}: no checkpoint to resume from")
     p.parent.mkdir(parents=True, exist_ok=True)
+    import emcee
+
     backend = emcee.backends.HDFBackend(str(p))
     if resume:
         done = backend.iteration
@@ -282,6 +285,8 @@ def fit_mcmc(
     rng = np.random.default_rng(seed)
     backend, done = _backend(checkpoint, resume, n_walkers, ndim)
     moves = de_moves() if moves is None else moves
+    import emcee
+
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
                                     parameter_names=None, moves=moves)
     sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
