@@ -133,9 +133,9 @@ class Comparison:
         return [f"{r.model}: {line}" for r in self.results for line in identifiability(r)]
 
     def summary(self) -> str:
-        widths = [18, 10, 10, 10, 11, 11, 8, 11, 10]
         rows = self.table_rows()
-        lines = ["".join(c.ljust(w) for c, w in zip(row, widths)) for row in rows]
+        widths = [max(len(str(row[j])) for row in rows) + 2 for j in range(len(rows[0]))]  # never run together
+        lines = ["".join(str(c).ljust(w) for c, w in zip(row, widths)).rstrip() for row in rows]
         for r in self.results:
             inc = self.by_incidence[r.model]
             per = ", ".join(f"{k}°: {v['rmse_rel']:.3f}" + (f" (peak {v['peak_model_deg']:+.0f}° vs data "
