@@ -4,6 +4,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +17,9 @@ from brdffit._fit._priors import priors_for
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
-RGB = "data_synthetic/mgo_blinn_hemisphere_rgb.csv"
-SPECTRAL = "data_synthetic/mgo_blinn_hemisphere_spectral.csv"
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
+RGB = DATA / "mgo_blinn_hemisphere_rgb.csv"
+SPECTRAL = DATA / "mgo_blinn_hemisphere_spectral.csv"
 WAVELENGTHS = ("400", "450", "500", "550", "600", "650", "700")
 
 

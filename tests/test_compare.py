@@ -1,6 +1,7 @@
 """Comparison and selection: Phong vs Torrance-Sparrow residuals, identifiability, the cheapest model."""
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from brdffit._analysis._select import candidates
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
-DATA = "data_synthetic"
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 # ns per sample as measured once on the development machine (brdffit._analysis._compare.evaluation_cost_ns);
 # fixed here so that selection tests do not depend on timing noise.
 COSTS = {
@@ -121,9 +122,9 @@ def test_select_rejects_an_empty_scene():
 def test_incidence_groups_bin_scattered_data_by_ten_degrees():
     from brdffit._analysis._compare import incidence_groups
 
-    plane = brdffit.load("data_synthetic/mgo_blinn_in-plane.csv")
+    plane = brdffit.load(DATA / "mgo_blinn_in-plane.csv")
     assert [g for g, _ in incidence_groups(plane)] == ["10", "30", "50", "70"]
-    hemi = brdffit.load("data_synthetic/mgo_blinn_hemisphere.csv")
+    hemi = brdffit.load(DATA / "mgo_blinn_hemisphere.csv")
     groups = incidence_groups(hemi)
     assert [g for g, _ in groups] == [f"{10 * b}-{10 * b + 10}" for b in range(9)]
     masks = np.stack([mask for _, mask in groups])

@@ -2,18 +2,21 @@
 
 import math
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import brdffit
 
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
+
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
 
 @pytest.fixture(scope="module")
 def mgo_fit():
-    return brdffit.fit(brdffit.load("data_synthetic/mgo_blinn_in-plane.csv"), "blinn")
+    return brdffit.fit(brdffit.load(DATA / "mgo_blinn_in-plane.csv"), "blinn")
 
 
 def test_mitsuba_dict_maps_c3_to_ggx_alpha(mgo_fit):
@@ -50,7 +53,7 @@ def test_mitsuba_xml_and_plain_json(mgo_fit):
     j = brdffit.to_plain_json(mgo_fit)
     assert j["model"] == "lambert+trowbridge-reitz+v-groove+fresnel" and j["ggx"]["alpha"] == mgo_fit.params["c3"]
     with pytest.raises(ValueError, match="trowbridge-reitz"):
-        brdffit.to_mitsuba_dict(brdffit.fit(brdffit.load("data_synthetic/mgo_blinn_in-plane.csv"), "blinn-phong"))
+        brdffit.to_mitsuba_dict(brdffit.fit(brdffit.load(DATA / "mgo_blinn_in-plane.csv"), "blinn-phong"))
 
 
 def test_mitsuba_evaluates_close_to_the_fit(mgo_fit):

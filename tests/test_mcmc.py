@@ -2,12 +2,15 @@
 
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import brdffit
 from brdffit import Prior
+
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
@@ -38,7 +41,7 @@ def test_linear_gaussian_posterior_matches_the_analytic_one():
 
 
 def test_mgo_posterior_contains_the_truth():
-    m = brdffit.load("data_synthetic/mgo_blinn_in-plane.csv")
+    m = brdffit.load(DATA / "mgo_blinn_in-plane.csv")
     r = brdffit.fit(m, "blinn", method="mcmc", seed=2)
     assert r.converged and r.method == "mcmc"
     for k, truth in dict(c3=0.35, n=1.8).items():
@@ -103,3 +106,21 @@ def test_prior_overrides_are_checked():
         Prior("uniform", 1.0, 0.5)
     p = Prior("reflectance", 1.0, 1e4)
     assert float(p.to_natural(p.to_space(200.0))) == pytest.approx(200.0, rel=1e-12)
+
+
+def test_integrating_kd_ks_out_gives_the_posterior_of_sampling_them():
+    """Several channels: the analytic marginal over kd, ks (and their conditional draws) against sampling every
+    parameter, with the same flat priors: posterior means within 0.3 sd, standard deviations within 15 %."""
+    m = brdffit.load(DATA / "mgo_blinn_hemisphere_rgb.csv")
+    m = m.select(np.arange(len(m)) % 4 == 0)
+    flat = {"ks": ("uniform", 0.0, 100.0)}
+    full = brdffit.fit_mcmc(m, "blinn", seed=3, integrate_linear=False, priors=flat)
+    fast = brdffit.fit_mcmc(m, "blinn", seed=4, integrate_linear=True)
+    assert full.converged and fast.converged
+    assert fast.posterior.diagnostics.n_sampled == 2 and full.posterior.diagnostics.n_sampled == 8
+    for k in ("c3", "n", "kd[R]", "ks[B]"):
+        a, b = full.posterior.summary[k], fast.posterior.summary[k]
+        assert abs(a["mean"] - b["mean"]) < 0.3 * a["std"], k
+        assert b["std"] == pytest.approx(a["std"], rel=0.15), k
+    with pytest.raises(ValueError, match="several channels"):
+        brdffit.fit_mcmc(m.of_channel("R"), "blinn", integrate_linear=True, max_steps=10)

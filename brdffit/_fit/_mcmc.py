@@ -240,6 +240,7 @@ def fit_mcmc(
     lsq: FitResult | None = None,
     per_channel=DEFAULT_PER_CHANNEL,
     moves=None,
+    integrate_linear: bool | None = None,
 ) -> FitResult:
     """Sample the posterior of ``model``'s parameters given ``measurements``.
 
@@ -255,7 +256,8 @@ def fit_mcmc(
     channels are sampled jointly, as in least squares (``per_channel``); a
     prior given for 'kd' applies to every 'kd[...]'. ``moves``: emcee's moves,
     default :func:`de_moves` (differential evolution); ``emcee.moves.StretchMove()``
-    is emcee's own default.
+    is emcee's own default. ``integrate_linear``: integrate kd and ks out analytically and draw them
+    afterwards (default: when several channels are fitted jointly).
     """
     m = make_model(model)
     fixed = dict(fixed or {})
@@ -270,7 +272,12 @@ def fit_mcmc(
     infer_noise = not (kind == "absolute" and measurements.sigma is not None)
     # several channels: kd and ks (one pair per channel) are integrated out, so a 31-channel file samples
     # the few nonlinear parameters only, at about the cost of one channel (their draws follow the chain)
-    marginal = spec.channels.joint and bool(spec.linear) and kind in ("absolute", "relative", "e1", "ngan")
+    linear_kind = kind in ("absolute", "relative", "e1", "ngan")  # residuals linear in kd, ks
+    if integrate_linear and not (linear_kind and spec.linear and spec.channels.joint):
+        raise ValueError("integrate_linear applies to a joint fit of several channels with kd or ks free and a "
+                         f"residual linear in them (not {kind!r})")
+    marginal = (spec.channels.joint if integrate_linear is None else integrate_linear) and bool(spec.linear) \
+        and linear_kind
     linear_names = {e for n, _, _ in spec.linear for e in spec.channels.names_of(n)}
     sampled = [k for k in spec.free_names if not (marginal and k in linear_names)]
     names = sampled + (["noise"] if infer_noise else [])
