@@ -42,14 +42,16 @@ def test_literature_residuals_match_their_definitions():
 
 def test_solid_angle_weights_for_a_scan_and_a_hemisphere():
     signed = np.r_[np.linspace(-80, 0, 9), np.linspace(1, 80, 80)]  # coarse then fine: the coarse ones weigh more
-    w = solid_angle_weights(np.full(signed.size, 30.0), np.abs(signed), np.where(signed >= 0, 180.0, 0.0),
-                            np.zeros(signed.size), [np.arange(signed.size)])
+    n_scan = signed.size
+    w = solid_angle_weights(brdffit.Measurements(np.full(n_scan, 30.0), np.zeros(n_scan), np.abs(signed),
+                                                 np.where(signed >= 0, 180.0, 0.0), np.ones(n_scan)))
     assert w[:8].mean() == pytest.approx(10 * w[-40:].mean(), rel=0.05) and w.mean() == pytest.approx(1.0)
     rng = np.random.default_rng(0)
     n = 4000  # uniform over the hemisphere's solid angle, but twice as dense for phi in [0, 90): half the weight there
     mu = rng.uniform(0, 1, n)
     phi = np.where(rng.uniform(size=n) < 0.4, rng.uniform(0, 90, n), rng.uniform(0, 360, n))
-    w = solid_angle_weights(np.full(n, 30.0), np.degrees(np.arccos(mu)), phi, np.zeros(n), [np.arange(n)])
+    w = solid_angle_weights(brdffit.Measurements(np.full(n, 30.0), np.zeros(n), np.degrees(np.arccos(mu)), phi,
+                                                 np.ones(n)))
     dense = phi < 90
     ratio = w[~dense].mean() / w[dense].mean()
     density_ratio = (0.4 / 90 + 0.6 / 360) / (0.6 / 360)

@@ -103,6 +103,11 @@ class Measurements:
         return np.where(self.theta_i <= 45.0, np.cos(rad), np.sin(comp))
 
     @property
+    def cos_theta_o(self) -> np.ndarray:
+        """cos(theta_o), as sin(90 - theta_o): accurate near grazing."""
+        return np.sin(np.radians(90.0 - self.theta_o))
+
+    @property
     def brdf(self) -> np.ndarray:
         return self.value if self.quantity == "brdf" else self.value / self.cos_theta_i
 
@@ -116,6 +121,13 @@ class Measurements:
             return self.sigma
         c = self.cos_theta_i
         return self.sigma / c if quantity == "brdf" else self.sigma * c
+
+    def sigma_from(self, sigma: np.ndarray, quantity: str) -> np.ndarray:
+        """The inverse of :meth:`sigma_of`: ``sigma`` in ``quantity`` units, converted to this file's units."""
+        if quantity == self.quantity:
+            return sigma
+        c = self.cos_theta_i
+        return sigma * c if self.quantity == "intensity" else sigma / c
 
     def values_of(self, quantity: str) -> np.ndarray:
         if quantity not in QUANTITIES:

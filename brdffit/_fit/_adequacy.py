@@ -20,8 +20,10 @@ from statistics import NormalDist
 
 import numpy as np
 
-from .._data._channels import Channels, base_name
+from .._data._channels import base_name
 from .._data._measurements import Measurements
+from .._models._parameters import KD, KS, Parameter
+from .._terms._geometry import direction
 from ._noise import estimate as estimate_noise
 from ._noise import floor_scale
 from ._results import FitResult
@@ -55,17 +57,22 @@ def _bin_stats(z: np.ndarray, key: np.ndarray, max_bins: int) -> tuple[np.ndarra
 
 
 def _mirror_angle(m: Measurements) -> np.ndarray:
-    ti, pi_, to, po = (np.radians(a) for a in (m.theta_i, m.phi_i, m.theta_o, m.phi_o))
-    mirror = np.stack([-np.sin(ti) * np.cos(pi_), -np.sin(ti) * np.sin(pi_), np.cos(ti)])
-    view = np.stack([np.sin(to) * np.cos(po), np.sin(to) * np.sin(po), np.cos(to)])
-    return np.degrees(np.arccos(np.clip(np.sum(mirror * view, axis=0), -1.0, 1.0)))
+    """Degrees between the viewing direction and the mirror direction (theta_i, phi_i + 180)."""
+    mirror = np.asarray(direction(m.theta_i, m.phi_i + 180.0))
+    view = np.asarray(direction(m.theta_o, m.phi_o))
+    return np.degrees(np.arccos(np.clip(np.sum(mirror * view, axis=-1), -1.0, 1.0)))
+
+
+def _at_bound(value: float, p: Parameter) -> bool:
+    tol = 1e-6 * max(abs(value), 1.0)
+    return value <= p.lower + tol or (math.isfinite(p.upper) and value >= p.upper - tol)
 
 
 def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResult:
     """``r`` with ``adequate`` set and, when it is False, a warning saying how the model fails and what to try.
     ``f``: the fitted values at ``m``'s samples when the caller has them (else ``r.predict(m)``)."""
     labels = r.channels if r.channels else ("all",)
-    index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
+    index = r.channel_index(m)
     f = r.predict(m) if f is None else np.asarray(f)
     y = m.values_of(r.quantity)
     if not (np.all(np.isfinite(f)) and r.converged):
@@ -110,10 +117,11 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
                         f"the model by {abs(graze_stats[j]):.3g} standard errors (bound {bound:.2f}); try another "
                         "shadowing or Fresnel term, or fit a narrower theta range (--max-theta in select)")
     if r.channels:
-        for base in ("kd", "ks"):
-            named = [e for k, e in r.estimates.items() if base_name(k) == base and k != base and not e.fixed]
-            if len(named) > 1 and all(e.note and "bound" in e.note for e in named):
-                problems.append(f"{base} sits at a bound in every channel: the spectrum is not plausible")
+        for p in (KD, KS):
+            values = [e.value for k, e in r.estimates.items() if base_name(k) == p.name and k != p.name and not e.fixed]
+            at_bound = [_at_bound(v, p) for v in values]
+            if len(values) > 1 and all(at_bound):
+                problems.append(f"{p.name} sits at a bound in every channel: the spectrum is not plausible")
     if not problems:
         return r.replace(adequate=True)
     text = f"{DESCRIBED_NOT}: " + "; ".join(problems)

@@ -247,13 +247,6 @@ def fit_many(
     return results
 
 
-def _in_units_of(m: Measurements, sigma: np.ndarray, quantity: str) -> np.ndarray:
-    """sigma computed in ``quantity`` units, converted to the units of ``m``'s own values."""
-    if m.quantity == quantity:
-        return sigma
-    return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i
-
-
 def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
                       progress) -> list[FitResult]:
     """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
@@ -264,7 +257,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     labels = spec.channels.labels if spec.channels.joint else ("all",)
     floors = [floor_scale(x, spec.quantity) for x in ms]
     # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
-    plain = [x.replace(sigma=_in_units_of(x, s, spec.quantity)) for x, s in zip(ms, floors)]
+    plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
     index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
     unweighted = list(raws)
@@ -282,7 +275,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
         for i in todo:
             used[i] = fresh[i]
             f = raws[i].fitted[:len(ms[i])]
-            sigma = _in_units_of(ms[i], used[i].sigma(f, floors[i], index[i]), spec.quantity)
+            sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
         again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups)
         for i, raw in zip(todo, again):
@@ -300,7 +293,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
                 f = unweighted[i].fitted[:len(x)]
-                sigma = _in_units_of(ms[i], first[i].sigma(f, floors[i], index[i]), spec.quantity)
+                sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
                 kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
                                    dataclasses.replace(first[i], applied=False), f)
                 note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "

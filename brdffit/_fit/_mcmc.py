@@ -33,7 +33,14 @@ from .._data._measurements import Measurements
 from .._models._model import model as make_model
 from ._lsq import fit_many
 from ._noise import noise_sigma
-from ._objective import _full_residual, _make_spec, channels_of, linear_gram_logdet, project_natural
+from ._objective import (
+    _full_residual,
+    _make_spec,
+    channels_of,
+    linear_gram_logdet,
+    linear_normal_matrices,
+    project_natural,
+)
 from ._priors import Prior, priors_for
 from ._problem import pack
 from ._residuals import NOISE_MODEL, check_kind, default_kind
@@ -391,13 +398,8 @@ def _conditional_linear(spec, keys, data, geom, fixed, cols):
     def one(row):
         params = {**fixed, **{k: row[i] for i, k in enumerate(keys)}}
         solved = project_natural(spec, data, geom, fixed, params)[0]
-        basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
-        names = [n for n, _, _ in spec.linear]
-        wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
-        gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel,
-                                   num_segments=len(spec.channels.labels))
-        beta = jnp.stack([jnp.stack([solved[f"{n}[{c}]"] for n in names]) for c in spec.channels.labels])
-        return beta, gram
+        beta = jnp.stack([jnp.stack([solved[f"{n}[{c}]"] for n, _, _ in spec.linear]) for c in spec.channels.labels])
+        return beta, linear_normal_matrices(spec, data, geom, params)
 
     return jax.vmap(one)(cols)
 

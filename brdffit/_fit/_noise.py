@@ -34,8 +34,7 @@ _LOG_RHO = np.linspace(-4.0, 10.0, 141)  # rho * max(f / s) from 1e-4 (floor onl
 def floor_scale(m: Measurements, quantity: str) -> np.ndarray:
     """s_i: a detector floor of 1 in ``quantity`` units (1/cos(theta_o) for BRDF, cos(theta_i)/cos(theta_o) for
     intensity), computed without cancellation near grazing."""
-    cos_o = np.sin(np.radians(90.0 - m.theta_o))
-    s = 1.0 / cos_o
+    s = 1.0 / m.cos_theta_o
     return s * m.cos_theta_i if quantity == "intensity" else s
 
 
@@ -132,9 +131,7 @@ def log_likelihood_terms(sigma: np.ndarray) -> float:
 
 def noise_sigma(m: Measurements, r) -> np.ndarray:
     """The sigma of fit ``r``'s noise model at the samples of ``m``, in the units of ``m``'s values."""
-    from .._data._channels import Channels
-
-    index = Channels(r.channels).index_of(m.channel, len(m)) if r.channels else np.zeros(len(m), np.int32)
+    index = r.channel_index(m)
     f, s = r.predict(m), floor_scale(m, r.quantity)
     if r.noise.applied:
         sigma = r.noise.sigma(f, s, index)
@@ -142,6 +139,4 @@ def noise_sigma(m: Measurements, r) -> np.ndarray:
         z = (m.values_of(r.quantity) - f) / s
         level = np.sqrt(np.bincount(index, z * z) / np.maximum(np.bincount(index), 1))
         sigma = level[index] * s
-    if m.quantity == r.quantity:
-        return sigma
-    return sigma * m.cos_theta_i if m.quantity == "intensity" else sigma / m.cos_theta_i
+    return m.sigma_from(sigma, r.quantity)

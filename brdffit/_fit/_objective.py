@@ -71,17 +71,22 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
 
 
+def linear_normal_matrices(spec: Spec, data: Data, geom, params):
+    """(channels, k, k): each channel's weighted normal matrix of the free linear parameters (kd, ks) at
+    ``params``' nonlinear values, by segment sums."""
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+    wc = jnp.stack([basis[n] for n, _, _ in spec.linear], axis=1) * (data.weight / data.linear_divisor)[:, None]
+    n_ch = max(len(spec.channels.labels), 1)
+    return jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
+
+
 def linear_gram_logdet(spec: Spec, data: Data, geom, params):
     """sum over channels of log det of the weighted normal matrix of the linear parameters (kd, ks) at
     ``params``' nonlinear values: the Laplace (here exact, Gaussian) volume factor of integrating them out."""
-    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
-    names = [n for n, _, _ in spec.linear]
-    if not names:
+    if not spec.linear:
         return jnp.zeros((), data.y.dtype)
-    wc = jnp.stack([basis[n] for n in names], axis=1) * (data.weight / data.linear_divisor)[:, None]
-    n_ch = max(len(spec.channels.labels), 1)
-    gram = jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
-    ridge = 1e-13 * jnp.trace(gram, axis1=1, axis2=2)[:, None, None] * jnp.eye(len(names), dtype=wc.dtype)
+    gram = linear_normal_matrices(spec, data, geom, params)
+    ridge = 1e-13 * jnp.trace(gram, axis1=1, axis2=2)[:, None, None] * jnp.eye(len(spec.linear), dtype=gram.dtype)
     return jnp.sum(jnp.linalg.slogdet(gram + ridge)[1])
 
 

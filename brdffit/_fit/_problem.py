@@ -58,8 +58,7 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
         y = m.values_of(quantity)
         sigma = m.sigma_of(quantity)
         radiance = m.cos_theta_i if quantity == "brdf" else np.ones(len(m))  # the quantity -> reflected radiance
-        solid = solid_angle_weights(m.theta_i, m.theta_o, m.phi_o, m.phi_i, m.incidence_groups()) \
-            if kind == "ngan" else None
+        solid = solid_angle_weights(m) if kind == "ngan" else None
         divisor, eps = scales(kind, y, sigma, radiance, solid)
         linear_divisor = scales("relative", y, None)[0] if kind == "log" else divisor
         weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))

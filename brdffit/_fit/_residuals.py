@@ -34,6 +34,8 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from .._data._measurements import Measurements
+
 NOISE_MODEL = "floor-proportional"
 KINDS = (NOISE_MODEL, "absolute", "relative", "log", "e1", "e2", "ngan")
 LOG_KINDS = ("log", "e2")
@@ -100,31 +102,26 @@ def residual(kind: str, f, y, divisor, eps):
     return (y - f) / divisor
 
 
-def solid_angle_weights(theta_i, theta_o, phi_o, phi_i, groups) -> np.ndarray:
+def solid_angle_weights(m: Measurements) -> np.ndarray:
     """The solid angle each sample represents on its incidence's outgoing hemisphere, normalised to mean 1.
 
-    Per incidence group: in-plane scans (every phi_o - phi_i at 0 or 180) get the spacing of their signed
-    theta_o; scattered directions the area of their equal-area cell (Lambert azimuthal projection,
+    Per incidence group: an in-plane scan (every sample in the plane of incidence) gets the spacing of its
+    signed theta_o; scattered directions the area of their equal-area cell (Lambert azimuthal projection,
     about 1/_CELLS_PER_SAMPLE samples a cell) shared among the samples in it.
     """
-    theta_o, phi = np.radians(np.asarray(theta_o, float)), np.radians(np.asarray(phi_o, float) - np.asarray(phi_i, float))
-    w = np.ones(theta_o.size)
-    for g in groups:
-        rel = np.mod(np.degrees(phi[g]), 180.0)
-        if np.all((np.abs(rel) <= 0.01) | (np.abs(rel - 180.0) <= 0.01) | (np.degrees(theta_o[g]) <= 0.01)):
-            signed = np.where(np.abs(np.mod(np.degrees(phi[g]), 360.0) - 180.0) <= 0.01, theta_o[g], -theta_o[g])
-            order = np.argsort(signed)
-            s = signed[order]
-            spacing = np.gradient(s) if s.size > 1 else np.ones(1)
-            w[g[order]] = np.maximum(spacing, 1e-12)
+    w = np.ones(len(m))
+    for g in m.incidence_groups():
+        part = m.select(g)
+        if len(part.in_plane()) == len(part):
+            order = np.argsort(part.signed_theta_o)
+            s = np.radians(part.signed_theta_o[order])
+            w[g[order]] = np.maximum(np.gradient(s) if s.size > 1 else np.ones(1), 1e-12)
             continue
-        r = 2.0 * np.sin(theta_o[g] / 2.0)  # equal-area: the disk of radius sqrt(2) is the hemisphere
-        x, yy = r * np.cos(phi[g]), r * np.sin(phi[g])
+        phi = np.radians(part.phi_o - part.phi_i)
+        r = 2.0 * np.sin(np.radians(part.theta_o) / 2.0)  # equal-area: the disk of radius sqrt(2) is the hemisphere
         k = max(1, int(np.sqrt(_CELLS_PER_SAMPLE * g.size * 4.0 / np.pi)))
         edge = np.sqrt(2.0)
-        ix = np.clip(((x + edge) / (2 * edge) * k).astype(int), 0, k - 1)
-        iy = np.clip(((yy + edge) / (2 * edge) * k).astype(int), 0, k - 1)
+        ix, iy = (np.clip(((v + edge) / (2 * edge) * k).astype(int), 0, k - 1) for v in (r * np.cos(phi), r * np.sin(phi)))
         cell = ix * k + iy
-        counts = np.bincount(cell, minlength=k * k)
-        w[g] = 1.0 / counts[cell]
+        w[g] = 1.0 / np.bincount(cell, minlength=k * k)[cell]
     return w / w.mean()

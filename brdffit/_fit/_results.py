@@ -144,13 +144,16 @@ class FitResult:
             raise ValueError(f"this fit's channels are {', '.join(self.channels)}, not {label!r}")
         return Channels(self.channels).of(self.params, label)
 
+    def channel_index(self, m) -> np.ndarray:
+        """Each sample of ``m``'s index into ``channels`` (0 everywhere for a plain fit)."""
+        return Channels(self.channels).index_of(m.channel if self.channels else None, len(m))
+
     def sample_params(self, m) -> dict[str, Any]:
         """Parameters for evaluating the model at each sample of ``m`` (per-channel ones as arrays over samples)."""
         if not self.channels:
             return self.params
         channels = Channels(self.channels, tuple({base_name(k) for k in self.params if k != base_name(k)}))
-        index = channels.index_of(m.channel, len(m))
-        return {k: np.asarray(v) for k, v in channels.per_sample(self.params, index).items()}
+        return {k: np.asarray(v) for k, v in channels.per_sample(self.params, self.channel_index(m)).items()}
 
     def predict(self, m) -> np.ndarray:
         """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""

@@ -69,13 +69,13 @@ def read_pgii(path: str | Path) -> Measurements:
         raise MeasurementError(f"{source}: a pgII header but no data rows")
     data = np.array(rows)
     theta_o, phi_o, value = data.T
-    cos_o = np.sin(np.radians(90.0 - theta_o))  # accurate near grazing
     metadata = {"format": "pab pgII export", "instrument": "pab pgII goniophotometer",
                 "units": "detector current / cos(theta_o) (uncalibrated; from µA)"}
     metadata.update({mine: header[k].strip('"') for k, mine in _METADATA_KEYS.items() if k in header})
     n = len(value)
-    m = Measurements(np.full(n, theta_i), np.full(n, phi_i), theta_o, phi_o, value=value / cos_o, quantity="brdf",
-                     metadata=metadata, source=source)
+    detector = Measurements(np.full(n, theta_i), np.full(n, phi_i), theta_o, phi_o, value=value, metadata=metadata,
+                            source=source)
+    m = detector.replace(value=value / detector.cos_theta_o)  # detector current ~ BRDF cos(theta_o)
     m.check_warnings()
     return m
 
