@@ -260,7 +260,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
     index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
-    unweighted = list(raws)
+    floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
     todo = list(range(len(ms)))
     for n_pass in range(1, MAX_PASSES + 1):
@@ -288,11 +288,11 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
         if r.adequate is False:
             # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
             # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
-            # (measured on the Cornell paints: 43-51 % unexplained weighted, 4-7 % with the floor alone).
-            # without sigma: its covariance scales by the floor-weighted residuals' own variance
-            plain_fit = _result(spec, plain[i].replace(sigma=None), unweighted[i], fixed, len(grid))
+            # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone).
+            # Built without sigma, so that its covariance scales by its residuals' own variance.
+            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid))
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
-                f = unweighted[i].fitted[:len(x)]
+                f = floor_weighted[i].fitted[:len(x)]
                 sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
                 kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
                                    dataclasses.replace(first[i], applied=False), f)

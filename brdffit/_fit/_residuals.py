@@ -78,7 +78,8 @@ def scales(kind: str, y: np.ndarray, sigma: np.ndarray | None, cos_theta_i: np.n
     if kind == "e2":
         return np.abs(y) + 1.0 / c, 1.0 / c  # eps = 1/cos: log(1 + f c) - log(1 + y c) = log(f + 1/c) - log(y + 1/c)
     if kind == "log":
-        return np.abs(y) + _log_eps(y), ones * _log_eps(y)
+        eps = _log_eps(y)
+        return np.abs(y) + eps, ones * eps
     eps_rel = 1e-6 * float(np.max(np.abs(y))) if y.size else 1.0
     return np.abs(y) + max(eps_rel, 1e-300), ones * 0.0
 
