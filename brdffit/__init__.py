@@ -50,13 +50,18 @@ from ._models._parameters import Parameter as Parameter  # noqa: E402
 from ._report._export import to_mitsuba_dict as to_mitsuba_dict  # noqa: E402
 from ._report._export import to_mitsuba_xml as to_mitsuba_xml
 from ._report._export import to_plain_json as to_plain_json
+from ._terms._beckmann import d_beckmann as d_beckmann  # noqa: E402
 from ._terms._fresnel import fresnel as fresnel  # noqa: E402
+from ._terms._fresnel_conductor import fresnel_conductor as fresnel_conductor  # noqa: E402
 from ._terms._geometry import Geometry as Geometry  # noqa: E402
 from ._terms._geometry import direction as direction
 from ._terms._geometry import half_vector as half_vector
 from ._terms._phong import d_phong as d_phong  # noqa: E402
 from ._terms._phong import phong_lobe as phong_lobe
 from ._terms._schlick import schlick as schlick  # noqa: E402
+from ._terms._smith import g_smith as g_smith  # noqa: E402
+from ._terms._smith import g_smith_correlated as g_smith_correlated
 from ._terms._torrance_sparrow import d_gaussian as d_gaussian  # noqa: E402
 from ._terms._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz  # noqa: E402
+from ._terms._trowbridge_reitz import d_trowbridge_reitz_aniso as d_trowbridge_reitz_aniso
 from ._terms._v_groove import g_v_groove as g_v_groove  # noqa: E402

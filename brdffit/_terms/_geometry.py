@@ -7,6 +7,7 @@ L points to the light, E to the eye, H = normalize(L + E).
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jax import Array
 from jax.typing import ArrayLike
@@ -48,6 +49,10 @@ class Geometry(eqx.Module):
     ``n_dot_l``, ``n_dot_e``, ``n_dot_h``, ``e_dot_h`` (= L.H) and ``l_dot_e``
     (for the Phong mirror lobe R.E = 2 (N.L)(N.E) - L.E). All are clipped to
     their closed domains so that rounding never steps outside them.
+
+    ``tangential`` holds the x and y components of L and E, shape (..., 4): (Lx, Ly, Ex, Ey),
+    which only anisotropic lobes need (tangent = x axis). It is None for geometry given as
+    cosines alone; an anisotropic model then says so.
     """
 
     n_dot_l: Array
@@ -55,6 +60,7 @@ class Geometry(eqx.Module):
     n_dot_h: Array
     e_dot_h: Array
     l_dot_e: Array
+    tangential: Array | None = None
 
     @classmethod
     def from_vectors(cls, light: ArrayLike, eye: ArrayLike) -> Geometry:
@@ -66,7 +72,8 @@ class Geometry(eqx.Module):
         e_dot_h = jnp.sqrt(0.5 * (1.0 + l_dot_e))
         opposite = e_dot_h == 0  # L = -E: both grazing; H is undefined, take N
         n_dot_h = jnp.where(opposite, 1.0, (n_dot_l + n_dot_e) / (2.0 * jnp.where(opposite, 1.0, e_dot_h)))
-        return cls(n_dot_l, n_dot_e, clip(n_dot_h, 0.0, 1.0), e_dot_h, l_dot_e)
+        tangential = jnp.stack(jnp.broadcast_arrays(light[..., 0], light[..., 1], eye[..., 0], eye[..., 1]), axis=-1)
+        return cls(n_dot_l, n_dot_e, clip(n_dot_h, 0.0, 1.0), e_dot_h, l_dot_e, tangential)
 
     @classmethod
     def from_degrees(
@@ -89,5 +96,15 @@ class Geometry(eqx.Module):
     def shape(self) -> tuple[int, ...]:
         return jnp.shape(self.n_dot_h)
 
+    def half_vector_tangential(self) -> tuple[Array, Array]:
+        """(Hx, Hy) = (Lx + Ex, Ly + Ey) / |L + E|, with |L + E| = 2 E.H; (0, 0) where L = -E."""
+        if self.tangential is None:
+            raise ValueError("an anisotropic lobe needs the directions' x and y components: build the "
+                             "Geometry with from_vectors or from_degrees, not from cosines")
+        t = self.tangential
+        opposite = self.e_dot_h == 0
+        scale = jnp.where(opposite, 0.0, 0.5 / jnp.where(opposite, 1.0, self.e_dot_h))
+        return (t[..., 0] + t[..., 2]) * scale, (t[..., 1] + t[..., 3]) * scale
+
     def astype(self, dtype) -> Geometry:
-        return Geometry(*(jnp.asarray(x, dtype) for x in (self.n_dot_l, self.n_dot_e, self.n_dot_h, self.e_dot_h, self.l_dot_e)))
+        return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self)

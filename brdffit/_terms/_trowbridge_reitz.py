@@ -36,3 +36,21 @@ def d_trowbridge_reitz(cos_nh: ArrayLike, c3: ArrayLike) -> Array:
     c3_sq = c3 * c3
     ratio = c3_sq / (cos * cos * c3_sq + sin_squared(cos))
     return ratio * ratio
+
+
+def d_trowbridge_reitz_aniso(h: ArrayLike, c3_u: ArrayLike, c3_v: ArrayLike) -> Array:
+    """Anisotropic Trowbridge-Reitz (GGX), peak-normalized: D = 1 / (hx^2/c3_u^2 + hy^2/c3_v^2 + hz^2)^2.
+
+    ``h`` is the half vector (..., 3) in the local frame: tangent = x axis (phi = 0, where the
+    roughness is c3_u), bitangent = y (c3_v), normal = z. D = pi c3_u c3_v D_GGX(alpha_u = c3_u,
+    alpha_v = c3_v), Mitsuba 3's anisotropic ``roughconductor``; D equals D3 when c3_u = c3_v.
+    Every term of the denominator is non-negative: no cancellation. Domain: |h| = 1, hz >= 0,
+    0 < c3_u, c3_v <= 1.
+    """
+    h = jnp.asarray(h)
+    return _d_aniso(h[..., 0], h[..., 1], clip(h[..., 2], 0.0, 1.0), jnp.asarray(c3_u), jnp.asarray(c3_v))
+
+
+def _d_aniso(h_x: Array, h_y: Array, h_z: Array, c3_u: Array, c3_v: Array) -> Array:
+    s = (h_x / c3_u) ** 2 + (h_y / c3_v) ** 2 + h_z * h_z
+    return 1.0 / (s * s)
