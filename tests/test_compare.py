@@ -22,14 +22,15 @@ COSTS = {
     "trowbridge-reitz+v-groove+schlick": 2.4, "lambert+trowbridge-reitz+v-groove+schlick": 2.8,
     "trowbridge-reitz+v-groove+fresnel": 3.1, "lambert+trowbridge-reitz+v-groove+fresnel": 3.2,
     **{f: 10.0 + 0.3 * f.count("+") for f in candidates() if "gaussian" in f},
+    **{f: 3.5 + 0.3 * f.count("+") for f in candidates() if "smith" in f},
 }
 
 
 def test_candidates_cover_the_presets_and_their_subsets():
     c = candidates()
-    assert len(c) == len(set(c)) == 29 and set(COSTS) == set(c)
-    for preset in brdffit.PRESETS.values():
-        assert preset in c
+    assert len(c) == len(set(c)) == 35 and set(COSTS) == set(c)
+    for preset in ("phong", "blinn-phong", "torrance-sparrow", "blinn", "ggx"):
+        assert brdffit.PRESETS[preset] in c
     assert "trowbridge-reitz+v-groove" in c and "lambert+gaussian+v-groove+schlick" in c
 
 

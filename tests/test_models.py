@@ -41,9 +41,12 @@ def test_presets_have_documented_components_and_parameters():
 
 @pytest.mark.parametrize("bad,needle", [
     ("blin", "unknown model or component 'blin'"),
-    ("gaussian+trowbridge-reitz", "two lobe components"),
-    ("lambert+fresnel", "need a lobe"),
-    ("lambert+lambert", "two diffuse"),
+    ("trowbridge-reitz+v-groove+smith", "a lobe has two shadowing components (v-groove, smith)"),
+    ("lambert+fresnel", "comes before any distribution"),
+    ("fresnel+trowbridge-reitz+gaussian", "comes before any distribution"),
+    ("lambert+lambert", "two lambert"),
+    ("blinn-phong-lobe+smith", "needs a distribution with a Smith Lambda"),
+    ("gaussian+smith-correlated", "needs a distribution with a Smith Lambda"),
 ])
 def test_bad_model_names_list_the_valid_ones(bad, needle):
     with pytest.raises(brdffit.ModelError) as err:
@@ -109,6 +112,16 @@ EXTREME_PARAMS = {
                          dict(kd=0.5, ks=1.0, c2=3.0, n=1 + 1e-9)],
     "blinn": [dict(kd=0.0, ks=1.0, c3=1e-6, n=1.0), dict(kd=1.0, ks=1.0, c3=1.0, n=1e6),
               dict(kd=0.5, ks=1.0, c3=0.35, n=1 + 1e-9)],
+    "cook-torrance": [dict(kd=0.0, ks=1.0, m=1e-4, n=1.0), dict(kd=1.0, ks=1.0, m=10.0, n=1e6)],
+    "ggx": [dict(kd=0.0, ks=1.0, c3=1e-6, n=1.0), dict(kd=1.0, ks=1.0, c3=1.0, n=1e6),
+            dict(kd=0.5, ks=1.0, c3=0.35, n=1 + 1e-9)],
+    "ggx-conductor": [dict(ks=1.0, c3=1e-4, n=0.27, k=2.78), dict(ks=1.0, c3=1.0, n=1e-3, k=0.0),
+                      dict(ks=1.0, c3=0.3, n=1.0, k=100.0)],
+    "lambert+beckmann+smith-correlated+schlick": [dict(kd=0.5, ks=1.0, m=1e-4, n=1.5), dict(kd=0.5, ks=1.0, m=5.0, n=1.5)],
+    "trowbridge-reitz-aniso+smith+fresnel-conductor": [dict(ks=1.0, c3_u=1e-4, c3_v=1.0, n=0.27, k=2.78),
+                                                       dict(ks=1.0, c3_u=0.1, c3_v=0.35, n=1.5, k=0.0)],
+    "lambert+trowbridge-reitz+smith+fresnel+gaussian+v-groove": [
+        dict(kd=0.2, ks=1.0, c3=0.05, n=1.5, ks_2=0.3, c2_2=1e-3), dict(kd=0.2, ks=1.0, c3=1e-6, n=1e6, ks_2=1e3, c2_2=1e4)],
 }
 
 
@@ -126,7 +139,7 @@ def test_values_and_gradients_finite_at_the_extremes(name, dtype):
             grads = jax.jacfwd(quantity)(p, geom)
             for k, g in grads.items():
                 assert np.all(np.isfinite(g)), (name, k, p)
-            for field in ("n_dot_l", "n_dot_e", "n_dot_h", "e_dot_h"):
+            for field in ("n_dot_l", "n_dot_e", "n_dot_h", "e_dot_h", "tangential"):
                 dg = jax.grad(lambda x: jnp.sum(quantity(p, geom.__class__(**{**vars(geom), field: x}))))(
                     getattr(geom, field))
                 assert np.all(np.isfinite(dg)), (name, field, p)
@@ -185,3 +198,62 @@ def test_direction_components_to_the_last_digits():
         rad = mpmath.mpf(t) * mpmath.pi / 180
         for got, want in ((x, mpmath.sin(rad)), (z, mpmath.cos(rad))):
             assert abs(got - float(want)) <= 2.3e-16 * abs(float(want)) + 1e-45, (t, got, want)
+
+
+TWO_LOBES = "lambert+trowbridge-reitz+smith+fresnel+trowbridge-reitz+smith+fresnel"
+
+
+def test_several_lobes_name_their_parameters_and_add_up():
+    m = brdffit.model(TWO_LOBES)
+    assert m.param_names == ("kd", "ks", "c3", "n", "ks_2", "c3_2", "n_2") and len(m.lobes) == 2
+    assert m.components_form == TWO_LOBES and brdffit.model("ggx+trowbridge-reitz+smith+fresnel") == m
+    p = dict(kd=0.3, ks=0.9, c3=0.05, n=1.5, ks_2=0.4, c3_2=0.4, n_2=2.5)
+    g = Geometry.from_degrees(*_random_geometry(jax.random.PRNGKey(7), (300,)))
+    one = brdffit.model("ggx")
+    base = brdffit.model("trowbridge-reitz+smith+fresnel")
+    want = one.brdf(p, g) + base.brdf(dict(ks=0.4, c3=0.4, n=2.5), g)
+    np.testing.assert_allclose(m.brdf(p, g), want, rtol=1e-13)
+    assert set(m.linear_basis(p, g)) == {"kd", "ks", "ks_2"}
+    # a conductor lobe after a dielectric one: its own n_2, k_2
+    mixed = brdffit.model("ggx+trowbridge-reitz+smith+fresnel-conductor")
+    assert mixed.param_names[-3:] == ("c3_2", "n_2", "k_2") and mixed.bounds["n_2"][0] == 0.0
+
+
+def test_ggx_by_hand_is_the_renderer_microfacet_brdf():
+    """ks D3 G F / (N.L N.E) = (4 pi c3^2 ks) D_GGX G_Smith F / (4 N.L N.E): Walter et al. (2007), eq. 20."""
+    ti, pi, to, po = 35.0, 0.0, 60.0, 160.0
+    g = Geometry.from_degrees(ti, pi, to, po)
+    a, n, ks = 0.3, 1.6, 0.7
+    nl, ne, nh, c = (float(x) for x in (g.n_dot_l, g.n_dot_e, g.n_dot_h, g.e_dot_h))
+    d_ggx = a * a / (math.pi * (nh * nh * (a * a - 1) + 1) ** 2)
+    g1 = lambda x: 2 * x / (x + math.sqrt(x * x + a * a * (1 - x * x)))  # noqa: E731
+    want = 4 * math.pi * a * a * ks * d_ggx * g1(nl) * g1(ne) * float(brdffit.fresnel(c, n)) / (4 * nl * ne)
+    assert float(brdffit.model("ggx").brdf(dict(kd=0.0, ks=ks, c3=a, n=n), g)) == pytest.approx(want, rel=1e-13)
+
+
+def test_anisotropic_lobe_follows_the_tangent_and_is_isotropic_when_equal():
+    g = Geometry.from_degrees(*_random_geometry(jax.random.PRNGKey(8), (300,)))
+    aniso = brdffit.model("trowbridge-reitz-aniso+smith+fresnel-conductor")
+    iso = brdffit.model("ggx-conductor")
+    p = dict(ks=1.0, n=0.27, k=2.78)
+    np.testing.assert_allclose(aniso.brdf(dict(p, c3_u=0.3, c3_v=0.3), g), iso.brdf(dict(p, c3=0.3), g), rtol=1e-12)
+    # in the plane of the tangent (phi = 0) it is the isotropic lobe of c3_u; across it (phi = 90) that of c3_v
+    along = Geometry.from_degrees(30.0, 180.0, np.linspace(0, 80, 9), 0.0)
+    across = Geometry.from_degrees(30.0, 270.0, np.linspace(0, 80, 9), 90.0)
+    pa = dict(p, c3_u=0.1, c3_v=0.35)
+    np.testing.assert_allclose(aniso.brdf(pa, along), iso.brdf(dict(p, c3=0.1), along), rtol=1e-12)
+    np.testing.assert_allclose(aniso.brdf(pa, across), iso.brdf(dict(p, c3=0.35), across), rtol=1e-12)
+    cosines_only = Geometry(g.n_dot_l, g.n_dot_e, g.n_dot_h, g.e_dot_h, g.l_dot_e)
+    with pytest.raises(ValueError, match="x and y components"):
+        aniso.brdf(dict(pa), cosines_only)
+
+
+@pytest.mark.parametrize("name", ["ggx", "cook-torrance", "ggx-conductor", TWO_LOBES,
+                                  "lambert+beckmann+smith-correlated+fresnel"])
+def test_renderer_models_are_reciprocal(name):
+    m = brdffit.model(name)
+    p = {k: v for k, v in dict(kd=0.3, ks=0.8, c3=0.2, m=0.3, n=1.5, k=2.0, ks_2=0.3, c3_2=0.5, n_2=1.3).items()
+         if k in m.param_names}
+    ti, pi, to, po = _random_geometry(jax.random.PRNGKey(9), (200,))
+    np.testing.assert_allclose(m.brdf(p, Geometry.from_degrees(ti, pi, to, po)),
+                               m.brdf(p, Geometry.from_degrees(to, po, ti, pi)), rtol=1e-11)

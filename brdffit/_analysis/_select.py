@@ -15,19 +15,24 @@ import math
 from .._data._measurements import Measurements
 from .._fit._api import fit
 from .._fit._results import FitResult
-from .._models._model import PRESETS
+from .._models._model import COMPONENTS, PRESETS, Distribution
 from .._models._model import model as make_model
 from ._compare import evaluation_cost_ns
 
 COST_RESOLUTION = 1.15  # measured costs within 15 % of each other count as equal (timing noise)
 
 
+SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn", "ggx")  # the source page's four and GGX-Smith
+
+
 def candidates() -> list[str]:
-    """Component forms: every subset of each preset that keeps its lobe, lambert alone, and Schlick for Fresnel."""
+    """Component forms: every subset of each of SELECT_PRESETS that keeps its lobe, lambert alone, and Schlick
+    for Fresnel. (Cook-Torrance's Beckmann lobe is within a few percent of the Gaussian and of GGX at
+    these roughnesses, and conductors need grazing data to tell: fit those by name.)"""
     forms = {"lambert"}
-    for form in PRESETS.values():
+    for form in (PRESETS[p] for p in SELECT_PRESETS):
         parts = form.split("+")
-        lobe = parts[1]
+        lobe = next(p for p in parts if issubclass(COMPONENTS[p], Distribution))
         optional = [p for p in parts if p != lobe]
         for k in range(len(optional) + 1):
             for extra in itertools.combinations(optional, k):
@@ -92,7 +97,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
             fits[form] = fit(scene, form, residual=residual)
         return fits[form]
 
-    presets = [make_model(p).components_form for p in PRESETS]
+    presets = [make_model(p).components_form for p in SELECT_PRESETS]
     best = min((fitted(f) for f in presets), key=lambda r: r.unexplained if r.converged else math.inf)
     threshold = best.unexplained + tolerance
     order = sorted(forms, key=lambda f: _cost_key(f, costs))

@@ -22,7 +22,7 @@ import numpy as np
 
 from .._data._channels import base_name
 from .._data._measurements import Measurements
-from .._models._parameters import KD, KS, Parameter
+from .._models._parameters import KD, KS, Parameter, lobe_base
 from .._terms._geometry import direction
 from ._noise import estimate as estimate_noise
 from ._noise import floor_scale
@@ -90,7 +90,7 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
         kd = float(np.clip(np.sum(w[sel] * basis * y[sel]) / max(np.sum(w[sel] * basis * basis), 1e-300), 0, 1))
         lam[sel] = kd * basis
     chi2_lambert = float(np.sum(((y - lam) / sigma) ** 2))
-    has_lobe = any(base_name(k) in ("ks",) for k in r.estimates)
+    has_lobe = any(lobe_base(base_name(k)) == "ks" for k in r.estimates)
     if chi2 >= chi2_zero:
         problems.append(f"the fit is no better than predicting zero (chi^2 {chi2:.4g} against {chi2_zero:.4g})")
     elif has_lobe and chi2 >= chi2_lambert:

@@ -100,6 +100,7 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
     notes: list[str] = []
     estimates: dict[str, ParameterEstimate] = {}
+    linear_names = {e for nm, _, _ in spec.linear for e in spec.channels.names_of(nm)}
     finite = bool(np.all(np.isfinite(estimate))) and math.isfinite(rss)
     for name in spec.all_names:
         if name in fixed:
@@ -122,7 +123,7 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
                 note += (" (brdffit's working maximum for n: beyond it F0 > 0.9996). The data only bound n from below, "
                          "as for a metal, whose F is nearly 1; grazing-angle samples would constrain it")
             notes.append(note)
-        elif se is None or se > (POORLY_DETERMINED_AMPLITUDE if base_name(name) in ("kd", "ks") else
+        elif se is None or se > (POORLY_DETERMINED_AMPLITUDE if name in linear_names else
                                   POORLY_DETERMINED) * _scale_of(value, tr):
             what = "undetermined" if se is None else f"poorly determined (stderr {se:.3g} on {value:.4g})"
             note = f"{name} is {what} by these data"

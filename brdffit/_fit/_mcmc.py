@@ -288,7 +288,8 @@ def fit_mcmc(
     linear_names = {e for n, _, _ in spec.linear for e in spec.channels.names_of(n)}
     sampled = [k for k in spec.free_names if not (marginal and k in linear_names)]
     names = sampled + (["noise"] if infer_noise else [])
-    prior = priors_for(names, priors)
+    parameters = {q.name: q for q in spec.model.parameters}
+    prior = priors_for(names, priors, parameters)
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
                                                              channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
@@ -320,7 +321,7 @@ def fit_mcmc(
         summary.update(_linear_summary(extra_names, extra_draws, acceptance))
         natural = np.concatenate([natural, extra_draws], axis=-1)
         names = names + extra_names
-        prior.update({k: priors_for([k])[k] for k in extra_names})  # their bounds, for the intervals below
+        prior.update({k: priors_for([k], parameters=parameters)[k] for k in extra_names})  # their bounds, for the intervals below
     estimates, notes = {}, []
     for k in spec.all_names:
         if k in fixed:

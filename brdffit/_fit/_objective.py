@@ -21,6 +21,7 @@ import optimistix as optx
 from .._data._channels import DEFAULT_PER_CHANNEL, Channels
 from .._data._measurements import Measurements
 from .._models._model import Model
+from .._models._parameters import lobe_base
 from ._linear import _bounded_linear_lsq, _bounded_lsq_from_gram, _per_channel_with_shared_lsq
 from ._problem import Data
 from ._residuals import residual
@@ -160,7 +161,10 @@ def _channels_for(m: Model, channels: Channels) -> Channels:
     if unknown:
         raise ValueError(f"per-channel parameter(s) {', '.join(sorted(unknown))} are not parameters of {m.name} "
                          f"({', '.join(m.param_names)})")
-    return dataclasses.replace(channels, per_channel=tuple(p for p in channels.per_channel if p in m.param_names))
+    # 'ks' per channel means every lobe's ks (ks_2 too), unless the later lobe's name is given on its own
+    wanted = set(channels.per_channel)
+    return dataclasses.replace(channels, per_channel=tuple(
+        p for p in m.param_names if p in wanted or lobe_base(p) in wanted))
 
 
 def _make_spec(m: Model, kind: str, quantity: str, fixed: Mapping[str, float], bounds: Mapping[str, tuple],
@@ -193,7 +197,7 @@ def _cached_spec(m: Model, kind: str, quantity: str, fixed_items: tuple, bounds_
             raise ValueError(f"bounds for {p.name} ({lo}, {hi}) are empty within its domain [{p.lower}, {p.upper}]")
         if p.linear:
             linear.append((p.name, lo, hi))
-        elif p.name == "n":
+        elif p.transform == "reflectance":
             tr = Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")
             nonlinear += [(e, tr) for e in channels.names_of(p.name)]
         else:

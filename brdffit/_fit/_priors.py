@@ -20,6 +20,7 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 
 from .._data._channels import base_name
+from .._models._parameters import Parameter, lobe_base
 from .._terms._schlick import index_from_reflectance, normal_reflectance
 
 
@@ -76,17 +77,26 @@ DEFAULT_PRIORS: dict[str, Prior] = {
 }
 
 
-def priors_for(names, overrides: Mapping[str, Prior | tuple] | None = None) -> dict[str, Prior]:
-    """The priors for ``names``, with overrides given as Prior or (kind, lower, upper[, offset])."""
+def priors_for(names, overrides: Mapping[str, Prior | tuple] | None = None,
+               parameters: Mapping[str, Parameter] | None = None) -> dict[str, Prior]:
+    """The priors for ``names``, with overrides given as Prior or (kind, lower, upper[, offset]).
+
+    The default for a name is its Parameter's own ``prior`` where it declares one (a conductor's n,
+    k, m), else DEFAULT_PRIORS by the name without its channel and lobe suffixes ('ks[R]', 'ks_2': 'ks').
+    """
     overrides = dict(overrides or {})
+    parameters = parameters or {}
     unknown = set(overrides) - set(names) - {base_name(n) for n in names}
     if unknown:
         raise ValueError(f"priors given for {', '.join(sorted(unknown))}, which are not fitted; fitted: {', '.join(names)}")
     out = {}
     for n in names:
         base = base_name(n)
-        p = overrides.get(n, overrides.get(base, DEFAULT_PRIORS[base]))
+        declared = parameters.get(base)
+        default = Prior(*declared.prior) if declared is not None and declared.prior else DEFAULT_PRIORS[lobe_base(base)]
+        p = overrides.get(n, overrides.get(base, default))
         if not isinstance(p, Prior):
-            p = Prior(*p, offset=1.0) if base == "n" and p[0] == "log-uniform" and len(p) == 3 else Prior(*p)
+            p = Prior(*p, offset=1.0) if default.kind == "reflectance" and p[0] == "log-uniform" and len(p) == 3 \
+                else Prior(*p)
         out[n] = p
     return out

@@ -1,38 +1,59 @@
 """Reflectance models assembled from components (docs/conventions.md section 3).
 
-    intensity I(L, E) = kd/pi (N.L) + ks S(L, E)   (per unit irradiance at normal incidence)
-    brdf      f(L, E) = I / (N.L)                   [1/sr]
+    intensity I(L, E) = kd/pi (N.L) + sum over lobes of ks_k S_k(L, E)   (per unit irradiance at normal incidence)
+    brdf      f(L, E) = I / (N.L)                                          [1/sr]
 
-S is a lobe D, times the V-groove G and a Fresnel term F when present, and
-divided by N.E for the facet lobes (gaussian, trowbridge-reitz). A model is a
-preset or a '+'-joined list of components, e.g. 'lambert+trowbridge-reitz+v-groove'.
+Each specular lobe S is a distribution D, times a shadowing term G and a Fresnel term F when present,
+and divided by N.E for the facet distributions (all but the two Phong lobes). A model is a preset or a
+'+'-joined list of components; each distribution starts a new lobe, and the shadowing and Fresnel
+components after it belong to it. Parameters of lobe k >= 2 carry the suffix '_k' (ks_2, c3_2, n_2).
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import ClassVar
 
 import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from .._terms._beckmann import d_beckmann
 from .._terms._fresnel import fresnel
+from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
+from .._terms._numerics import sin_squared
 from .._terms._phong import d_phong, phong_lobe
 from .._terms._schlick import schlick
+from .._terms._smith import smith_over_cos_e, smith_over_cosines
 from .._terms._torrance_sparrow import d_gaussian
-from .._terms._trowbridge_reitz import d_trowbridge_reitz
+from .._terms._trowbridge_reitz import _d_aniso, d_trowbridge_reitz
 from .._terms._v_groove import g_over_cosines, g_v_groove
-from ._parameters import C2, C3, KD, KS, SHININESS, N, Parameter
+from ._parameters import C2, C3, C3_U, C3_V, KD, KS, N_CONDUCTOR, SHININESS, K, M, N, Parameter
 
 Params = Mapping[str, Array]
 
 
 class ModelError(ValueError):
     """An unknown or inconsistent model name; the message lists the valid ones."""
+
+
+class _LobeParams(Mapping):
+    """A lobe's view of the parameters: 'c3' reads 'c3_2' in the second lobe."""
+
+    def __init__(self, params: Params, suffix: str):
+        self._params, self._suffix = params, suffix
+
+    def __getitem__(self, key: str) -> Array:
+        return self._params[key + self._suffix]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._params)
+
+    def __len__(self) -> int:
+        return len(self._params)
 
 
 class Component(eqx.Module):
@@ -45,82 +66,171 @@ class Lambert(Component):
     parameters = (KD,)
 
 
-class Lobe(Component):
-    """A specular lobe D; facet lobes carry the 1/(N.E) projected-area factor."""
+class Distribution(Component):
+    """A specular lobe's distribution D; it starts a lobe. Facet lobes carry the 1/(N.E) projected-area factor.
+
+    ``smith`` names the distribution whose Lambda a Smith shadowing term of this lobe uses (None: no Smith).
+    """
 
     facet: ClassVar[bool] = True
+    smith: ClassVar[str | None] = None
 
-    def distribution(self, params: Params, geom: Geometry) -> Array:
+    def distribution(self, p: Params, geom: Geometry) -> Array:
+        raise NotImplementedError
+
+    def smith_q(self, p: Params, geom: Geometry) -> tuple[Array, Array]:
+        """alpha^2 sin^2(theta) of L and of E (alpha projected onto each direction's azimuth)."""
         raise NotImplementedError
 
 
-class PhongLobe(Lobe):
+class PhongLobe(Distribution):
     name = "phong-lobe"
     parameters = (KS, SHININESS)
     facet = False
 
-    def distribution(self, params, geom):
-        return phong_lobe(geom.r_dot_e, params["shininess"])
+    def distribution(self, p, geom):
+        return phong_lobe(geom.r_dot_e, p["shininess"])
 
 
-class BlinnPhongLobe(Lobe):
+class BlinnPhongLobe(Distribution):
     name = "blinn-phong-lobe"
     parameters = (KS, SHININESS)
     facet = False
 
-    def distribution(self, params, geom):
-        return d_phong(geom.n_dot_h, params["shininess"])
+    def distribution(self, p, geom):
+        return d_phong(geom.n_dot_h, p["shininess"])
 
 
-class Gaussian(Lobe):
+class Gaussian(Distribution):
     name = "gaussian"
     parameters = (KS, C2)
 
-    def distribution(self, params, geom):
-        return d_gaussian(geom.n_dot_h, params["c2"])
+    def distribution(self, p, geom):
+        return d_gaussian(geom.n_dot_h, p["c2"])
 
 
-class TrowbridgeReitz(Lobe):
+def _isotropic_q(alpha: Array, geom: Geometry) -> tuple[Array, Array]:
+    alpha_sq = alpha * alpha
+    return alpha_sq * sin_squared(geom.n_dot_l), alpha_sq * sin_squared(geom.n_dot_e)
+
+
+class TrowbridgeReitz(Distribution):
     name = "trowbridge-reitz"
     parameters = (KS, C3)
+    smith = "trowbridge-reitz"
 
-    def distribution(self, params, geom):
-        return d_trowbridge_reitz(geom.n_dot_h, params["c3"])
+    def distribution(self, p, geom):
+        return d_trowbridge_reitz(geom.n_dot_h, p["c3"])
+
+    def smith_q(self, p, geom):
+        return _isotropic_q(p["c3"], geom)
 
 
-class VGroove(Component):
+class TrowbridgeReitzAniso(Distribution):
+    name = "trowbridge-reitz-aniso"
+    parameters = (KS, C3_U, C3_V)
+    smith = "trowbridge-reitz"
+
+    def distribution(self, p, geom):
+        h_x, h_y = geom.half_vector_tangential()
+        return _d_aniso(h_x, h_y, geom.n_dot_h, p["c3_u"], p["c3_v"])
+
+    def smith_q(self, p, geom):
+        geom.half_vector_tangential()  # the check that the directions' x, y are known
+        t, u, v = geom.tangential, p["c3_u"], p["c3_v"]
+        return (t[..., 0] * u) ** 2 + (t[..., 1] * v) ** 2, (t[..., 2] * u) ** 2 + (t[..., 3] * v) ** 2
+
+
+class Beckmann(Distribution):
+    name = "beckmann"
+    parameters = (KS, M)
+    smith = "beckmann"
+
+    def distribution(self, p, geom):
+        return d_beckmann(geom.n_dot_h, p["m"])
+
+    def smith_q(self, p, geom):
+        return _isotropic_q(p["m"], geom)
+
+
+class Shadowing(Component):
+    """G, as the model uses it: G/((N.L)(N.E)) for the BRDF, G/(N.E) for the intensity, both cancelled."""
+
+    def over_cosines(self, d: Distribution, p: Params, geom: Geometry) -> Array:
+        raise NotImplementedError
+
+    def over_cos_e(self, d: Distribution, p: Params, geom: Geometry) -> Array:
+        raise NotImplementedError
+
+
+class VGroove(Shadowing):
     name = "v-groove"
+
+    def over_cosines(self, d, p, geom):
+        return g_over_cosines(geom.n_dot_l, geom.n_dot_e, geom.n_dot_h, geom.e_dot_h)
+
+    def over_cos_e(self, d, p, geom):
+        return geom.n_dot_l * self.over_cosines(d, p, geom)
+
+
+class Smith(Shadowing):
+    name = "smith"
+    correlated: ClassVar[bool] = False
+
+    def over_cosines(self, d, p, geom):
+        return smith_over_cosines(geom.n_dot_l, geom.n_dot_e, *d.smith_q(p, geom), d.smith, self.correlated)
+
+    def over_cos_e(self, d, p, geom):
+        return smith_over_cos_e(geom.n_dot_l, geom.n_dot_e, *d.smith_q(p, geom), d.smith, self.correlated)
+
+
+class SmithCorrelated(Smith):
+    name = "smith-correlated"
+    correlated = True
 
 
 class Reflectance(Component):
     parameters = (N,)
 
-    def reflectance(self, params: Params, geom: Geometry) -> Array:
+    def reflectance(self, p: Params, geom: Geometry) -> Array:
         raise NotImplementedError
 
 
 class Fresnel(Reflectance):
     name = "fresnel"
 
-    def reflectance(self, params, geom):
-        return fresnel(geom.e_dot_h, params["n"])
+    def reflectance(self, p, geom):
+        return fresnel(geom.e_dot_h, p["n"])
 
 
 class Schlick(Reflectance):
     name = "schlick"
 
-    def reflectance(self, params, geom):
-        return schlick(geom.e_dot_h, params["n"])
+    def reflectance(self, p, geom):
+        return schlick(geom.e_dot_h, p["n"])
 
 
-COMPONENTS: dict[str, type[Component]] = {
-    c.name: c for c in (Lambert, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, VGroove, Fresnel, Schlick)
-}
-PRESETS: dict[str, str] = {
+class FresnelConductor(Reflectance):
+    name = "fresnel-conductor"
+    parameters = (N_CONDUCTOR, K)
+
+    def reflectance(self, p, geom):
+        return fresnel_conductor(geom.e_dot_h, p["n"], p["k"])
+
+
+COMPONENTS: dict[str, type[Component]] = {c.name: c for c in (
+    Lambert, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
+    VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
+CLASSIC_PRESETS: dict[str, str] = {  # the source page's four models (Blinn 1977)
     "phong": "lambert+phong-lobe",
     "blinn-phong": "lambert+blinn-phong-lobe",
     "torrance-sparrow": "lambert+gaussian+v-groove+fresnel",
     "blinn": "lambert+trowbridge-reitz+v-groove+fresnel",
+}
+PRESETS: dict[str, str] = CLASSIC_PRESETS | {
+    "cook-torrance": "lambert+beckmann+v-groove+fresnel",  # Cook & Torrance (1982)
+    "ggx": "lambert+trowbridge-reitz+smith+fresnel",  # Walter et al. (2007)
+    "ggx-conductor": "trowbridge-reitz+smith+fresnel-conductor",  # Mitsuba 3's roughconductor
 }
 
 
@@ -130,28 +240,71 @@ def _reciprocal(x: Array) -> Array:
     return jnp.where(zero, jnp.inf, 1.0 / jnp.where(zero, 1.0, x))
 
 
+class Lobe(eqx.Module):
+    """One specular lobe: its distribution, and the shadowing and Fresnel terms that follow it."""
+
+    distribution: Distribution
+    shadowing: Shadowing | None = None
+    fresnel: Reflectance | None = None
+    suffix: str = ""  # '' for the first lobe, '_2', '_3' for later ones
+
+    def __check_init__(self):
+        if isinstance(self.shadowing, Smith) and self.distribution.smith is None:
+            smiths = ", ".join(n for n, c in COMPONENTS.items() if issubclass(c, Distribution) and c.smith)
+            raise ModelError(f"{self.shadowing.name} shadowing needs a distribution with a Smith Lambda ({smiths}), "
+                             f"not {self.distribution.name}; use v-groove with {self.distribution.name}")
+
+    @property
+    def components(self) -> tuple[Component, ...]:
+        return tuple(c for c in (self.distribution, self.shadowing, self.fresnel) if c is not None)
+
+    @property
+    def parameters(self) -> tuple[Parameter, ...]:
+        return tuple(p.for_lobe(self.suffix) for c in self.components for p in c.parameters)
+
+    def basis(self, params: Params, geom: Geometry, quantity: str) -> Array:
+        """This lobe's value per unit ks: D F times the attenuation of ``quantity``."""
+        p = _LobeParams(params, self.suffix)
+        d = self.distribution.distribution(p, geom)
+        if self.fresnel is not None:
+            d = d * self.fresnel.reflectance(p, geom)
+        return d * (self._brdf_attenuation(p, geom) if quantity == "brdf" else self._intensity_attenuation(p, geom))
+
+    def _brdf_attenuation(self, p: Params, geom: Geometry) -> Array:
+        """G/(N.E N.L) for facet lobes, G/(N.L) for Phong lobes (G = 1 without shadowing)."""
+        facet = self.distribution.facet
+        if self.shadowing is not None:
+            ratio = self.shadowing.over_cosines(self.distribution, p, geom)
+            return ratio if facet else ratio * geom.n_dot_e
+        inv = _reciprocal(geom.n_dot_l)
+        return inv * _reciprocal(geom.n_dot_e) if facet else inv
+
+    def _intensity_attenuation(self, p: Params, geom: Geometry) -> Array:
+        facet = self.distribution.facet
+        if self.shadowing is not None:
+            if facet:
+                return self.shadowing.over_cos_e(self.distribution, p, geom)
+            return g_v_groove(geom.n_dot_l, geom.n_dot_e, geom.n_dot_h, geom.e_dot_h)
+        return _reciprocal(geom.n_dot_e) if facet else jnp.ones(geom.shape, jnp.result_type(geom.n_dot_h))
+
+
 class Model(eqx.Module):
-    """A reflectance model: which components are on. Immutable and hashable.
+    """A reflectance model: a diffuse term and zero or more specular lobes. Immutable and hashable.
 
     ``brdf`` and ``intensity`` are pure functions of (params, geometry), with
     ``params`` a dict name -> array; they work under jit, vmap and grad.
     """
 
     diffuse: Lambert | None = None
-    lobe: Lobe | None = None
-    shadowing: VGroove | None = None
-    fresnel: Reflectance | None = None
+    lobes: tuple[Lobe, ...] = ()
 
     def __check_init__(self):
-        if self.lobe is None and (self.shadowing is not None or self.fresnel is not None):
-            raise ModelError(f"model {self.components_form!r}: v-groove, fresnel and schlick need a lobe "
-                             f"({', '.join(c for c in COMPONENTS if issubclass(COMPONENTS[c], Lobe))})")
-        if self.lobe is None and self.diffuse is None:
+        if not self.lobes and self.diffuse is None:
             raise ModelError("a model needs at least one component")
 
     @property
     def components(self) -> tuple[Component, ...]:
-        return tuple(c for c in (self.diffuse, self.lobe, self.shadowing, self.fresnel) if c is not None)
+        return ((self.diffuse,) if self.diffuse else ()) + tuple(c for lobe in self.lobes for c in lobe.components)
 
     @property
     def components_form(self) -> str:
@@ -165,11 +318,7 @@ class Model(eqx.Module):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
-        seen: dict[str, Parameter] = {}
-        for c in self.components:
-            for p in c.parameters:
-                seen.setdefault(p.name, p)
-        return tuple(seen.values())
+        return (KD,) * (self.diffuse is not None) + tuple(p for lobe in self.lobes for p in lobe.parameters)
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -183,16 +332,15 @@ class Model(eqx.Module):
     def bounds(self) -> dict[str, tuple[float, float]]:
         return {p.name: (p.lower, p.upper) for p in self.parameters}
 
-    def _specular_factor(self, params: Params, geom: Geometry) -> Array:
-        """D F (the lobe times the Fresnel term, F = 1 when off)."""
-        d = self.lobe.distribution(params, geom)
-        return d if self.fresnel is None else d * self.fresnel.reflectance(params, geom)
+    @property
+    def anisotropic(self) -> bool:
+        return any(isinstance(lobe.distribution, TrowbridgeReitzAniso) for lobe in self.lobes)
 
     def linear_basis(self, params: Params, geom: Geometry, quantity: str = "brdf") -> dict[str, Array]:
-        """The model is linear in kd and ks: value = sum over k of params[k] * basis[k].
+        """The model is linear in kd and each lobe's ks: value = sum over k of params[k] * basis[k].
 
-        ``params`` needs only the nonlinear parameters. Used to solve kd and ks
-        exactly for fixed roughness and n (variable projection).
+        ``params`` needs only the nonlinear parameters. Used to solve the amplitudes exactly for fixed
+        roughness and index (variable projection).
         """
         if quantity not in ("brdf", "intensity"):
             raise ValueError(f"quantity must be 'brdf' or 'intensity', not {quantity!r}")
@@ -200,9 +348,8 @@ class Model(eqx.Module):
         if self.diffuse is not None:
             basis["kd"] = jnp.full(geom.shape, 1.0 / math.pi, jnp.result_type(geom.n_dot_l)) * (
                 geom.n_dot_l if quantity == "intensity" else 1.0)
-        if self.lobe is not None:
-            atten = self._brdf_attenuation(geom) if quantity == "brdf" else self._intensity_attenuation(geom)
-            basis["ks"] = self._specular_factor(params, geom) * atten
+        for lobe in self.lobes:
+            basis["ks" + lobe.suffix] = lobe.basis(params, geom, quantity)
         return basis
 
     def evaluate(self, params: Params, geom: Geometry, quantity: str = "brdf") -> Array:
@@ -217,21 +364,6 @@ class Model(eqx.Module):
         """I(L, E) = f (N.L): Blinn's intensity per unit irradiance at normal incidence."""
         return self.evaluate(params, geom, "intensity")
 
-    def _brdf_attenuation(self, geom: Geometry) -> Array:
-        """What multiplies D F in the BRDF: G/(N.E N.L) for facet lobes, G/(N.L) for Phong lobes."""
-        if self.shadowing is not None:
-            g_ratio = g_over_cosines(geom.n_dot_l, geom.n_dot_e, geom.n_dot_h, geom.e_dot_h)
-            return g_ratio if self.lobe.facet else g_ratio * geom.n_dot_e
-        inv = _reciprocal(geom.n_dot_l)
-        return inv * _reciprocal(geom.n_dot_e) if self.lobe.facet else inv
-
-    def _intensity_attenuation(self, geom: Geometry) -> Array:
-        if self.shadowing is not None:
-            if self.lobe.facet:
-                return geom.n_dot_l * g_over_cosines(geom.n_dot_l, geom.n_dot_e, geom.n_dot_h, geom.e_dot_h)
-            return g_v_groove(geom.n_dot_l, geom.n_dot_e, geom.n_dot_h, geom.e_dot_h)
-        return _reciprocal(geom.n_dot_e) if self.lobe.facet else jnp.ones(geom.shape, jnp.result_type(geom.n_dot_h))
-
 
 def _valid_names() -> str:
     return f"presets: {', '.join(PRESETS)}; components: {', '.join(COMPONENTS)}"
@@ -240,32 +372,43 @@ def _valid_names() -> str:
 def model(spec: str | Model) -> Model:
     """A :class:`Model` from a preset name ('blinn') or '+'-joined components.
 
-    Raises :class:`ModelError` naming the valid names for anything unknown,
-    repeated, or two components of the same kind (two lobes, say).
+    Raises :class:`ModelError` naming the valid names for anything unknown, repeated within a lobe,
+    a shadowing or Fresnel term with no distribution before it, or Smith shadowing on a lobe without
+    a Smith Lambda.
     """
     if isinstance(spec, Model):
         return spec
     return _parse(spec)
 
 
-@functools.lru_cache(maxsize=128)
+@functools.lru_cache(maxsize=256)
 def _parse(spec: str) -> Model:  # models are immutable: one per name
-    text = PRESETS.get(spec.strip().lower(), spec.strip().lower())
-    names = [s.strip() for s in text.split("+")]
-    slots: dict[str, Component] = {}
+    text = spec.strip().lower()
+    names = [s.strip() for s in "+".join(PRESETS.get(part.strip(), part.strip()) for part in text.split("+")).split("+")]
     for nm in names:
         if nm not in COMPONENTS:
             raise ModelError(f"unknown model or component {nm!r} in {spec!r}; {_valid_names()}")
-        comp = COMPONENTS[nm]()
-        slot = _slot(comp)
-        if slot in slots:
-            raise ModelError(f"model {spec!r} has two {slot} components ({slots[slot].name}, {nm}); {_valid_names()}")
-        slots[slot] = comp
-    return Model(**slots)
-
-
-def _slot(comp: Component) -> str:
-    for slot, kind in (("diffuse", Lambert), ("lobe", Lobe), ("shadowing", VGroove), ("fresnel", Reflectance)):
-        if isinstance(comp, kind):
-            return slot
-    raise AssertionError(comp)
+    comps = [COMPONENTS[nm]() for nm in names]
+    n_lobes = sum(isinstance(c, Distribution) for c in comps)
+    if n_lobes == 1:  # one lobe: the order of its terms is free, as it always was
+        comps = sorted(comps, key=lambda c: not isinstance(c, (Lambert, Distribution)))
+    diffuse, lobes, current = None, [], None
+    for comp in comps:
+        if isinstance(comp, Lambert):
+            if diffuse is not None:
+                raise ModelError(f"model {spec!r} has two lambert components; {_valid_names()}")
+            diffuse = comp
+        elif isinstance(comp, Distribution):
+            current = {"distribution": comp}
+            lobes.append(current)
+        else:
+            slot = "shadowing" if isinstance(comp, Shadowing) else "fresnel"
+            if current is None:
+                dists = ", ".join(n for n, c in COMPONENTS.items() if issubclass(c, Distribution))
+                raise ModelError(f"model {spec!r}: {comp.name} belongs to a lobe and comes before any distribution "
+                                 f"({dists}); put it after the distribution it belongs to")
+            if slot in current:
+                raise ModelError(f"model {spec!r}: a lobe has two {slot} components ({current[slot].name}, {comp.name}); "
+                                 f"start another lobe with a distribution, or drop one; {_valid_names()}")
+            current[slot] = comp
+    return Model(diffuse, tuple(Lobe(**lobe, suffix="" if i == 0 else f"_{i + 1}") for i, lobe in enumerate(lobes)))

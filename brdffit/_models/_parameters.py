@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 
 @dataclasses.dataclass(frozen=True)
@@ -14,6 +15,8 @@ class Parameter:
     unbounded); ``open_lower`` marks a bound the value may approach but not
     reach (c2 > 0, c3 > 0). ``starts`` are the values a multi-start fit tries
     for nonlinear parameters; ``linear`` parameters (kd, ks) are solved exactly.
+    ``transform`` 'reflectance' fits a real index n >= 1 through F0 (brdffit._fit._transforms);
+    ``prior`` is the default posterior prior (kind, lower, upper) where the name alone does not fix it.
     """
 
     name: str
@@ -24,6 +27,12 @@ class Parameter:
     open_lower: bool = False
     linear: bool = False
     starts: tuple[float, ...] = ()
+    transform: str = "auto"
+    prior: tuple[str, float, float] | None = None
+
+    def for_lobe(self, suffix: str) -> Parameter:
+        """The same parameter of a later lobe: 'ks' -> 'ks_2'."""
+        return self if not suffix else dataclasses.replace(self, name=self.name + suffix)
 
     def contains(self, value: float) -> bool:
         above = value > self.lower if self.open_lower else value >= self.lower
@@ -46,5 +55,33 @@ C3 = Parameter(
 )
 N = Parameter(
     "n", 1.0, math.inf, 1.5, "relative refractive index (real)",
-    starts=(1.1, 1.3, 1.6, 2.0, 3.0, 8.0, 50.0),
+    starts=(1.1, 1.3, 1.6, 2.0, 3.0, 8.0, 50.0), transform="reflectance",
 )
+M = Parameter(
+    "m", 0.0, 10.0, 0.35, "Beckmann rms facet slope: 0 mirror (= Mitsuba's beckmann alpha)",
+    open_lower=True, starts=(0.03, 0.07, 0.15, 0.25, 0.35, 0.5, 0.7, 1.0), prior=("log-uniform", 1e-3, 10.0),
+)
+C3_U = dataclasses.replace(C3, name="c3_u", description="Trowbridge-Reitz eccentricity along the tangent (x, phi = 0)",
+                           starts=(0.03, 0.08, 0.2, 0.4, 0.7), prior=("uniform", 1e-4, 1.0))
+C3_V = dataclasses.replace(C3_U, name="c3_v", description="Trowbridge-Reitz eccentricity along the bitangent (y, phi = 90)")
+N_CONDUCTOR = Parameter(
+    "n", 0.0, 100.0, 1.0, "real part of a conductor's complex index n - ik", open_lower=True,
+    starts=(0.15, 0.4, 1.0, 2.0, 4.0), prior=("log-uniform", 0.01, 100.0),
+)
+K = Parameter(
+    "k", 0.0, 100.0, 3.0, "extinction coefficient, the imaginary part of n - ik",
+    starts=(0.3, 1.0, 2.5, 4.5, 8.0), prior=("uniform", 0.0, 100.0),
+)
+
+_LOBE_SUFFIX = re.compile(r"_([2-9]|[1-9]\d+)$")
+
+
+def lobe_of(name: str) -> int:
+    """1 for 'ks' or 'c3', 2 for 'ks_2': which specular lobe a parameter belongs to."""
+    found = _LOBE_SUFFIX.search(name)
+    return int(found.group(1)) if found else 1
+
+
+def lobe_base(name: str) -> str:
+    """'ks_2' -> 'ks': the name without its lobe suffix."""
+    return _LOBE_SUFFIX.sub("", name)

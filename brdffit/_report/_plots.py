@@ -92,7 +92,7 @@ def seed_comparison(path: str | Path, material_name: str = "mgo", angles: Sequen
     peak = float(ref.intensity(card.params("blinn"), mirror)[0]) - card.kd / math.pi * math.cos(math.radians(angles[0]))
     for name in ("phong", "blinn-phong", "torrance-sparrow", "blinn"):
         p = card.params(name)
-        if not model(name).lobe.facet:
+        if not model(name).lobes[0].distribution.facet:
             p = dict(p, ks=peak)
         curves[name] = (model(name), p)
     with plt.rc_context(STYLE):
