@@ -51,7 +51,12 @@ def test_mitsuba_xml_and_plain_json(mgo_fit):
     alpha = root.find("bsdf[@type='roughconductor']/float[@name='alpha']")
     assert float(alpha.get("value")) == mgo_fit.params["c3"]
     j = brdffit.to_plain_json(mgo_fit)
-    assert j["model"] == "lambert+trowbridge-reitz+v-groove+fresnel" and j["ggx"]["alpha"] == mgo_fit.params["c3"]
+    assert j["model"] == "lambert+trowbridge-reitz+v-groove+fresnel" and j["lobes"][0]["alpha"] == mgo_fit.params["c3"]
+    lobe, n = j["lobes"][0], mgo_fit.params["n"]
+    assert lobe["roughness"]["roughness"] == pytest.approx(math.sqrt(mgo_fit.params["c3"]), rel=1e-15)
+    assert lobe["F0"] == pytest.approx(((n - 1) / (n + 1)) ** 2, rel=1e-14) and lobe["k"] == 0.0
+    assert lobe["specular_scale"] == pytest.approx(4 * math.pi * mgo_fit.params["c3"] ** 2 * mgo_fit.params["ks"], rel=1e-14)
+    assert j["mitsuba"]["exact"] is False and "v-groove" in j["mitsuba"]["note"]
     with pytest.raises(ValueError, match="trowbridge-reitz"):
         brdffit.to_mitsuba_dict(brdffit.fit(brdffit.load(DATA / "mgo_blinn_in-plane.csv"), "blinn-phong"))
 

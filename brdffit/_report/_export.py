@@ -1,24 +1,38 @@
 """Fitted parameters for renderers: plain JSON and a Mitsuba 3 BSDF (dictionary and XML).
 
-Mapping (blinn and its component forms; Walter et al. 2007 for GGX):
-    brdffit:  f = kd/pi + ks D3 G_vgroove F / (N.E N.L),   D3 = pi c3^2 D_GGX(alpha = c3)
-    Mitsuba:  f = R_d/pi + s D_GGX G_smith F / (4 N.E N.L) (roughconductor, distribution 'ggx')
-so alpha = c3 and the specular scale s = 4 pi c3^2 ks; with a real eta = n and k = 0 the
-conductor's Fresnel is the dielectric one brdffit fits. The sum of the two lobes is a
-``blendbsdf`` with weight 1/2 and both parts doubled. Expected difference: Mitsuba uses Smith
-shadowing, not the V-groove G. Measured (Mitsuba 3.9, scalar_rgb, the MgO fit, at the mirror
-direction): -0.06 % at 10 degrees, -0.7 % at 30, -11 % at 60, and at grazing -46 % for
-(70, 80) and -75 % for (80, 85) degrees: Smith's G falls faster towards grazing.
+Mapping, per lobe (Walter et al. 2007 for GGX; Mitsuba 3's ``roughconductor``):
+    brdffit:  ks D G F / (N.E N.L),  D peak-normalized: D3 = pi c3^2 D_GGX(alpha = c3),
+              anisotropic pi c3_u c3_v D_GGX(alpha_u, alpha_v), Beckmann pi m^2 D_Beckmann(alpha = m)
+    Mitsuba:  s D_norm G_smith F / (4 N.E N.L)
+so alpha = c3 (or m; alpha_u, alpha_v = c3_u, c3_v) and s = 4 pi alpha_u alpha_v ks. Fresnel: eta = n and
+k (k = 0 for the dielectric ``fresnel``; eta = 0, k = 1, Mitsuba's F = 1 mirror, for a lobe without
+one). The diffuse part is a ``diffuse`` BSDF; the parts are combined by nested ``blendbsdf``s that
+weigh each of the N parts 1/N, so each part's reflectance is multiplied by N.
+
+Exact (the same values at every angle, grazing included; Mitsuba computes in float32): a lobe of
+trowbridge-reitz, trowbridge-reitz-aniso or beckmann with ``smith`` shadowing and ``fresnel``,
+``fresnel-conductor`` or no Fresnel (Beckmann's G1 within 0.35 %: Mitsuba evaluates Walter et al.'s
+rational approximation). Otherwise Mitsuba evaluates Smith shadowing and the exact Fresnel in place of
+the fitted V-groove, correlated Smith, no shadowing or Schlick: :func:`mitsuba_departure` says by how
+much, for the fit's own parameters.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import xml.etree.ElementTree as ET
 
+import numpy as np
+
 from .._analysis._colour import colour_kind
 from .._fit._results import FitResult
+from .._models._model import Beckmann, Distribution, FresnelConductor, Lobe, Model, Smith, TrowbridgeReitzAniso
 from .._models._model import model as make_model
+from .._models._parameters import lobe_base
+from .._terms._geometry import Geometry
+
+_MITSUBA_DISTRIBUTIONS = {"trowbridge-reitz": "ggx", "trowbridge-reitz-aniso": "ggx", "beckmann": "beckmann"}
 
 
 def _texture(result: FitResult, value_of) -> dict:
@@ -38,25 +52,119 @@ def _texture(result: FitResult, value_of) -> dict:
                      "in nm, or fit one channel (--channel)")
 
 
-def to_mitsuba_dict(result: FitResult) -> dict:
-    """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit of blinn or a trowbridge-reitz form.
+def _shared(result: FitResult, name: str) -> float:
+    if name in result.params:
+        return float(result.params[name])
+    raise ValueError(f"{name} varies per channel in this fit; Mitsuba's roughness is one number: fit it shared")
 
-    Per-channel fits export 'rgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
+
+def _roughness(result: FitResult, lobe: Lobe) -> dict[str, float]:
+    """Mitsuba's alpha (or alpha_u, alpha_v) of a lobe."""
+    s = lobe.suffix
+    if isinstance(lobe.distribution, TrowbridgeReitzAniso):
+        return {"alpha_u": _shared(result, "c3_u" + s), "alpha_v": _shared(result, "c3_v" + s)}
+    return {"alpha": _shared(result, ("m" if isinstance(lobe.distribution, Beckmann) else "c3") + s)}
+
+
+def _area(rough: dict[str, float]) -> float:
+    """pi alpha_u alpha_v: the peak-normalized D over Mitsuba's area-normalized one."""
+    return math.pi * (rough["alpha"] ** 2 if "alpha" in rough else rough["alpha_u"] * rough["alpha_v"])
+
+
+def _index(lobe: Lobe, p: dict[str, float]) -> tuple[float, float]:
+    """(eta, k) Mitsuba's conductor Fresnel takes for this lobe; (0, 1) is its F = 1 mirror."""
+    s = lobe.suffix
+    if lobe.fresnel is None:
+        return 0.0, 1.0
+    return p["n" + s], (p["k" + s] if isinstance(lobe.fresnel, FresnelConductor) else 0.0)
+
+
+def _check_exportable(m: Model) -> None:
+    for lobe in m.lobes:
+        if lobe.distribution.name not in _MITSUBA_DISTRIBUTIONS:
+            raise ValueError(f"Mitsuba export needs microfacet lobes ({', '.join(_MITSUBA_DISTRIBUTIONS)}); "
+                             f"{m.components_form} has {lobe.distribution.name}: fit ggx or cook-torrance for a renderer")
+
+
+def to_mitsuba_dict(result: FitResult) -> dict:
+    """A Mitsuba 3 BSDF dictionary (``mi.load_dict``) for a fit whose lobes are microfacet distributions.
+
+    Per-channel fits export 'srgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
     m = make_model(result.components or result.model)
-    if m.lobe is None or m.lobe.name != "trowbridge-reitz":
-        raise ValueError(f"Mitsuba export needs a trowbridge-reitz (GGX) lobe; {m.components_form} has "
-                         f"{m.lobe.name if m.lobe else 'none'}")
-    c3 = result.params["c3"]
-    blend = 2.0 if m.diffuse is not None else 1.0  # a blendbsdf of weight 1/2 halves each part
-    spec = {"type": "roughconductor", "distribution": "ggx", "alpha": c3,
-            "eta": _texture(result, lambda p: p.get("n", 1e4) if m.fresnel else 1e4),
-            "k": {"type": "spectrum", "value": 0.0},
-            "specular_reflectance": _texture(result, lambda p: blend * 4 * math.pi * c3 * c3 * p["ks"])}
-    if m.diffuse is None:
-        return spec
-    return {"type": "blendbsdf", "weight": 0.5,
-            "bsdf_0": {"type": "diffuse", "reflectance": _texture(result, lambda p: 2 * p["kd"])},
-            "bsdf_1": spec}
+    _check_exportable(m)
+    parts_count = (m.diffuse is not None) + len(m.lobes)
+    parts = []
+    if m.diffuse is not None:
+        parts.append({"type": "diffuse", "reflectance": _texture(result, lambda p: parts_count * p["kd"])})
+    for lobe in m.lobes:
+        rough = _roughness(result, lobe)
+        area = _area(rough)
+        parts.append({"type": "roughconductor", "distribution": _MITSUBA_DISTRIBUTIONS[lobe.distribution.name], **rough,
+                      "eta": _texture(result, lambda p, lobe=lobe: _index(lobe, p)[0]),
+                      "k": _texture(result, lambda p, lobe=lobe: _index(lobe, p)[1]),
+                      "specular_reflectance": _texture(
+                          result, lambda p, lobe=lobe, area=area: parts_count * 4 * area * p["ks" + lobe.suffix])})
+    return _blend(parts)
+
+
+def _blend(parts: list[dict]) -> dict:
+    """Nested blendbsdfs weighing each part 1/len(parts): (1 - w) first + w (the rest, each 1/(N - 1))."""
+    if len(parts) == 1:
+        return parts[0]
+    return {"type": "blendbsdf", "weight": (len(parts) - 1) / len(parts), "bsdf_0": parts[0], "bsdf_1": _blend(parts[1:])}
+
+
+def mitsuba_equivalent(m: Model) -> Model:
+    """The brdffit model Mitsuba evaluates for an export of ``m``: Smith shadowing (separable) and the exact
+    Fresnel in every lobe. Equal to ``m`` when the export is exact."""
+    lobes = []
+    for lobe in m.lobes:
+        fresnel = lobe.fresnel
+        if fresnel is not None and not isinstance(fresnel, FresnelConductor) and fresnel.name != "fresnel":
+            fresnel = make_model("trowbridge-reitz+fresnel").lobes[0].fresnel
+        lobes.append(dataclasses.replace(lobe, shadowing=Smith(), fresnel=fresnel))
+    return Model(m.diffuse, tuple(lobes))
+
+
+@dataclasses.dataclass(frozen=True)
+class Departure:
+    """How far Mitsuba's evaluation of an export departs from the fitted model (ratio - 1 at named directions)."""
+
+    exact: bool
+    at_mirror: tuple[tuple[float, float, float], ...]  # (theta_i, theta_o, Mitsuba / fitted - 1), in-plane
+    percentile_95: float  # of |Mitsuba / fitted - 1| over the hemisphere up to 85 degrees
+    text: str
+
+
+MIRROR_PAIRS = ((10.0, 10.0), (30.0, 30.0), (60.0, 60.0), (70.0, 80.0), (80.0, 85.0))
+
+
+def mitsuba_departure(result: FitResult) -> Departure:
+    m = make_model(result.components or result.model)
+    _check_exportable(m)
+    twin = mitsuba_equivalent(m)
+    if twin == m:
+        return Departure(True, tuple((a, b, 0.0) for a, b in MIRROR_PAIRS), 0.0,
+                         "exact: Mitsuba 3 evaluates this model as brdffit does, grazing included")
+    p = result.channel_params(result.channels[0]) if result.channels else result.params
+    ti, to = (np.array(x) for x in zip(*MIRROR_PAIRS))
+    g = Geometry.from_degrees(ti, 0.0, to, 180.0)
+    ratio = np.asarray(twin.brdf(p, g)) / np.asarray(m.brdf(p, g)) - 1
+    t = np.arange(2.5, 85.1, 5.0)
+    a, b, c = np.meshgrid(t, t, np.arange(0.0, 360.0, 15.0), indexing="ij")
+    hemi = Geometry.from_degrees(a, 0.0, b, c)
+    fitted = np.asarray(m.brdf(p, hemi))
+    spread = np.abs(np.asarray(twin.brdf(p, hemi))[fitted > 0] / fitted[fitted > 0] - 1)
+    p95 = float(np.percentile(spread, 95)) if spread.size else 0.0
+    what = sorted({lobe.shadowing.name if lobe.shadowing else "no shadowing" for lobe in m.lobes
+                   if not isinstance(lobe.shadowing, Smith) or lobe.shadowing.correlated}
+                  | {lobe.fresnel.name for lobe in m.lobes if lobe.fresnel is not None and lobe.fresnel.name == "schlick"})
+    pairs = ", ".join(f"{r * 100:+.2g} % at ({x:g}, {y:g})" for (x, y), r in zip(MIRROR_PAIRS, ratio))
+    text = (f"not exact: Mitsuba 3 evaluates separable Smith shadowing and the exact Fresnel in place of this fit's "
+            f"{' and '.join(what)}; at the mirror direction (theta_i, theta_o degrees) Mitsuba / fitted - 1 is {pairs}; "
+            f"over the hemisphere up to 85 degrees the 95th percentile of |ratio - 1| is {p95 * 100:.2g} %. "
+            f"Fit {twin.components_form} for an exact export")
+    return Departure(False, tuple((x, y, float(r)) for (x, y), r in zip(MIRROR_PAIRS, ratio)), p95, text)
 
 
 def _xml_value(parent, name: str, v: dict) -> None:
@@ -71,7 +179,7 @@ def _xml_value(parent, name: str, v: dict) -> None:
 
 
 def to_mitsuba_xml(result: FitResult) -> str:
-    """The same BSDF as Mitsuba 3 scene XML (a <bsdf> element)."""
+    """The same BSDF as Mitsuba 3 scene XML (a <bsdf> element, preceded by a comment on its fidelity)."""
     def element(tag_id, d):
         el = ET.Element("bsdf", {"type": d["type"]})
         if tag_id:
@@ -91,20 +199,45 @@ def to_mitsuba_xml(result: FitResult) -> str:
 
     root = element("fitted", to_mitsuba_dict(result))
     ET.indent(root)
-    return ET.tostring(root, encoding="unicode")
+    note = mitsuba_departure(result).text.replace("--", "- -")  # '--' may not appear in an XML comment
+    return f"<!-- brdffit {result.components or result.model}: {note} -->\n" + ET.tostring(root, encoding="unicode")
+
+
+def _lobe_map(result: FitResult, lobe: Lobe, p: dict[str, float]) -> dict:
+    """A lobe's renderer parameters: alpha (GGX/Beckmann), Disney/UE roughness = sqrt(alpha), F0, eta/k, scale."""
+    d: Distribution = lobe.distribution
+    s = lobe.suffix
+    out: dict = {"distribution": d.name}
+    if d.name in _MITSUBA_DISTRIBUTIONS:
+        rough = ({"alpha_u": p["c3_u" + s], "alpha_v": p["c3_v" + s]} if isinstance(d, TrowbridgeReitzAniso) else
+                 {"alpha": p[("m" if isinstance(d, Beckmann) else "c3") + s]})
+        out.update(rough)
+        out["roughness"] = {k.replace("alpha", "roughness"): math.sqrt(v) for k, v in rough.items()}
+        out["specular_scale"] = 4 * _area(rough) * p["ks" + s]
+    if lobe.fresnel is not None:
+        eta, k = _index(lobe, p)
+        out.update(eta=eta, k=k, F0=((eta - 1) ** 2 + k * k) / ((eta + 1) ** 2 + k * k))
+    return out
 
 
 def to_plain_json(result: FitResult) -> dict:
-    """Renderer-neutral: the parameters, the model's component form, and the GGX mapping when there is one."""
+    """Renderer-neutral: the parameters, the model's component form, each lobe's renderer parameters
+    (alpha, roughness = sqrt(alpha), F0, eta, k, the specular scale of an area-normalized D), per channel
+    where the fit has channels, and the Mitsuba export's fidelity."""
+    m = make_model(result.components or result.model)
     out = {"model": (result.components or result.model), "params": result.params,
-           "convention": "brdf = kd/pi + ks D G F / (N.E N.L), D peak-normalized (docs/conventions.md)"}
+           "convention": "brdf = kd/pi + sum over lobes of ks D G F / (N.E N.L), D peak-normalized (docs/conventions.md)"}
+    per = {c: result.channel_params(c) for c in result.channels} if result.channels else {"": result.params}
     if result.channels:
-        out["channels"] = {c: result.channel_params(c) for c in result.channels}
-    if "c3" in result.params:
-        scale = lambda p: 4 * math.pi * p["c3"] ** 2 * p["ks"]  # noqa: E731
-        out["ggx"] = {"alpha": result.params["c3"]}
-        if result.channels:
-            out["ggx"]["specular_scale"] = {c: scale(result.channel_params(c)) for c in result.channels}
-        else:
-            out["ggx"]["specular_scale"] = scale(result.params)
+        out["channels"] = per
+    out["lobes"] = [{label or "all": _lobe_map(result, lobe, p) for label, p in per.items()} if result.channels else
+                    _lobe_map(result, lobe, result.params) for lobe in m.lobes]
+    try:
+        dep = mitsuba_departure(result)
+        out["mitsuba"] = {"exact": dep.exact, "departure_p95": dep.percentile_95, "note": dep.text}
+    except ValueError as err:
+        out["mitsuba"] = {"exact": False, "note": str(err)}
     return out
+
+
+__all__ = ["lobe_base"]
