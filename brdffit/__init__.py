@@ -47,7 +47,9 @@ from ._models._model import Model as Model
 from ._models._model import ModelError as ModelError
 from ._models._model import model as model
 from ._models._parameters import Parameter as Parameter  # noqa: E402
-from ._report._export import to_mitsuba_dict as to_mitsuba_dict  # noqa: E402
+from ._report._export import Departure as Departure  # noqa: E402
+from ._report._export import mitsuba_departure as mitsuba_departure
+from ._report._export import to_mitsuba_dict as to_mitsuba_dict
 from ._report._export import to_mitsuba_xml as to_mitsuba_xml
 from ._report._export import to_plain_json as to_plain_json
 from ._terms._beckmann import d_beckmann as d_beckmann  # noqa: E402

@@ -90,10 +90,11 @@ def test_bounded_linear_solver_matches_scipy_lsq_linear():
     from scipy.optimize import lsq_linear
 
     rng = np.random.default_rng(0)
-    for trial in range(40):
-        a = rng.normal(size=(30, 2))
+    for trial in range(60):
+        k = 2 + trial % 3  # kd and one, two or three lobes' ks
+        a = rng.normal(size=(30, k))
         b = rng.normal(size=30) * 3
-        lo, hi = [0.0, 0.0], [1.0, math.inf]
+        lo, hi = [0.0] * k, [1.0] + [math.inf] * (k - 1)
         got = np.asarray(_bounded_linear_lsq(a, b, lo, hi))
         want = lsq_linear(a, b, bounds=(lo, hi), tol=1e-14).x
         assert np.sum((a @ got - b) ** 2) <= np.sum((a @ want - b) ** 2) * (1 + 1e-9) + 1e-12, trial

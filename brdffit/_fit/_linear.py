@@ -11,11 +11,11 @@ import jax.numpy as jnp
 
 
 def _bounded_linear_lsq(a, b, lower, upper):
-    """argmin ||a beta - b|| with lower <= beta <= upper, for k <= 2 columns, by enumerating active sets.
+    """argmin ||a beta - b|| with lower <= beta <= upper, for a few columns, by enumerating active sets.
 
     The unconstrained optimum on each face of the box is a candidate; the
     cheapest feasible candidate is the bounded optimum (the problem is convex).
-    Worked on the 2x2 Gram matrix in closed form, so each candidate is a few flops.
+    Worked on the k x k Gram matrix (closed form for one or two free columns), so each candidate is a few flops.
     """
     k = a.shape[1]
     if k == 0:
@@ -39,20 +39,23 @@ def _bounded_lsq_from_gram(gram, h, lower, upper):
     for pattern in itertools.product(("free", "lower", "upper"), repeat=k):
         if any(p == "upper" and not math.isfinite(upper[i]) for i, p in enumerate(pattern)):
             continue
-        pinned = [lower[i] if p == "lower" else upper[i] for i, p in enumerate(pattern) if p != "free"]
         free = [i for i, p in enumerate(pattern) if p == "free"]
-        if len(free) == k == 2:
-            det = g[0, 0] * g[1, 1] - g[0, 1] * g[1, 0]
-            beta = jnp.stack([g[1, 1] * h[0] - g[0, 1] * h[1], g[0, 0] * h[1] - g[1, 0] * h[0]]) / det
-        elif len(free) == 1:
-            i = free[0]
-            rest = [j for j in range(k) if j != i]
-            rhs = h[i] - sum(g[i, j] * v for j, v in zip(rest, pinned))
-            solved = rhs / g[i, i]
-            beta = jnp.stack([solved if j == i else jnp.asarray(pinned[0], a.dtype) for j in range(k)])
+        pinned = {i: jnp.asarray(lower[i] if p == "lower" else upper[i], a.dtype) for i, p in enumerate(pattern)
+                  if p != "free"}
+        rhs = [h[i] - sum((g[i, j] * v for j, v in pinned.items()), jnp.zeros((), a.dtype)) for i in free]
+        if len(free) == 1:
+            solved = [rhs[0] / g[free[0], free[0]]]
+        elif len(free) == 2:  # closed form: the common case (kd and one ks) stays a few flops
+            (i, j), (r0, r1) = free, rhs
+            det = g[i, i] * g[j, j] - g[i, j] * g[j, i]
+            solved = [(g[j, j] * r0 - g[i, j] * r1) / det, (g[i, i] * r1 - g[j, i] * r0) / det]
+        elif free:  # three or more amplitudes (several lobes)
+            sub = g[jnp.ix_(jnp.array(free), jnp.array(free))]
+            solved = list(jnp.linalg.solve(sub, jnp.stack(rhs)))
         else:
-            beta = jnp.asarray(pinned, a.dtype)
-        candidates.append(beta)
+            solved = []
+        values = dict(zip(free, solved)) | pinned
+        candidates.append(jnp.stack([values[i] for i in range(k)]))
     betas = jnp.stack(candidates)
     tol = 1e-12 * (1.0 + jnp.abs(betas))
     feasible = jnp.all((betas >= lo - tol) & (betas <= hi + tol), axis=1)

@@ -103,6 +103,9 @@ def project_natural(spec: Spec, data: Data, geom, fixed, params):
     lower, upper = [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear]
     split = [spec.channels.is_per_channel(n) for n in names]
     if any(split) and not all(split):  # one per-channel, one shared (kd per channel, a white ks)
+        if len(names) != 2:
+            raise ValueError("a joint fit with several lobes needs every amplitude per channel or every one shared "
+                             f"(here {', '.join(n for n, sp in zip(names, split) if sp)} per channel, the rest shared)")
         labels = spec.channels.labels
         i, j = split.index(True), split.index(False)
         sums = [jax.ops.segment_sum(u * v * w * w, data.channel, num_segments=len(labels)) for u, v in

@@ -179,10 +179,12 @@ def _xml_value(parent, name: str, v: dict) -> None:
 
 
 def to_mitsuba_xml(result: FitResult) -> str:
-    """The same BSDF as Mitsuba 3 scene XML (a <bsdf> element, preceded by a comment on its fidelity)."""
+    """The same BSDF as Mitsuba 3 XML: a <bsdf version="3.0.0" id="fitted"> element that ``mitsuba.load_string``
+    loads as it is (or that a scene includes), preceded by a comment on its fidelity."""
     def element(tag_id, d):
         el = ET.Element("bsdf", {"type": d["type"]})
-        if tag_id:
+        if tag_id:  # the root: loadable on its own by mitsuba.load_string, which needs a version
+            el.set("version", "3.0.0")
             el.set("id", tag_id)
         for k, v in d.items():
             if k == "type":
