@@ -220,7 +220,8 @@ def test_rgb_and_spectral_export(rgb, spectral):
     assert eta["value"][0][1] == s.params["n[400]"]
     assert 'value="400:' in brdffit.to_mitsuba_xml(s)
     plain = brdffit.to_plain_json(s)
-    assert plain["channels"]["550"]["n"] == s.params["n[550]"] and "550" in plain["lobes"][0] and plain["lobes"][0]["550"]["specular_scale"] > 0
+    assert plain["channels"]["550"]["n"] == s.params["n[550]"]
+    assert plain["lobes"][0]["550"]["specular_scale"] > 0
 
 
 @pytest.mark.parametrize("form", ["dict", "xml"])
