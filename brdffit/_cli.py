@@ -64,7 +64,7 @@ def _write_json(path: str, payload) -> None:
 
 def _cmd_fit(args) -> int:
     from ._data._io import load
-    from ._fit._api import fit
+    from ._fit._api import fit, with_energy
     from ._fit._lsq import fit_many
 
     _enable_compilation_cache()
@@ -89,6 +89,7 @@ def _cmd_fit(args) -> int:
 
         with tqdm(total=len(ms), desc="fitting", unit="problem", disable=args.quiet) as bar:
             results = fit_many(ms, args.model, progress=bar.update, **options)
+    results = [r if r.energy is not None else with_energy(r) for r in results]  # every fit's albedo over theta_i
     for r in results:
         print(f"{r.source}:\n{r.summary()}")
     payload = results[0].to_json() if len(results) == 1 else {"fits": [r.to_json() for r in results]}

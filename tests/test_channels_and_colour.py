@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._analysis._albedo import directional_albedo
+from brdffit._models._energy import directional_albedo
 from brdffit._analysis._colour import colour_kind, encode_srgb, fit_colours, hex_colour, to_linear_srgb, to_xyz
 from brdffit._data._synth import CHANNEL_TINTS
 from brdffit._fit._priors import priors_for
@@ -200,7 +200,7 @@ def test_directional_albedo_of_a_lambertian_is_kd_and_converges_for_a_sharp_lobe
         assert directional_albedo(lam, {"kd": 0.6}, ti) == pytest.approx(0.6, rel=1e-5)
     blinn = brdffit.model("blinn")
     p = {"kd": 0.0, "ks": 1.0, "c3": 0.03, "n": 1.8}
-    assert directional_albedo(blinn, p) == pytest.approx(directional_albedo(blinn, p, n_theta=2048, n_phi=1024), rel=1e-3)
+    assert directional_albedo(blinn, p) == pytest.approx(directional_albedo(blinn, p, n_psi=1024, n_chi=512), rel=1e-4)
 
 
 # --- export and reports ------------------------------------------------------------------------

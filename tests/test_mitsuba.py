@@ -110,3 +110,22 @@ def test_v_groove_export_says_how_far_mitsuba_departs():
         measured = evaluate(bsdf, ti, 0.0, to, 180.0)[0] / float(brdffit.model("blinn").brdf(r.params, g)) - 1
         assert measured == pytest.approx(stated, abs=2e-4)
     assert dep.at_mirror[-1][2] < -0.3  # Smith's G falls faster towards grazing than the V-groove's
+
+
+@pytest.mark.parametrize("theta_i", [0.0, 60.0, 85.0])
+def test_albedo_quadrature_agrees_with_mitsubas_importance_sampling(theta_i):
+    """The energy check's albedo of a GGX conductor against the mean of Mitsuba's sampled weights (f cos / pdf)."""
+    mi = mitsuba()
+    alpha, n, k = 0.15, 0.27, 2.78
+    bsdf = mi.load_dict(roughconductor(alpha=alpha, eta=n, k=k))
+    si = mi.SurfaceInteraction3f()
+    si.wi = mi.Vector3f(*np.asarray(brdffit.direction(theta_i, 0.0)))
+    rng = np.random.default_rng(1)
+    ctx = mi.BSDFContext()
+    weights = np.array([bsdf.sample(ctx, si, float(u0), mi.Point2f(float(u1), float(u2)))[1][0]
+                        for u0, u1, u2 in rng.random((40000, 3))])
+    sampled, stderr = weights.mean(), weights.std() / np.sqrt(len(weights))
+    from brdffit._models._energy import directional_albedo
+
+    ours = directional_albedo(brdffit.model("ggx-conductor"), dict(ks=1 / (4 * np.pi * alpha**2), c3=alpha, n=n, k=k), theta_i)
+    assert ours == pytest.approx(sampled, abs=4 * stderr + 1e-4)

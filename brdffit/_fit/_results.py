@@ -123,6 +123,7 @@ class FitResult:
     steps: int = 0
     continuation: str = ""  # the solver that finished the fit ('GaussNewton', or LM after a GN failure)
     posterior: Posterior | None = None  # MCMC only
+    energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
 
     @property
     def params(self) -> dict[str, float]:
@@ -188,6 +189,8 @@ class FitResult:
         out.update({"components": self.components or self.model, "singular_values": list(self.singular_values),
                     "n_starts": self.n_starts, "steps": self.steps, "continuation": self.continuation,
                     "fixed": dict(self.fixed), "metadata": dict(self.metadata)})
+        if self.energy is not None:
+            out["energy"] = self.energy.to_json()
         if self.posterior is not None:
             out.update(self.posterior.to_json())
         return out
@@ -210,6 +213,8 @@ class FitResult:
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
         if self.noise is not None:
             lines.append(f"  {self.noise.describe()}")
+        if self.energy is not None and self.energy.plausible:
+            lines.append(f"  {self.energy.verdict()}")
         lines += [f"  note: {w}" for w in self.warnings]
         return "\n".join(lines)
 

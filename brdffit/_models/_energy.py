@@ -1,0 +1,99 @@
+"""Directional-hemispherical reflectance (albedo) of a model, by quadrature over the viewing hemisphere,
+and the energy check that goes with it.
+
+    albedo(theta_i) = integral over the hemisphere of f(L, E) cos(theta_o) d omega_o
+
+Quadrature on directions centred on the mirror direction, denser towards it (where a sharp lobe is):
+against the same rule on 2048 x 1024 points the default 256 x 128 are within 1e-4 for GGX lobes down to
+c3 = 0.03 at every theta_i up to 85 degrees, grazing included (where a midpoint grid in (theta_o, phi_o)
+of the same size is off by 30-80 %: the lobe is squeezed against the horizon); the energy check's
+128 x 64 within 1e-3 down to c3 = 0.05 (4e-3 for c3 = 0.03 at 85 degrees). Mitsuba 3's importance
+sampling of its GGX conductor agrees (tests/test_mitsuba.py).
+A passive surface reflects no more than it receives: albedo <= 1 at every theta_i.
+The colour of a material under diffuse light is the colour of its albedo.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+
+import numpy as np
+
+from .._terms._geometry import Geometry
+from ._model import Model
+
+ENERGY_ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 70.0, 80.0, 85.0)
+ENERGY_TOLERANCE = 0.005  # the quadrature's own error for the sharpest lobes it resolves, and a little more
+
+
+def _mirror_centred(theta_i_deg: float, n_psi: int, n_chi: int):
+    """Directions E around the mirror direction R of L = (theta_i, 0): E = cos psi R + sin psi (cos chi T1 + sin chi T2),
+    psi = pi u^2 on a midpoint grid in u (cells shrink towards R, where a sharp lobe is), with the weight
+    sin psi dpsi dchi. Returns (L, E, weight); directions below the horizon are kept (their cos is < 0)."""
+    ti = math.radians(theta_i_deg)
+    light = np.array([math.sin(ti), 0.0, math.cos(ti)])
+    r, t1, t2 = np.array([-light[0], 0.0, light[2]]), np.array([light[2], 0.0, light[0]]), np.array([0.0, 1.0, 0.0])
+    u = (np.arange(n_psi) + 0.5) / n_psi
+    psi = math.pi * u * u
+    chi = (np.arange(n_chi) + 0.5) * (2 * math.pi / n_chi)
+    ps, ch = np.meshgrid(psi, chi, indexing="ij")
+    eye = (np.cos(ps)[..., None] * r + np.sin(ps)[..., None] * (np.cos(ch)[..., None] * t1 + np.sin(ch)[..., None] * t2))
+    weight = np.sin(ps) * (2 * math.pi * np.meshgrid(u, chi, indexing="ij")[0] / n_psi) * (2 * math.pi / n_chi)
+    return light, eye, weight
+
+
+def _albedo(mod: Model, params, theta_i_deg: float, n_psi: int, n_chi: int) -> np.ndarray:
+    light, eye, weight = _mirror_centred(theta_i_deg, n_psi, n_chi)
+    cos_o = eye[..., 2]
+    f = np.asarray(mod.brdf(params, Geometry.from_vectors(np.broadcast_to(light, eye.shape), eye)))
+    return np.sum(np.where(cos_o > 0, f * np.maximum(cos_o, 0.0), 0.0) * weight, axis=(-2, -1))
+
+
+def directional_albedo(mod: Model, params: Mapping[str, float], theta_i_deg: float = 0.0,
+                       n_psi: int = 256, n_chi: int = 128) -> float:
+    """The albedo at one incidence angle; ``params`` of one channel (plain names)."""
+    return float(_albedo(mod, dict(params), theta_i_deg, n_psi, n_chi))
+
+
+@dataclasses.dataclass(frozen=True)
+class Energy:
+    """Albedo over incidence angle, for each channel: ``albedo[c][j]`` at ``theta_i[j]`` for channel ``labels[c]``."""
+
+    theta_i: tuple[float, ...]
+    labels: tuple[str, ...]
+    albedo: tuple[tuple[float, ...], ...]
+
+    @property
+    def maximum(self) -> tuple[float, float, str]:
+        """(the largest albedo, its theta_i, its channel)."""
+        c, j = np.unravel_index(int(np.argmax(self.albedo)), np.shape(self.albedo))
+        return float(self.albedo[c][j]), self.theta_i[j], self.labels[c]
+
+    @property
+    def plausible(self) -> bool:
+        return self.maximum[0] <= 1.0 + ENERGY_TOLERANCE
+
+    def verdict(self) -> str:
+        value, at, label = self.maximum
+        where = f" in channel {label}" if label else ""
+        if self.plausible:
+            return f"energy conserved: the albedo is at most {value:.3g} (at theta_i {at:g} degrees{where})"
+        return (f"not physically plausible: the albedo reaches {value:.3g} > 1 at theta_i {at:g} degrees{where}, "
+                "more light reflected than received. Smith shadowing (ggx, ggx-conductor) keeps a lobe's albedo "
+                "physical; or bound kd and ks (--bounds)")
+
+    def to_json(self) -> dict:
+        return {"theta_i": list(self.theta_i), "albedo": {lab or "all": list(a) for lab, a in zip(self.labels, self.albedo)},
+                "plausible": self.plausible, "verdict": self.verdict()}
+
+
+def energy(mod: Model, channel_params: Mapping[str, Mapping[str, float]], theta_i=ENERGY_ANGLES,
+           n_psi: int = 128, n_chi: int = 64) -> Energy:
+    """The albedo of each channel's parameters (label -> params; one entry '' for a plain fit) over ``theta_i``,
+    all channels in one evaluation per angle."""
+    labels = tuple(channel_params)
+    stacked = {k: np.array([float(channel_params[c][k]) for c in labels])[:, None, None] for k in mod.param_names}
+    albedo = np.stack([_albedo(mod, stacked, ti, n_psi, n_chi) for ti in theta_i], axis=1)  # (channels, angles)
+    return Energy(tuple(float(x) for x in theta_i), labels, tuple(tuple(float(v) for v in row) for row in albedo))
