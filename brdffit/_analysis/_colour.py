@@ -99,8 +99,8 @@ def fit_colours(r) -> dict | None:
     """The colours of a fit with R, G, B or spectral channels (None otherwise): its diffuse albedo kd and its
     directional-hemispherical albedo at normal incidence (diffuse plus specular, brdffit._albedo), each as
     CIE XYZ, linear sRGB and a display hex code, with whether it lies inside the sRGB gamut."""
-    from .._models._model import model
     from .._models._energy import directional_albedo
+    from .._models._model import model
 
     if not r.channels or colour_kind(r.channels) is None:
         return None
