@@ -132,3 +132,18 @@ def test_incidence_groups_bin_scattered_data_by_ten_degrees():
     assert np.all(masks.sum(axis=0) == 1)  # a partition of the samples
     lo = np.array([int(g.split("-")[0]) for g, _ in groups])
     assert all(np.all((hemi.theta_i[mk] >= a) & (hemi.theta_i[mk] < a + 10)) for a, mk in zip(lo, masks))
+
+
+def test_one_lobe_on_coat_and_base_data_asks_for_a_second_and_two_lobes_separate_them():
+    from brdffit._analysis._select import second_lobe
+
+    two = "lambert+trowbridge-reitz+smith+fresnel+trowbridge-reitz+smith+fresnel"
+    m = brdffit.synthesize("mgo", model=two, pattern="hemisphere", samples=3000, seed=3,
+                           params={"c3": 0.05, "ks": 0.3, "n": 1.5, "c3_2": 0.4, "ks_2": 1.0, "n_2": 2.0, "kd": 0.4})
+    one = brdffit.fit(m, "ggx")
+    assert one.adequate is False and second_lobe(one) == two
+    r = brdffit.fit(m, two)
+    assert r.converged and r.adequate, r.warnings
+    sharp, broad = sorted([(r.params["c3"], "c3"), (r.params["c3_2"], "c3_2")])
+    assert sharp[0] == pytest.approx(0.05, rel=0.05) and broad[0] == pytest.approx(0.4, rel=0.05)
+    assert r.unexplained < one.unexplained / 2 and second_lobe(r) is None

@@ -13,6 +13,7 @@ import itertools
 import math
 
 from .._data._measurements import Measurements
+from .._fit._adequacy import TRY_SECOND_LOBE
 from .._fit._api import fit
 from .._fit._results import FitResult
 from .._models._model import COMPONENTS, PRESETS, Distribution
@@ -41,6 +42,15 @@ def candidates() -> list[str]:
                 if "fresnel" in chosen:
                     forms.add(make_model("+".join((chosen - {"fresnel"}) | {"schlick"})).components_form)
     return sorted(forms)
+
+
+def second_lobe(r: FitResult) -> str | None:
+    """The two-lobe form of ``r``'s model (its lobe repeated: a coat over a base) when the verdict on ``r``
+    found structured residuals around the mirror direction; None otherwise, or when it already has two."""
+    m = make_model(r.components or r.model)
+    if len(m.lobes) != 1 or r.adequate is not False or not any(TRY_SECOND_LOBE in w for w in r.warnings):
+        return None
+    return m.components_form + "+" + "+".join(c.name for c in m.lobes[0].components)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,10 +87,11 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
            residual: str | None = None, costs: dict[str, float] | None = None) -> Selection:
     """The cheapest candidate whose unexplained fraction is within ``tolerance`` of the best candidate's.
 
-    The presets are fitted first (the best of them sets the bar); the other
-    candidates are then tried from the cheapest up, stopping at the first
-    that meets the bar, so no model richer than needed is fitted. ``costs``
-    (ns per sample by component form) replaces the measured costs.
+    The presets are fitted first (the best of them sets the bar); when the best leaves structured
+    residuals around the mirror direction its two-lobe form is fitted too, and sets the bar if it is
+    better. The other candidates are then tried from the cheapest up, stopping at the first that meets
+    the bar, so no model richer than needed is fitted. ``costs`` (ns per sample by component form)
+    replaces the measured costs.
     """
     if not tolerance >= 0:
         raise ValueError(f"tolerance must be >= 0, not {tolerance}")
@@ -99,6 +110,12 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     presets = [make_model(p).components_form for p in SELECT_PRESETS]
     best = min((fitted(f) for f in presets), key=lambda r: r.unexplained if r.converged else math.inf)
+    two = second_lobe(best)
+    if two is not None:  # one lobe leaves structured residuals around the mirror direction: try two
+        forms.append(two)
+        costs.setdefault(two, evaluation_cost_ns(two))
+        if fitted(two).converged and fitted(two).unexplained < best.unexplained:
+            best = fitted(two)
     threshold = best.unexplained + tolerance
     order = sorted(forms, key=lambda f: _cost_key(f, costs))
     selected = None

@@ -42,12 +42,22 @@ class Material:
     def shininess(self) -> float:
         return round(matched_widths(self.c3)[2], 2)
 
-    def params(self, model_name: str) -> dict[str, float]:
-        """The card's true parameters restricted to what ``model_name`` (a Model) uses."""
-        from .._models._model import model
+    @property
+    def m(self) -> float:
+        """The Beckmann slope with D3's half-maximum angle beta: exp(-tan^2 b / m^2) / cos^4 b = 1/2."""
+        beta = matched_widths(self.c3)[0]
+        return round(math.tan(beta) / math.sqrt(math.log(2.0) - 4.0 * math.log(math.cos(beta))), 4)
 
-        everything = dict(kd=self.kd, ks=self.ks, c3=self.c3, c2=self.c2, shininess=self.shininess, n=self.n)
-        return {k: everything[k] for k in model(model_name).param_names}
+    def params(self, model_name: str) -> dict[str, float]:
+        """The card's true parameters restricted to what ``model_name`` (a Model) uses. The card's index is
+        real (the seed's tables): a conductor Fresnel gets k = 0; an anisotropic lobe c3_u = c3_v = c3;
+        later lobes the first lobe's values (override them with ``synthesize(params=...)``)."""
+        from .._models._model import model
+        from .._models._parameters import lobe_base
+
+        everything = dict(kd=self.kd, ks=self.ks, c3=self.c3, c2=self.c2, shininess=self.shininess, n=self.n, m=self.m,
+                          k=0.0, c3_u=self.c3, c3_v=self.c3)
+        return {k: everything[lobe_base(k)] for k in model(model_name).param_names}
 
 
 MATERIALS: dict[str, Material] = {

@@ -28,6 +28,8 @@ from ._noise import estimate as estimate_noise
 from ._noise import floor_scale
 from ._results import FitResult
 
+TRY_SECOND_LOBE = "try a second lobe"  # select() reads this: the verdict that makes it try two lobes
+
 MIRROR_REGION = 40.0  # degrees from the mirror direction that the lobe test looks at
 GRAZING = 70.0  # degrees: theta_i or theta_o at least this is 'grazing'
 FAMILY_ALPHA = 1e-3  # chance that a correct model is called inadequate by the structure test (before correlations)
@@ -108,7 +110,7 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
         side = "above" if lobe_stats[j] > 0 else "below"
         problems.append(f"structured residuals around the mirror direction: near {lobe_at[j]:.3g} degrees from it the "
                         f"data lie {side} the model by {abs(lobe_stats[j]):.3g} standard errors (bound {bound:.2f}); "
-                        "try a second lobe (a clear coat over a base), or another distribution")
+                        f"{TRY_SECOND_LOBE} (a clear coat over a base), or another distribution")
     if graze_stats.size and np.max(np.abs(graze_stats)) > bound:
         j = int(np.argmax(np.abs(graze_stats)))
         side = "above" if graze_stats[j] > 0 else "below"
