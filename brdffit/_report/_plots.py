@@ -317,14 +317,18 @@ def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float
     z = np.sqrt(np.clip(1 - x * x - y * y, 0, 1))
     a = math.radians(light_angle_deg)
     light = np.array([math.sin(a), 0.0, math.cos(a)])
-    n_dot_l = x * light[0] + z * light[2]
-    n_dot_e = z
-    h = light + np.array([0.0, 0.0, 1.0])
-    h /= np.linalg.norm(h)
-    n_dot_h = x * h[0] + z * h[2]
-    lit = inside & (n_dot_l > 0) & (n_dot_e > 0)
-    geom = Geometry(*(np.where(lit, c, 1.0) for c in (n_dot_l, n_dot_e, np.clip(n_dot_h, 0, 1))),
-                    np.full(x.shape, h[2]), np.full(x.shape, light[2]))
+    normal = np.stack([x, y, z], axis=-1)
+    # a tangent frame per pixel: t horizontal (an anisotropic lobe's x axis, brushed left to right), b = n x t
+    t = np.stack([z, np.zeros_like(z), -x], axis=-1)
+    t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
+    b = np.cross(normal, t)
+
+    def local(v):
+        return np.stack([t @ v, b @ v, normal @ v], axis=-1)
+
+    lit = inside & (normal @ light > 0) & (z > 0)
+    geom = Geometry.from_vectors(np.where(lit[..., None], local(light), [0.0, 0.0, 1.0]),
+                                 np.where(lit[..., None], local(np.array([0.0, 0.0, 1.0])), [0.0, 0.0, 1.0]))
     return np.where(lit, np.asarray(mod.intensity(params, geom)), 0.0)
 
 
