@@ -3,67 +3,144 @@
 Importing brdffit turns on JAX's 64-bit mode (``jax_enable_x64``): fits and
 their uncertainties are computed in float64 unless float32 is asked for
 explicitly (pass float32 arrays, or ``dtype="float32"`` where offered).
+
+``import brdffit`` itself is cheap: the public names load their modules (and JAX) on first use,
+so that ``brdffit --help`` and argument errors answer without importing JAX.
 """
 
+import os as _os
+import sys as _sys
+from importlib import import_module as _import_module
 from importlib import metadata as _metadata
+from typing import TYPE_CHECKING
 
-import jax as _jax
-
-_jax.config.update("jax_enable_x64", True)
+if "jax" in _sys.modules:  # imported before brdffit: switch it on now
+    _sys.modules["jax"].config.update("jax_enable_x64", True)
+else:  # JAX reads this when it is first imported, which brdffit's modules do
+    _os.environ["JAX_ENABLE_X64"] = "1"
 
 try:
     __version__ = _metadata.version("brdffit")  # one place: pyproject.toml
 except _metadata.PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-from ._analysis._compare import Comparison as Comparison  # noqa: E402
-from ._analysis._compare import compare as compare
-from ._analysis._select import Selection as Selection  # noqa: E402
-from ._analysis._select import candidates as candidates
-from ._analysis._select import select as select
-from ._data._io import load as load  # noqa: E402
-from ._data._io import save as save
-from ._data._materials import MATERIALS as MATERIALS  # noqa: E402
-from ._data._materials import Material as Material
-from ._data._materials import matched_widths as matched_widths
-from ._data._measurements import MeasurementError as MeasurementError  # noqa: E402
-from ._data._measurements import Measurements as Measurements
-from ._data._measurements import MeasurementWarning as MeasurementWarning
-from ._data._synth import synthesize as synthesize  # noqa: E402
-from ._fit._api import fit as fit  # noqa: E402
-from ._fit._lsq import fit_many as fit_many  # noqa: E402
-from ._fit._mcmc import de_moves as de_moves  # noqa: E402
-from ._fit._mcmc import fit_mcmc as fit_mcmc
-from ._fit._priors import DEFAULT_PRIORS as DEFAULT_PRIORS  # noqa: E402
-from ._fit._priors import Prior as Prior
-from ._fit._results import Diagnostics as Diagnostics
-from ._fit._results import FitError as FitError  # noqa: E402
-from ._fit._results import FitResult as FitResult
-from ._fit._results import ParameterEstimate as ParameterEstimate
-from ._fit._results import Posterior as Posterior
-from ._models._model import COMPONENTS as COMPONENTS  # noqa: E402
-from ._models._model import PRESETS as PRESETS
-from ._models._model import Model as Model
-from ._models._model import ModelError as ModelError
-from ._models._model import model as model
-from ._models._parameters import Parameter as Parameter  # noqa: E402
-from ._report._export import Departure as Departure  # noqa: E402
-from ._report._export import mitsuba_departure as mitsuba_departure
-from ._report._export import to_mitsuba_dict as to_mitsuba_dict
-from ._report._export import to_mitsuba_xml as to_mitsuba_xml
-from ._report._export import to_plain_json as to_plain_json
-from ._terms._beckmann import d_beckmann as d_beckmann  # noqa: E402
-from ._terms._fresnel import fresnel as fresnel  # noqa: E402
-from ._terms._fresnel_conductor import fresnel_conductor as fresnel_conductor  # noqa: E402
-from ._terms._geometry import Geometry as Geometry  # noqa: E402
-from ._terms._geometry import direction as direction
-from ._terms._geometry import half_vector as half_vector
-from ._terms._phong import d_phong as d_phong  # noqa: E402
-from ._terms._phong import phong_lobe as phong_lobe
-from ._terms._schlick import schlick as schlick  # noqa: E402
-from ._terms._smith import g_smith as g_smith  # noqa: E402
-from ._terms._smith import g_smith_correlated as g_smith_correlated
-from ._terms._torrance_sparrow import d_gaussian as d_gaussian  # noqa: E402
-from ._terms._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz  # noqa: E402
-from ._terms._trowbridge_reitz import d_trowbridge_reitz_aniso as d_trowbridge_reitz_aniso
-from ._terms._v_groove import g_v_groove as g_v_groove  # noqa: E402
+_EXPORTS = {
+    "Comparison": "._analysis._compare",
+    "compare": "._analysis._compare",
+    "Selection": "._analysis._select",
+    "candidates": "._analysis._select",
+    "select": "._analysis._select",
+    "load": "._data._io",
+    "save": "._data._io",
+    "MATERIALS": "._data._materials",
+    "Material": "._data._materials",
+    "matched_widths": "._data._materials",
+    "MeasurementError": "._data._measurements",
+    "Measurements": "._data._measurements",
+    "MeasurementWarning": "._data._measurements",
+    "synthesize": "._data._synth",
+    "fit": "._fit._api",
+    "fit_many": "._fit._lsq",
+    "de_moves": "._fit._mcmc",
+    "fit_mcmc": "._fit._mcmc",
+    "DEFAULT_PRIORS": "._fit._priors",
+    "Prior": "._fit._priors",
+    "Diagnostics": "._fit._results",
+    "FitError": "._fit._results",
+    "FitResult": "._fit._results",
+    "ParameterEstimate": "._fit._results",
+    "Posterior": "._fit._results",
+    "COMPONENTS": "._models._model",
+    "PRESETS": "._models._model",
+    "Model": "._models._model",
+    "ModelError": "._models._model",
+    "model": "._models._model",
+    "Parameter": "._models._parameters",
+    "Departure": "._report._export",
+    "mitsuba_departure": "._report._export",
+    "to_mitsuba_dict": "._report._export",
+    "to_mitsuba_xml": "._report._export",
+    "to_plain_json": "._report._export",
+    "d_beckmann": "._terms._beckmann",
+    "fresnel": "._terms._fresnel",
+    "fresnel_conductor": "._terms._fresnel_conductor",
+    "Geometry": "._terms._geometry",
+    "direction": "._terms._geometry",
+    "half_vector": "._terms._geometry",
+    "d_phong": "._terms._phong",
+    "phong_lobe": "._terms._phong",
+    "schlick": "._terms._schlick",
+    "g_smith": "._terms._smith",
+    "g_smith_correlated": "._terms._smith",
+    "d_gaussian": "._terms._torrance_sparrow",
+    "d_trowbridge_reitz": "._terms._trowbridge_reitz",
+    "d_trowbridge_reitz_aniso": "._terms._trowbridge_reitz",
+    "g_v_groove": "._terms._v_groove",
+}
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'brdffit' has no attribute {name!r}")
+    value = getattr(_import_module(module, __name__), name)
+    globals()[name] = value  # once loaded, a plain attribute
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
+
+
+if TYPE_CHECKING:
+    from ._analysis._compare import Comparison as Comparison
+    from ._analysis._compare import compare as compare
+    from ._analysis._select import Selection as Selection
+    from ._analysis._select import candidates as candidates
+    from ._analysis._select import select as select
+    from ._data._io import load as load
+    from ._data._io import save as save
+    from ._data._materials import MATERIALS as MATERIALS
+    from ._data._materials import Material as Material
+    from ._data._materials import matched_widths as matched_widths
+    from ._data._measurements import MeasurementError as MeasurementError
+    from ._data._measurements import Measurements as Measurements
+    from ._data._measurements import MeasurementWarning as MeasurementWarning
+    from ._data._synth import synthesize as synthesize
+    from ._fit._api import fit as fit
+    from ._fit._lsq import fit_many as fit_many
+    from ._fit._mcmc import de_moves as de_moves
+    from ._fit._mcmc import fit_mcmc as fit_mcmc
+    from ._fit._priors import DEFAULT_PRIORS as DEFAULT_PRIORS
+    from ._fit._priors import Prior as Prior
+    from ._fit._results import Diagnostics as Diagnostics
+    from ._fit._results import FitError as FitError
+    from ._fit._results import FitResult as FitResult
+    from ._fit._results import ParameterEstimate as ParameterEstimate
+    from ._fit._results import Posterior as Posterior
+    from ._models._model import COMPONENTS as COMPONENTS
+    from ._models._model import PRESETS as PRESETS
+    from ._models._model import Model as Model
+    from ._models._model import ModelError as ModelError
+    from ._models._model import model as model
+    from ._models._parameters import Parameter as Parameter
+    from ._report._export import Departure as Departure
+    from ._report._export import mitsuba_departure as mitsuba_departure
+    from ._report._export import to_mitsuba_dict as to_mitsuba_dict
+    from ._report._export import to_mitsuba_xml as to_mitsuba_xml
+    from ._report._export import to_plain_json as to_plain_json
+    from ._terms._beckmann import d_beckmann as d_beckmann
+    from ._terms._fresnel import fresnel as fresnel
+    from ._terms._fresnel_conductor import fresnel_conductor as fresnel_conductor
+    from ._terms._geometry import Geometry as Geometry
+    from ._terms._geometry import direction as direction
+    from ._terms._geometry import half_vector as half_vector
+    from ._terms._phong import d_phong as d_phong
+    from ._terms._phong import phong_lobe as phong_lobe
+    from ._terms._schlick import schlick as schlick
+    from ._terms._smith import g_smith as g_smith
+    from ._terms._smith import g_smith_correlated as g_smith_correlated
+    from ._terms._torrance_sparrow import d_gaussian as d_gaussian
+    from ._terms._trowbridge_reitz import d_trowbridge_reitz as d_trowbridge_reitz
+    from ._terms._trowbridge_reitz import d_trowbridge_reitz_aniso as d_trowbridge_reitz_aniso
+    from ._terms._v_groove import g_v_groove as g_v_groove

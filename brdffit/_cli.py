@@ -6,6 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+# brdffit._fit._residuals.KINDS, spelled out so that parsing the arguments imports nothing (a test checks they agree)
+RESIDUAL_KINDS = ("floor-proportional", "absolute", "relative", "log", "e1", "e2", "ngan")
+
 
 def _cmd_demo(args) -> int:
     from ._demo import run_demo
@@ -201,10 +204,11 @@ def build_parser() -> argparse.ArgumentParser:
                           epilog="example: brdffit fit data_synthetic/mgo_blinn_in-plane.csv --model blinn "
                                  "--json out/fit.json --report out/fit")
     fitp.add_argument("files", nargs="+", help="measurement files (.csv, .astm, .binary); several are fitted as one batch")
-    fitp.add_argument("--model", required=True, help="preset (phong, blinn-phong, torrance-sparrow, blinn) or components")
+    fitp.add_argument("--model", required=True, help="a preset (phong, blinn-phong, torrance-sparrow, blinn, cook-torrance, "
+                      "ggx, ggx-conductor) or '+'-joined components (docs/conventions.md section 3)")
     fitp.add_argument("--method", default="lsq", choices=["lsq", "mcmc"])
-    fitp.add_argument("--residual", choices=["absolute", "relative", "log"], default=None,
-                      help="default: absolute (chi^2) when the file has sigma, else relative")
+    fitp.add_argument("--residual", choices=RESIDUAL_KINDS, default=None,
+                      help="default: absolute (chi^2) when the file has sigma, else floor-proportional (README)")
     fitp.add_argument("--cosine-weight", action="store_true", help="weight residuals by cos(theta_i)")
     fitp.add_argument("--fix", action="append", metavar="NAME=VALUE", help="hold a parameter fixed (repeatable)")
     fitp.add_argument("--per-channel", default="kd,ks", metavar="NAMES",
@@ -225,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("file")
     comp.add_argument("--models", default="phong,blinn-phong,torrance-sparrow,blinn",
                       help="comma-separated presets or component forms")
-    comp.add_argument("--residual", choices=["absolute", "relative", "log"], default=None)
+    comp.add_argument("--residual", choices=RESIDUAL_KINDS, default=None)
     comp.add_argument("--json")
     comp.add_argument("--report")
     comp.set_defaults(func=_cmd_compare)
@@ -262,8 +266,8 @@ def _run_inline_on_cpu() -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)  # --help and argument errors answer before JAX is imported
     _run_inline_on_cpu()
-    args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except ValueError as err:  # every input error of brdffit is a ValueError subclass
