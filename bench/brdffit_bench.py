@@ -332,19 +332,47 @@ def bench_chain_length(lengths, reference_steps: int) -> list[dict]:
     return rows
 
 
-def bench_cli_cache() -> list[dict]:
-    """End-to-end ``brdffit fit`` in a fresh process: cold cache, then warm (persistent compilation cache)."""
-    data = Path(__file__).resolve().parents[1] / "data_synthetic" / "mgo_blinn_in-plane.csv"  # bench/ beside it
+def _wall(cmd, env=None, repeats=1) -> float:
+    """Median wall time of a fresh process running ``cmd`` (a list), in seconds."""
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, env=env, capture_output=True)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times))
+
+
+def bench_cli_cache(repeats: int = 3) -> list[dict]:
+    """Time to an answer, each in a fresh process, in the same run: JAX's own start-up (the floor of any JAX
+    program), ``import brdffit``, ``brdffit --help``, ``brdffit fit`` cold (empty compilation cache) and warm,
+    a plain scipy script on the same file, ``brdffit select`` warm, and the default fit of a real 31-channel file."""
+    root = Path(__file__).resolve().parents[1]
+    data = root / "data_synthetic" / "mgo_blinn_hemisphere.csv"
     if not data.exists():
-        return [{"case": "cli cold/warm skipped (no data_synthetic/ beside the package)"}]
-    rows = []
+        return [{"case": "cli skipped (no data_synthetic/ beside the package)"}]
+    py = sys.executable
+    jax_floor = _wall([py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"], repeats=repeats)
+    scipy_s = _wall([py, str(root / "bench" / "scipy_fit_script.py"), str(data)], repeats=repeats)
+    rows = [{"case": "JAX start-up (import jax + one tiny computation)", "seconds": jax_floor},
+            {"case": "scipy script (NumPy model, least_squares trf, one start)", "seconds": scipy_s},
+            {"case": "import brdffit", "seconds": _wall([py, "-c", "import brdffit"], repeats=repeats)},
+            {"case": "brdffit --help", "seconds": _wall([py, "-m", "brdffit._cli", "--help"], repeats=repeats)}]
+    fit = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
-        for label in ("cold (empty compilation cache)", "warm (persistent compilation cache)"):
-            t0 = time.perf_counter()
-            subprocess.run([sys.executable, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"],
-                           check=True, env=env, capture_output=True)
-            rows.append({"case": f"brdffit fit end to end, {label}", "seconds": time.perf_counter() - t0})
+        cold = _wall(fit, env=env)
+        warm = _wall(fit, env=env, repeats=repeats)
+        rows += [{"case": f"brdffit fit {data.name} --model blinn, {label}", "seconds": t,
+                  "over_jax_startup_s": t - jax_floor, "x_scipy_script": t / scipy_s}
+                 for label, t in (("cold (empty compilation cache)", cold), ("warm (persistent compilation cache)", warm))]
+        _wall([py, "-m", "brdffit._cli", "select", str(data)], env=env)  # fills the cache
+        rows.append({"case": f"brdffit select {data.name}, warm", "seconds":
+                     _wall([py, "-m", "brdffit._cli", "select", str(data)], env=env)})
+        real = root.parent / "shared" / "realdata" / "cornell_garnet_red.astm"
+        if real.exists():
+            _wall([py, "-m", "brdffit._cli", "fit", str(real), "--model", "blinn", "--quiet"], env=env)
+            rows.append({"case": "brdffit fit cornell_garnet_red.astm (31 channels) --model blinn, warm", "seconds":
+                         _wall([py, "-m", "brdffit._cli", "fit", str(real), "--model", "blinn", "--quiet"], env=env)})
     return rows
 
 

@@ -197,7 +197,7 @@ def test_fit_colours_of_the_yellow_ceramic(spectral, rgb):
 def test_directional_albedo_of_a_lambertian_is_kd_and_converges_for_a_sharp_lobe():
     lam = brdffit.model("lambert")
     for ti in (0.0, 60.0):
-        assert directional_albedo(lam, {"kd": 0.6}, ti) == pytest.approx(0.6, rel=1e-5)
+        assert directional_albedo(lam, {"kd": 0.6}, ti) == pytest.approx(0.6, rel=5e-5)  # the horizon cuts cells
     blinn = brdffit.model("blinn")
     p = {"kd": 0.0, "ks": 1.0, "c3": 0.03, "n": 1.8}
     assert directional_albedo(blinn, p) == pytest.approx(directional_albedo(blinn, p, n_psi=1024, n_chi=512), rel=1e-4)
@@ -232,7 +232,8 @@ def test_mitsuba_loads_the_rgb_export_and_keeps_the_channel_ratios(rgb, form):
     if form == "dict":
         bsdf = mi.load_dict(brdffit.to_mitsuba_dict(r))
     else:
-        scene = f"<scene version='3.0.0'>{brdffit.to_mitsuba_xml(r)}<shape type='sphere'><ref id='fitted'/></shape></scene>"
+        bsdf_xml = brdffit.to_mitsuba_xml(r, standalone=False)
+        scene = f"<scene version='3.0.0'>{bsdf_xml}<shape type='sphere'><ref id='fitted'/></shape></scene>"
         bsdf = mi.load_string(scene).shapes()[0].bsdf()
     t = math.radians(10.0)
     si = mi.SurfaceInteraction3f()

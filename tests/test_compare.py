@@ -94,7 +94,7 @@ def test_select_drops_fresnel_for_aluminium():
     assert "fresnel" not in s.selected and "schlick" not in s.selected
     assert "trowbridge-reitz" in s.selected
     j = s.to_json()
-    assert j["selected"] == s.selected and len(j["candidates"]) == 29
+    assert j["selected"] == s.selected and len(j["candidates"]) == 35
     status = {row["model"]: row for row in j["candidates"]}
     assert status["lambert+trowbridge-reitz+v-groove+fresnel"]["status"] == "not needed"
     assert status["lambert"]["status"] == "too inaccurate"

@@ -16,7 +16,7 @@ def ggx_data():
     return measurements(roughconductor(alpha=0.2, eta=1.5, k=0.0, scale=0.8), hemisphere())
 
 
-@pytest.mark.parametrize("residual", ["log", "relative", "absolute"])
+@pytest.mark.parametrize("residual", ["log", "relative", "absolute", "floor-proportional", "e1", "e2", "ngan"])
 def test_mitsuba_ggx_data_give_back_alpha(ggx_data, residual):
     r = brdffit.fit(ggx_data, "trowbridge-reitz+smith+fresnel", residual=residual)
     assert r.converged, r.message

@@ -15,6 +15,7 @@ import numpy as np
 from .._data._measurements import ANGLE_TOLERANCE, Measurements
 from .._fit._api import fit
 from .._fit._results import FitResult
+from .._models._energy import IMPLAUSIBLE
 from .._models._model import model as make_model
 from .._terms._geometry import Geometry
 
@@ -77,7 +78,7 @@ def residuals_by_incidence(m: Measurements, r: FitResult) -> dict[str, dict[str,
 
 def identifiability(r: FitResult) -> list[str]:
     """What these data do not determine, in words, and what measurement would."""
-    lines = list(r.warnings)
+    lines = [w for w in r.warnings if not w.startswith(IMPLAUSIBLE)]  # energy is not about what the data determine
     names = list(r.correlation_names)
     corr = r.correlation
     if corr is not None and len(names) > 1:

@@ -27,9 +27,27 @@ def _to32(tree):
 
 
 def _mesh_sharding():
+    """The batch axis over every device of every process (jax.devices() is global after jax.distributed)."""
     devices = jax.devices()
     mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
-    return NamedSharding(mesh, PartitionSpec("batch")), len(devices)
+    return NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec()), len(devices)
+
+
+def _global(tree, sharding):
+    """Host arrays (the same in every process) as global jax.Arrays: each process supplies its own shards."""
+    if jax.process_count() == 1:
+        return jax.device_put(tree, sharding)
+    return jax.tree_util.tree_map(
+        lambda x: jax.make_array_from_callback(np.shape(x), sharding, lambda index, x=np.asarray(x): x[index]), tree)
+
+
+def _fetch(tree):
+    """The whole result in this process: with several processes, each has only its shards, so gather them."""
+    if jax.process_count() == 1:
+        return jax.device_get(tree)
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(tree, tiled=True)
 
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
@@ -58,7 +76,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 progress=None) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result."""
-    sharding, n_dev = _mesh_sharding()
+    sharding, replicated, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
     # every chunk has the same size (a multiple of the device count), so all share one compilation
@@ -78,15 +96,20 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             block += [block[-1]] * (chunk - n_real)
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
+        if dtype == jnp.float32:
+            data, fixed_arr, rest = _to32((data, fixed_arr, rest))
         if n_dev > 1:
-            data, fixed_arr = jax.device_put((data, fixed_arr), sharding)
+            data, fixed_arr = _global((data, fixed_arr), sharding)
+            if searches is None:  # the start grid: the same in every process, replicated
+                rest = _global(rest, replicated)
+            else:
+                rest = _global(rest, sharding)
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                data, fixed_arr, first = _to32((data, fixed_arr, rest[0]))
-                raw = jax.device_get(solve(spec, data, fixed_arr, first, *rest[1:]))
+                raw = _fetch(solve(spec, data, fixed_arr, *rest))
         else:
-            raw = jax.device_get(solve(spec, data, fixed_arr, *rest))
+            raw = _fetch(solve(spec, data, fixed_arr, *rest))
         out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:
             progress(n_real)

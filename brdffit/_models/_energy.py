@@ -25,6 +25,7 @@ from .._terms._geometry import Geometry
 from ._model import Model
 
 ENERGY_ANGLES = (0.0, 15.0, 30.0, 45.0, 60.0, 70.0, 80.0, 85.0)
+IMPLAUSIBLE = "not physically plausible"  # how the energy verdict begins, for code that sorts warnings
 ENERGY_TOLERANCE = 0.005  # the quadrature's own error for the sharpest lobes it resolves, and a little more
 
 
@@ -48,7 +49,7 @@ def _albedo(mod: Model, params, theta_i_deg: float, n_psi: int, n_chi: int) -> n
     light, eye, weight = _mirror_centred(theta_i_deg, n_psi, n_chi)
     cos_o = eye[..., 2]
     f = np.asarray(mod.brdf(params, Geometry.from_vectors(np.broadcast_to(light, eye.shape), eye)))
-    return np.sum(np.where(cos_o > 0, f * np.maximum(cos_o, 0.0), 0.0) * weight, axis=(-2, -1))
+    return np.sum(np.where(cos_o > 0, f, 0.0) * np.maximum(cos_o, 0.0) * weight, axis=(-2, -1))  # f may be inf below
 
 
 def directional_albedo(mod: Model, params: Mapping[str, float], theta_i_deg: float = 0.0,
@@ -80,7 +81,7 @@ class Energy:
         where = f" in channel {label}" if label else ""
         if self.plausible:
             return f"energy conserved: the albedo is at most {value:.3g} (at theta_i {at:g} degrees{where})"
-        return (f"not physically plausible: the albedo reaches {value:.3g} > 1 at theta_i {at:g} degrees{where}, "
+        return (f"{IMPLAUSIBLE}: the albedo reaches {value:.3g} > 1 at theta_i {at:g} degrees{where}, "
                 "more light reflected than received. Smith shadowing (ggx, ggx-conductor) keeps a lobe's albedo "
                 "physical; or bound kd and ks (--bounds)")
 

@@ -178,13 +178,17 @@ def _xml_value(parent, name: str, v: dict) -> None:
         ET.SubElement(parent, "spectrum", {"name": name, "value": repr(float(v["value"]))})
 
 
-def to_mitsuba_xml(result: FitResult) -> str:
-    """The same BSDF as Mitsuba 3 XML: a <bsdf version="3.0.0" id="fitted"> element that ``mitsuba.load_string``
-    loads as it is (or that a scene includes), preceded by a comment on its fidelity."""
+def to_mitsuba_xml(result: FitResult, standalone: bool = True) -> str:
+    """The same BSDF as Mitsuba 3 XML: a <bsdf id="fitted"> element preceded by a comment on its fidelity.
+
+    ``standalone`` (the default, and what ``brdffit fit --export`` writes) gives it version="3.0.0", so that
+    ``mitsuba.load_string`` loads the file as it is; ``standalone=False`` leaves the version out, for pasting
+    into a <scene> (Mitsuba accepts the attribute on the root element only)."""
     def element(tag_id, d):
         el = ET.Element("bsdf", {"type": d["type"]})
-        if tag_id:  # the root: loadable on its own by mitsuba.load_string, which needs a version
-            el.set("version", "3.0.0")
+        if tag_id:
+            if standalone:
+                el.set("version", "3.0.0")
             el.set("id", tag_id)
         for k, v in d.items():
             if k == "type":
