@@ -138,7 +138,8 @@ def _cmd_select(args) -> int:
     from ._data._io import load
 
     _enable_compilation_cache()
-    selection = select(load(args.file), tolerance=args.tolerance, max_theta=args.max_theta)
+    presets = tuple(x.strip() for x in args.presets.split(",") if x.strip())
+    selection = select(load(args.file), tolerance=args.tolerance, max_theta=args.max_theta, presets=presets)
     print(selection.summary())
     if args.json:
         _write_json(args.json, selection.to_json())
@@ -241,6 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument("--tolerance", type=float, default=0.01,
                      help="allowed relative RMSE above the best candidate's (default 0.01)")
     sel.add_argument("--max-theta", type=float, default=None, help="the scene's largest theta_i and theta_o (degrees)")
+    sel.add_argument("--presets", default="phong,blinn-phong,torrance-sparrow,blinn", metavar="NAMES",
+                     help="the families considered, each with its component subsets (default the source page's four; "
+                          "add ggx for a renderer's GGX-Smith)")
     sel.add_argument("--json")
     sel.set_defaults(func=_cmd_select)
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._analysis._select import candidates
+from brdffit._analysis._select import RENDERER_PRESETS, candidates
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
@@ -22,15 +22,17 @@ COSTS = {
     "trowbridge-reitz+v-groove+schlick": 2.4, "lambert+trowbridge-reitz+v-groove+schlick": 2.8,
     "trowbridge-reitz+v-groove+fresnel": 3.1, "lambert+trowbridge-reitz+v-groove+fresnel": 3.2,
     **{f: 10.0 + 0.3 * f.count("+") for f in candidates() if "gaussian" in f},
-    **{f: 3.5 + 0.3 * f.count("+") for f in candidates() if "smith" in f},
+    **{f: 3.5 + 0.3 * f.count("+") for f in candidates(RENDERER_PRESETS) if "smith" in f},
 }
 
 
 def test_candidates_cover_the_presets_and_their_subsets():
     c = candidates()
-    assert len(c) == len(set(c)) == 35 and set(COSTS) == set(c)
-    for preset in ("phong", "blinn-phong", "torrance-sparrow", "blinn", "ggx"):
+    assert len(c) == len(set(c)) == 29 and set(COSTS) == set(c) | set(candidates(RENDERER_PRESETS))
+    for preset in ("phong", "blinn-phong", "torrance-sparrow", "blinn"):
         assert brdffit.PRESETS[preset] in c
+    wider = candidates(RENDERER_PRESETS)
+    assert len(wider) == 35 and brdffit.PRESETS["ggx"] in wider and set(c) < set(wider)
     assert "trowbridge-reitz+v-groove" in c and "lambert+gaussian+v-groove+schlick" in c
 
 
@@ -94,7 +96,7 @@ def test_select_drops_fresnel_for_aluminium():
     assert "fresnel" not in s.selected and "schlick" not in s.selected
     assert "trowbridge-reitz" in s.selected
     j = s.to_json()
-    assert j["selected"] == s.selected and len(j["candidates"]) == 35
+    assert j["selected"] == s.selected and len(j["candidates"]) == 29
     status = {row["model"]: row for row in j["candidates"]}
     assert status["lambert+trowbridge-reitz+v-groove+fresnel"]["status"] == "not needed"
     assert status["lambert"]["status"] == "too inaccurate"

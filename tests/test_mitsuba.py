@@ -86,8 +86,9 @@ def test_smith_models_export_exactly(form, truth):
     m = brdffit.model(form)
     angles = hemisphere(theta_i=(0.0, 30.0, 60.0, 80.0, 89.0), phi_i=(0.0, 70.0), theta_o_step=8.0, phi_o_step=25.0,
                         max_theta=89.0)
+    nonlinear = {k: v for k, v in truth.items() if not k.startswith(("kd", "ks"))}  # held: only the amplitudes fitted
     r = brdffit.fit(brdffit.Measurements(*angles, np.asarray(m.brdf(truth, brdffit.Geometry.from_degrees(*angles)))),
-                    form, residual="relative", max_steps=2)  # any parameters will do: a FitResult to export
+                    form, residual="relative", fixed=nonlinear)  # a FitResult to export
     ours = np.asarray(m.brdf(r.params, brdffit.Geometry.from_degrees(*angles)))
     theirs = evaluate(mi.load_string(brdffit.to_mitsuba_xml(r)), *angles)
     keep = ours > 1e-7 * ours.max()

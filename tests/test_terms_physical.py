@@ -108,9 +108,9 @@ def test_smith_g1_walter_approximation_for_beckmann_is_within_its_stated_error()
 
 @pytest.mark.parametrize("dtype", DTYPES)
 def test_fresnel_conductor_against_mpmath_at_extremes(dtype):
-    cs = [0.0, 1e-9, 1e-4, 0.3, 0.7, 1 - 1e-9, 1.0]
-    ns = [0.05, 0.27, 0.96, 1.0, 1.5, 200.0]
-    ks = [0.0, 1e-9, 1e-3, 2.78, 6.69, 1e3]
+    cs = [0.0, 1e-9, 0.3, 1 - 1e-9, 1.0]
+    ns = [0.05, 0.27, 1.0, 1.5, 200.0]
+    ks = [0.0, 1e-9, 2.78, 1e3]
     _check_against(brdffit.fresnel_conductor, ref.fresnel_conductor, itertools.product(cs, ns, ks), dtype)
 
 

@@ -14,7 +14,7 @@ import math
 
 from .._data._measurements import Measurements
 from .._fit._adequacy import TRY_SECOND_LOBE
-from .._fit._api import fit
+from .._fit._api import fit, with_energy
 from .._fit._results import FitResult
 from .._models._model import COMPONENTS, PRESETS, Distribution
 from .._models._model import model as make_model
@@ -23,15 +23,16 @@ from ._compare import evaluation_cost_ns
 COST_RESOLUTION = 1.15  # measured costs within 15 % of each other count as equal (timing noise)
 
 
-SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn", "ggx")  # the source page's four and GGX-Smith
+SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the source page's four: the default
+RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
 
 
-def candidates() -> list[str]:
-    """Component forms: every subset of each of SELECT_PRESETS that keeps its lobe, lambert alone, and Schlick
-    for Fresnel. (Cook-Torrance's Beckmann lobe is within a few percent of the Gaussian and of GGX at
-    these roughnesses, and conductors need grazing data to tell: fit those by name.)"""
+def candidates(presets: tuple[str, ...] = SELECT_PRESETS) -> list[str]:
+    """Component forms: every subset of each preset that keeps its lobe, lambert alone, and Schlick for
+    Fresnel. (Cook-Torrance's Beckmann lobe is within a few percent of the Gaussian and of GGX at these
+    roughnesses, and conductors need grazing data to tell: fit those by name or add them to ``presets``.)"""
     forms = {"lambert"}
-    for form in (PRESETS[p] for p in SELECT_PRESETS):
+    for form in (PRESETS[p] for p in presets):
         parts = form.split("+")
         lobe = next(p for p in parts if issubclass(COMPONENTS[p], Distribution))
         optional = [p for p in parts if p != lobe]
@@ -84,14 +85,16 @@ def _cost_key(form: str, costs: dict[str, float]) -> tuple:
 
 
 def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float | None = None, *,
-           residual: str | None = None, costs: dict[str, float] | None = None) -> Selection:
+           residual: str | None = None, costs: dict[str, float] | None = None,
+           presets: tuple[str, ...] = SELECT_PRESETS) -> Selection:
     """The cheapest candidate whose unexplained fraction is within ``tolerance`` of the best candidate's.
 
     The presets are fitted first (the best of them sets the bar); when the best leaves structured
     residuals around the mirror direction its two-lobe form is fitted too, and sets the bar if it is
     better. The other candidates are then tried from the cheapest up, stopping at the first that meets
     the bar, so no model richer than needed is fitted. ``costs`` (ns per sample by component form)
-    replaces the measured costs.
+    replaces the measured costs. ``presets`` are the families considered (the source page's four by
+    default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing, ~30 % more fits).
     """
     if not tolerance >= 0:
         raise ValueError(f"tolerance must be >= 0, not {tolerance}")
@@ -99,17 +102,19 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     if len(scene) < 8:
         raise ValueError(f"{measurements.source}: only {len(scene)} samples have theta_i and theta_o <= {max_theta}; "
                          "need at least 8")
-    forms = candidates()
+    unknown = [p for p in presets if p not in PRESETS]
+    if unknown or not presets:
+        raise ValueError(f"select: unknown preset(s) {', '.join(unknown) or '(none given)'}; choose from {', '.join(PRESETS)}")
+    forms = candidates(tuple(presets))
     costs = dict(costs) if costs else {f: evaluation_cost_ns(f) for f in forms}
     fits: dict[str, FitResult] = {}
 
     def fitted(form: str) -> FitResult:
         if form not in fits:
-            fits[form] = fit(scene, form, residual=residual)
+            fits[form] = fit(scene, form, residual=residual, check_energy=False)  # the chosen one's, below
         return fits[form]
 
-    presets = [make_model(p).components_form for p in SELECT_PRESETS]
-    best = min((fitted(f) for f in presets), key=lambda r: r.unexplained if r.converged else math.inf)
+    best = min((fitted(make_model(p).components_form) for p in presets), key=lambda r: r.unexplained if r.converged else math.inf)
     two = second_lobe(best)
     if two is not None:  # one lobe leaves structured residuals around the mirror direction: try two
         forms.append(two)
@@ -141,4 +146,5 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
             row.update(status="not needed" if r is not None else "not evaluated",
                        reason=f"{extra}{costs[form] / sel_cost:.2g}x the cost of {selected}, which is within tolerance")
         rows.append(row)
+    fits[selected] = with_energy(fits[selected])
     return Selection(selected, tolerance, max_theta, threshold, best, tuple(rows), fits)
