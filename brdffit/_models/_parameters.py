@@ -31,8 +31,9 @@ class Parameter:
     prior: tuple[str, float, float] | None = None
 
     def for_lobe(self, suffix: str) -> Parameter:
-        """The same parameter of a later lobe: 'ks' -> 'ks_2'."""
-        return self if not suffix else dataclasses.replace(self, name=self.name + suffix)
+        """The same parameter of a later lobe: 'ks' -> 'ks_2', with every other start (the multi-start grid is
+        the product over all lobes: a second lobe's full set would multiply it by ~50)."""
+        return self if not suffix else dataclasses.replace(self, name=self.name + suffix, starts=self.starts[::2])
 
     def contains(self, value: float) -> bool:
         above = value > self.lower if self.open_lower else value >= self.lower
