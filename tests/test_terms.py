@@ -17,7 +17,9 @@ REPRESENTABLE = {jnp.float64: 1e-300, jnp.float32: 1e-30}
 
 
 def _check_against(fn, reffn, points, dtype):
-    """Relative error against mpmath at the dtype-rounded inputs, plus finite gradients."""
+    """Relative error against mpmath at the dtype-rounded inputs, plus finite gradients (one compiled gradient
+    per call: tracing grad afresh at every point was most of the quick loop's time)."""
+    gradient = None
     for args in points:
         args = tuple(np.asarray(a, dtype=dtype) for a in args)
         want = reffn(*args)
@@ -28,7 +30,8 @@ def _check_against(fn, reffn, points, dtype):
             assert rel <= TOL[dtype], (fn.__name__, args, float(got), float(want))
         else:
             assert abs(float(got)) <= 10 * REPRESENTABLE[dtype]
-        grads = jax.grad(fn, argnums=tuple(range(len(args))))(*(jnp.asarray(a) for a in args))
+        gradient = gradient or jax.jit(jax.grad(fn, argnums=tuple(range(len(args)))))
+        grads = gradient(*(jnp.asarray(a) for a in args))
         assert all(np.isfinite(np.asarray(g)) for g in grads), (fn.__name__, args, grads)
 
 
