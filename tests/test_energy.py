@@ -22,6 +22,7 @@ def test_a_white_ggx_mirror_loses_only_what_single_scattering_loses():
     assert 0.995 < albedo[0] <= 1.0 and albedo[2] < albedo[1] < albedo[0]
 
 
+@pytest.mark.slow
 def test_a_fit_that_reflects_more_than_it_receives_says_so():
     angles = [a.ravel() for a in np.meshgrid([0.0, 30.0, 60.0], [0.0], np.arange(2.5, 86, 5.0), np.arange(0, 360, 20.0))]
     m = brdffit.model("ggx-conductor")

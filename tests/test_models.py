@@ -126,7 +126,7 @@ EXTREME_PARAMS = {
 
 
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
-@pytest.mark.parametrize("name", list(EXTREME_PARAMS))
+@pytest.mark.parametrize("name", [n if n in PARAMS else pytest.param(n, marks=pytest.mark.slow) for n in EXTREME_PARAMS])
 def test_values_and_gradients_finite_at_the_extremes(name, dtype):
     m = brdffit.model(name)
     ang = np.array(EXTREME_ANGLES, dtype=np.float64).T
@@ -136,13 +136,13 @@ def test_values_and_gradients_finite_at_the_extremes(name, dtype):
         for quantity in (m.brdf, m.intensity):
             value = quantity(p, geom)
             assert value.dtype == dtype and np.all(np.isfinite(value)), (name, p, value)
-            grads = jax.jacfwd(quantity)(p, geom)
+            grads = jax.jit(jax.jacfwd(quantity))(p, geom)  # compiled: eager tracing dominated the quick loop
             for k, g in grads.items():
                 assert np.all(np.isfinite(g)), (name, k, p)
+            # d/d(every geometry field) at once: the Geometry is a pytree
+            dg = jax.jit(jax.grad(lambda gm: jnp.sum(quantity(p, gm))))(geom)
             for field in ("n_dot_l", "n_dot_e", "n_dot_h", "e_dot_h", "tangential"):
-                dg = jax.grad(lambda x: jnp.sum(quantity(p, geom.__class__(**{**vars(geom), field: x}))))(
-                    getattr(geom, field))
-                assert np.all(np.isfinite(dg)), (name, field, p)
+                assert np.all(np.isfinite(getattr(dg, field))), (name, field, p)
 
 
 def test_intensity_is_brdf_times_cos_theta_i_and_grazing_limits_are_finite():
