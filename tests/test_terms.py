@@ -148,6 +148,10 @@ TERMS = [
     (brdffit.d_trowbridge_reitz, (0.9, 0.35)),
     (brdffit.d_phong, (0.9, 20.0)),
     (brdffit.g_v_groove, (0.5, 0.6, 0.9, 0.8)),
+    (brdffit.d_beckmann, (0.9, 0.3)),
+    (brdffit.fresnel_conductor, (0.5, 0.27, 2.78)),
+    (brdffit.g_smith, (0.5, 0.7, 0.3)),
+    (brdffit.g_smith_correlated, (0.5, 0.7, 0.3)),
 ]
 
 
@@ -163,5 +167,6 @@ def test_broadcasting_jit_vmap_and_nan_propagation(fn, args):
     np.testing.assert_allclose(jax.jit(fn)(*args), scalar, rtol=1e-14)
     vm = jax.vmap(fn, in_axes=(0,) + (None,) * (len(args) - 1))(jnp.full((5,), args[0]), *args[1:])
     np.testing.assert_allclose(vm, scalar, rtol=1e-14)
-    # NaN in, NaN out (never a silent number)
+    # NaN in, NaN out (never a silent number), in the first argument and in the last
     assert np.isnan(float(fn(jnp.nan, *args[1:])))
+    assert np.isnan(float(fn(*args[:-1], jnp.nan)))

@@ -4,7 +4,6 @@ Fresnel): 50-digit mpmath references at the extremes, identities with the classi
 import itertools
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -124,24 +123,3 @@ def test_fresnel_conductor_limits():
     assert float(brdffit.fresnel_conductor(1.0, 0.96, 6.69)) == pytest.approx(0.921, abs=5e-4)  # aluminium: F0 ~ 0.92
     # k large: a perfect mirror at every angle
     assert np.all(np.asarray(brdffit.fresnel_conductor(c, 1.0, 1e4)) > 1 - 1e-3)
-
-
-CONDUCTOR_TERMS = [
-    (brdffit.d_beckmann, (0.9, 0.3)),
-    (brdffit.fresnel_conductor, (0.5, 0.27, 2.78)),
-    (brdffit.g_smith, (0.5, 0.7, 0.3)),
-    (brdffit.g_smith_correlated, (0.5, 0.7, 0.3)),
-]
-
-
-@pytest.mark.parametrize("fn,args", CONDUCTOR_TERMS, ids=lambda x: getattr(x, "__name__", ""))
-def test_broadcasting_jit_vmap_and_nan_propagation(fn, args):
-    scalar = float(fn(*args))
-    out = fn(jnp.full((3, 1), args[0]), jnp.full((4,), args[1]), *args[2:])
-    assert out.shape == (3, 4)
-    np.testing.assert_allclose(out, scalar, rtol=1e-14)
-    np.testing.assert_allclose(jax.jit(fn)(*args), scalar, rtol=1e-14)
-    vm = jax.vmap(fn, in_axes=(0,) + (None,) * (len(args) - 1))(jnp.full((5,), args[0]), *args[1:])
-    np.testing.assert_allclose(vm, scalar, rtol=1e-14)
-    assert np.isnan(float(fn(jnp.nan, *args[1:])))
-    assert np.isnan(float(fn(*args[:-1], jnp.nan)))
