@@ -1,8 +1,6 @@
 """Mitsuba 3 as the independent reference: its BSDFs evaluated at brdffit's geometry (scalar_rgb, one
 direction pair at a time), and measurements made from them."""
 
-import math
-
 import numpy as np
 import pytest
 
@@ -66,5 +64,3 @@ def normal_reflectance(n, k):
 def percentile_error(a, b, q=95.0) -> float:
     return float(np.percentile(np.abs(a / b - 1), q))
 
-
-__all__ = ["math"]

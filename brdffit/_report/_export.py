@@ -29,7 +29,6 @@ from .._analysis._colour import colour_kind
 from .._fit._results import FitResult
 from .._models._model import Beckmann, Distribution, FresnelConductor, Lobe, Model, Smith, TrowbridgeReitzAniso
 from .._models._model import model as make_model
-from .._models._parameters import lobe_base
 from .._terms._geometry import Geometry
 
 _MITSUBA_DISTRIBUTIONS = {"trowbridge-reitz": "ggx", "trowbridge-reitz-aniso": "ggx", "beckmann": "beckmann"}
@@ -58,12 +57,17 @@ def _shared(result: FitResult, name: str) -> float:
     raise ValueError(f"{name} varies per channel in this fit; Mitsuba's roughness is one number: fit it shared")
 
 
-def _roughness(result: FitResult, lobe: Lobe) -> dict[str, float]:
-    """Mitsuba's alpha (or alpha_u, alpha_v) of a lobe."""
+def _roughness_names(lobe: Lobe) -> dict[str, str]:
+    """Mitsuba's roughness names of a lobe -> brdffit's parameters: alpha (or alpha_u, alpha_v)."""
     s = lobe.suffix
     if isinstance(lobe.distribution, TrowbridgeReitzAniso):
-        return {"alpha_u": _shared(result, "c3_u" + s), "alpha_v": _shared(result, "c3_v" + s)}
-    return {"alpha": _shared(result, ("m" if isinstance(lobe.distribution, Beckmann) else "c3") + s)}
+        return {"alpha_u": "c3_u" + s, "alpha_v": "c3_v" + s}
+    return {"alpha": ("m" if isinstance(lobe.distribution, Beckmann) else "c3") + s}
+
+
+def _roughness(result: FitResult, lobe: Lobe) -> dict[str, float]:
+    """Mitsuba's alpha (or alpha_u, alpha_v) of a lobe: one number, shared by every channel."""
+    return {k: _shared(result, name) for k, name in _roughness_names(lobe).items()}
 
 
 def _area(rough: dict[str, float]) -> float:
@@ -209,14 +213,13 @@ def to_mitsuba_xml(result: FitResult, standalone: bool = True) -> str:
     return f"<!-- brdffit {result.components or result.model}: {note} -->\n" + ET.tostring(root, encoding="unicode")
 
 
-def _lobe_map(result: FitResult, lobe: Lobe, p: dict[str, float]) -> dict:
+def _lobe_map(lobe: Lobe, p: dict[str, float]) -> dict:
     """A lobe's renderer parameters: alpha (GGX/Beckmann), Disney/UE roughness = sqrt(alpha), F0, eta/k, scale."""
     d: Distribution = lobe.distribution
     s = lobe.suffix
     out: dict = {"distribution": d.name}
     if d.name in _MITSUBA_DISTRIBUTIONS:
-        rough = ({"alpha_u": p["c3_u" + s], "alpha_v": p["c3_v" + s]} if isinstance(d, TrowbridgeReitzAniso) else
-                 {"alpha": p[("m" if isinstance(d, Beckmann) else "c3") + s]})
+        rough = {k: p[name] for k, name in _roughness_names(lobe).items()}
         out.update(rough)
         out["roughness"] = {k.replace("alpha", "roughness"): math.sqrt(v) for k, v in rough.items()}
         out["specular_scale"] = 4 * _area(rough) * p["ks" + s]
@@ -236,8 +239,8 @@ def to_plain_json(result: FitResult) -> dict:
     per = {c: result.channel_params(c) for c in result.channels} if result.channels else {"": result.params}
     if result.channels:
         out["channels"] = per
-    out["lobes"] = [{label or "all": _lobe_map(result, lobe, p) for label, p in per.items()} if result.channels else
-                    _lobe_map(result, lobe, result.params) for lobe in m.lobes]
+    out["lobes"] = [{label or "all": _lobe_map(lobe, p) for label, p in per.items()} if result.channels else
+                    _lobe_map(lobe, result.params) for lobe in m.lobes]
     try:
         dep = mitsuba_departure(result)
         out["mitsuba"] = {"exact": dep.exact, "departure_p95": dep.percentile_95, "note": dep.text}
@@ -245,5 +248,3 @@ def to_plain_json(result: FitResult) -> dict:
         out["mitsuba"] = {"exact": False, "note": str(err)}
     return out
 
-
-__all__ = ["lobe_base"]

@@ -57,46 +57,40 @@ def cos_lambda(cos: Array, q: Array, distribution: Distribution) -> Array:
     raise ValueError(f"distribution must be 'trowbridge-reitz' or 'beckmann', not {distribution!r}")
 
 
-def smith_over_cosines(cos_l: Array, cos_e: Array, q_l: Array, q_e: Array, distribution: Distribution,
-                       correlated: bool) -> Array:
-    """G / ((N.L)(N.E)), finite wherever one cosine is positive (the separable form everywhere).
-
-    Separable: 1 / ((N.L + (N.L) Lambda_L) (N.E + (N.E) Lambda_E)); correlated:
-    1 / ((N.L)(N.E) + (N.E)(N.L) Lambda_L + (N.L)(N.E) Lambda_E), +inf where both cosines are 0.
-    """
+def _denominator(cos_l: Array, cos_e: Array, q_l: Array, q_e: Array, distribution: Distribution,
+                 correlated: bool) -> Array:
+    """(N.L)(N.E) / G: separable (N.L + (N.L) Lambda_L)(N.E + (N.E) Lambda_E); correlated
+    (N.L)(N.E) + (N.E)(N.L) Lambda_L + (N.L)(N.E) Lambda_E. 0 only where G's limit is taken by the callers."""
     a_l, a_e = cos_lambda(cos_l, q_l, distribution), cos_lambda(cos_e, q_e, distribution)
-    denominator = (cos_l + a_l) * (cos_e + a_e) if not correlated else cos_l * cos_e + cos_e * a_l + cos_l * a_e
-    zero = denominator == 0
-    return jnp.where(zero, jnp.inf, 1.0 / jnp.where(zero, 1.0, denominator))
-
-
-def smith_over_cos_e(cos_l: Array, cos_e: Array, q_l: Array, q_e: Array, distribution: Distribution,
-                     correlated: bool) -> Array:
-    """G / (N.E), what the intensity form needs: 0 where N.L = 0 (no light arrives), finite elsewhere."""
-    a_l, a_e = cos_lambda(cos_l, q_l, distribution), cos_lambda(cos_e, q_e, distribution)
-    if not correlated:
-        g1_l_den = cos_l + a_l
-        zero = (g1_l_den == 0) | (cos_e + a_e == 0)
-        g1_l = jnp.where(zero, 0.0, cos_l / jnp.where(zero, 1.0, g1_l_den))
-        return jnp.where(zero, 0.0, g1_l / jnp.where(zero, 1.0, cos_e + a_e))
-    denominator = cos_l * cos_e + cos_e * a_l + cos_l * a_e
-    zero = denominator == 0
-    return jnp.where(zero, 0.0, cos_l / jnp.where(zero, 1.0, denominator))
-
-
-def _g(n_dot_l, n_dot_e, alpha, distribution, correlated):
-    cos_l, cos_e = clip(jnp.asarray(n_dot_l), 0.0, 1.0), clip(jnp.asarray(n_dot_e), 0.0, 1.0)
-    alpha_sq = jnp.square(jnp.asarray(alpha))
-    a_l = cos_lambda(cos_l, alpha_sq * sin_squared(cos_l), distribution)
-    a_e = cos_lambda(cos_e, alpha_sq * sin_squared(cos_e), distribution)
-    if not correlated:
-        return _ratio(cos_l, cos_l + a_l) * _ratio(cos_e, cos_e + a_e)
-    return _ratio(cos_l * cos_e, cos_l * cos_e + cos_e * a_l + cos_l * a_e)
+    return (cos_l + a_l) * (cos_e + a_e) if not correlated else cos_l * cos_e + cos_e * a_l + cos_l * a_e
 
 
 def _ratio(num: Array, den: Array) -> Array:
     zero = den == 0
     return jnp.where(zero, 0.0, num / jnp.where(zero, 1.0, den))
+
+
+def smith_over_cosines(cos_l: Array, cos_e: Array, q_l: Array, q_e: Array, distribution: Distribution,
+                       correlated: bool) -> Array:
+    """G / ((N.L)(N.E)), finite wherever one cosine is positive (the separable form everywhere); +inf (zero
+    gradient) where the correlated form's cosines are both 0. ``q`` = alpha^2 sin^2(theta) of each direction."""
+    den = _denominator(cos_l, cos_e, q_l, q_e, distribution, correlated)
+    zero = den == 0
+    return jnp.where(zero, jnp.inf, 1.0 / jnp.where(zero, 1.0, den))
+
+
+def smith_over_cos_e(cos_l: Array, cos_e: Array, q_l: Array, q_e: Array, distribution: Distribution,
+                     correlated: bool) -> Array:
+    """G / (N.E), what the intensity form needs: 0 where N.L = 0 (no light arrives), finite elsewhere."""
+    return _ratio(cos_l, _denominator(cos_l, cos_e, q_l, q_e, distribution, correlated))
+
+
+def _g(n_dot_l, n_dot_e, alpha, distribution, correlated):
+    cos_l, cos_e = clip(jnp.asarray(n_dot_l), 0.0, 1.0), clip(jnp.asarray(n_dot_e), 0.0, 1.0)
+    alpha_sq = jnp.square(jnp.asarray(alpha))
+    den = _denominator(cos_l, cos_e, alpha_sq * sin_squared(cos_l), alpha_sq * sin_squared(cos_e), distribution,
+                       correlated)
+    return _ratio(cos_l * cos_e, den)
 
 
 def g_smith(n_dot_l: ArrayLike, n_dot_e: ArrayLike, alpha: ArrayLike, *,
