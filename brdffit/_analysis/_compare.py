@@ -8,39 +8,51 @@ import functools
 import time
 from collections.abc import Sequence
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .._data._measurements import ANGLE_TOLERANCE, Measurements
 from .._fit._api import fit
 from .._fit._results import FitResult
 from .._models._energy import IMPLAUSIBLE
+from .._models._model import Model
 from .._models._model import model as make_model
+from .._programs import program
 from .._terms._geometry import Geometry
 
 STRONG_CORRELATION = 0.95
 
 
 @functools.cache
-def evaluation_cost_ns(components: str, n: int = 262144, repeats: int = 9) -> float:
+def _timing_geometry(n: int) -> Geometry:
+    """n random geometries, built once for every model timed in this process."""
+    rng = np.random.default_rng(0)
+    ti, to = rng.uniform(0, 85, n), rng.uniform(0, 85, n)
+    pi, po = rng.uniform(-180, 180, n), rng.uniform(-180, 180, n)
+    return Geometry.from_degrees(ti, pi, to, po)
+
+
+@program(lambda mod, params, geom: 0)
+def _brdf(mod: Model, params, geom):
+    return mod.brdf(params, geom)
+
+
+@functools.cache
+def evaluation_cost_ns(components: str, n: int = 65536, repeats: int = 9) -> float:
     """Wall time per sample (ns) of the jitted BRDF on n random geometries, after compilation.
 
     The minimum over repeats, not the median: the code is deterministic, so
     the fastest run is the one least disturbed by the (shared, noisy) machine.
+    (n = 65536: 1-5 ms a run, long against the timer, short enough that timing select's ~30 candidates takes
+    about a second.)
     """
     m = make_model(components)
-    rng = np.random.default_rng(0)
-    ti, to = rng.uniform(0, 85, n), rng.uniform(0, 85, n)
-    pi, po = rng.uniform(-180, 180, n), rng.uniform(-180, 180, n)
-    geom = Geometry.from_degrees(ti, pi, to, po)
-    params = {k: jnp.asarray(v) for k, v in m.defaults.items()}
-    f = jax.jit(m.brdf)
-    f(params, geom).block_until_ready()
+    geom = _timing_geometry(n)
+    params = {k: np.asarray(v, dtype=float) for k, v in m.defaults.items()}
+    _brdf(m, params, geom).block_until_ready()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        f(params, geom).block_until_ready()
+        _brdf(m, params, geom).block_until_ready()
         times.append(time.perf_counter() - t0)
     return min(times) / n * 1e9
 

@@ -23,6 +23,13 @@ class MeasurementWarning(UserWarning):
     """Something worth knowing about a measurement that does not stop it being used."""
 
 
+def unit_vectors(theta_deg, phi_deg) -> np.ndarray:
+    """(..., 3) unit vectors (sin t cos p, sin t sin p, cos t) in NumPy: host-side geometry without a JAX
+    computation (the models use brdffit._terms._geometry.direction)."""
+    t, p = np.radians(theta_deg), np.radians(phi_deg)
+    return np.stack(np.broadcast_arrays(np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)), axis=-1)
+
+
 def _near(angle: np.ndarray, target: float) -> np.ndarray:
     return np.abs(angle - target) <= ANGLE_TOLERANCE
 
@@ -210,7 +217,8 @@ class Measurements:
         return np.split(order, breaks)
 
     def check_warnings(self) -> None:
-        """Warn (MeasurementWarning) about repeated geometries and half vectors at or below the horizon."""
+        """Warn (MeasurementWarning) about repeated geometries. (H cannot reach the horizon: both polar angles are
+        below 90 degrees, so N.L + N.E > 0.)"""
         key = np.stack([self.theta_i, np.mod(self.phi_i, 360), self.theta_o, np.mod(self.phi_o, 360)], axis=1)
         labels = np.zeros(len(self), dtype=np.int64) if self.channel is None else np.unique(self.channel, return_inverse=True)[1]
         full = np.concatenate([key, labels[:, None].astype(float)], axis=1)
@@ -218,7 +226,3 @@ class Measurements:
         if n_unique < len(self):
             warnings.warn(f"{self.source}: {len(self) - n_unique} samples repeat an earlier geometry "
                           "(kept; they count as independent measurements)", MeasurementWarning, stacklevel=3)
-        below = np.asarray(self.geometry().n_dot_h) <= 0
-        if np.any(below):
-            warnings.warn(f"{self.source}: {int(below.sum())} samples have H at or below the horizon", MeasurementWarning,
-                          stacklevel=3)

@@ -21,9 +21,8 @@ from statistics import NormalDist
 import numpy as np
 
 from .._data._channels import base_name
-from .._data._measurements import Measurements
+from .._data._measurements import Measurements, unit_vectors
 from .._models._parameters import KD, KS, Parameter, lobe_base
-from .._terms._geometry import direction
 from ._noise import estimate as estimate_noise
 from ._noise import floor_scale
 from ._results import FitResult
@@ -60,9 +59,11 @@ def _bin_stats(z: np.ndarray, key: np.ndarray, max_bins: int) -> tuple[np.ndarra
 
 def _mirror_angle(m: Measurements) -> np.ndarray:
     """Degrees between the viewing direction and the mirror direction (theta_i, phi_i + 180)."""
-    mirror = np.asarray(direction(m.theta_i, m.phi_i + 180.0))
-    view = np.asarray(direction(m.theta_o, m.phi_o))
-    return np.degrees(np.arccos(np.clip(np.sum(mirror * view, axis=-1), -1.0, 1.0)))
+    # cos = mirror . view, in NumPy (a verdict needs no JAX computation); the angle by atan2 of the
+    # cross and dot products, accurate near the mirror where arccos is not
+    mirror, view = unit_vectors(m.theta_i, m.phi_i + 180.0), unit_vectors(m.theta_o, m.phi_o)
+    cross = np.linalg.norm(np.cross(mirror, view), axis=-1)
+    return np.degrees(np.arctan2(cross, np.sum(mirror * view, axis=-1)))
 
 
 def _at_bound(value: float, p: Parameter) -> bool:

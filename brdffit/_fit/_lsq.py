@@ -62,7 +62,10 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Covariance from J by SVD (pseudo-inverse); also the singular values (for identifiability)."""
     if jac.shape[1] == 0:
         return np.zeros((0, 0)), np.zeros(0)
-    u, s, vt = np.linalg.svd(jac, full_matrices=False)
+    # the SVD of R from J = QR: the same s and V (U is not needed), half the time for a tall J (44609 x 64: 0.09
+    # against 0.19 s)
+    r = np.linalg.qr(jac, mode="r") if jac.shape[0] > 2 * jac.shape[1] else jac
+    _, s, vt = np.linalg.svd(r, full_matrices=False)
     tiny = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, dtype=bool)
     inv = np.where(tiny, 1.0 / np.where(tiny, s, 1.0) ** 2, np.inf)
     with np.errstate(invalid="ignore"):

@@ -16,6 +16,7 @@ import numpy as np
 import optimistix as optx
 
 from .._data._channels import base_name
+from .._programs import program
 from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms
 from ._problem import Data
 from ._residuals import LOG_KINDS
@@ -174,24 +175,29 @@ def _search_subsample(data: Data, geom):
     return jax.tree_util.tree_map(take, data), jax.tree_util.tree_map(take, geom), stride
 
 
-@functools.partial(jax.jit, static_argnums=0)
+def _solution_structure(spec, *arrays) -> Solution:
+    """The container of every solve's result (a Program rebuilds it around the exported program's leaves)."""
+    return Solution(*(0,) * 6, Search(*(0,) * 4))
+
+
+@program(_solution_structure)
 def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
     return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts, groups))(data, fixed)
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@program(_solution_structure)
 def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
     """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
     return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups))
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@program(_solution_structure)
 def _continue_batch(spec: Spec, data: Data, fixed, search):
     return jax.vmap(lambda d, f, s: _continue_one(spec, d, f, s))(data, fixed, search)
 
 
-@functools.partial(jax.jit, static_argnums=0)
+@program(_solution_structure)
 def _continue_single(spec: Spec, data: Data, fixed, search):
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
     return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one))

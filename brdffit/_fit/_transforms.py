@@ -21,6 +21,7 @@ import math
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._terms._schlick import normal_reflectance as _f0
 
@@ -54,21 +55,23 @@ class Transform:
         return z
 
     def to_unconstrained(self, x):
-        """Inverse map; x is first pulled a relative 1e-9 inside the bounds so z stays finite."""
+        """Inverse map; x is first pulled a relative 1e-9 inside the bounds so z stays finite. NumPy in,
+        NumPy out (the start grid, built on the host without a JAX computation); a JAX array in, JAX out."""
         lo, hi = self.lower, self.upper
-        x = jnp.asarray(x, dtype=float)
+        xp = jnp if isinstance(x, jax.Array) else np
+        x = xp.asarray(x, dtype=float)
         if self.kind == "reflectance":
             f_lo, f_hi = _f0(lo), _f0(hi)
-            t = jnp.clip((((x - 1.0) / (x + 1.0)) ** 2 - f_lo) / (f_hi - f_lo), 0.0, 1.0)
-            return jnp.arcsin(2.0 * t - 1.0)
+            t = xp.clip((((x - 1.0) / (x + 1.0)) ** 2 - f_lo) / (f_hi - f_lo), 0.0, 1.0)
+            return xp.arcsin(2.0 * t - 1.0)
         if math.isfinite(lo) and math.isfinite(hi):
             span = hi - lo
-            t = jnp.clip((x - lo) / span, 1e-9, 1 - 1e-9)
-            return jnp.log(t) - jnp.log1p(-t)
+            t = xp.clip((x - lo) / span, 1e-9, 1 - 1e-9)
+            return xp.log(t) - xp.log1p(-t)
         if math.isfinite(lo):
-            return jnp.log(jnp.maximum(x - lo, 1e-9 * max(abs(lo), 1.0)))
+            return xp.log(xp.maximum(x - lo, 1e-9 * max(abs(lo), 1.0)))
         if math.isfinite(hi):
-            return -jnp.log(jnp.maximum(hi - x, 1e-9 * max(abs(hi), 1.0)))
+            return -xp.log(xp.maximum(hi - x, 1e-9 * max(abs(hi), 1.0)))
         return x
 
     def at_bound(self, x: float, rtol: float = 1e-6) -> str | None:

@@ -19,8 +19,10 @@ import dataclasses
 import math
 from collections.abc import Mapping
 
+import jax.numpy as jnp
 import numpy as np
 
+from .._programs import program
 from .._terms._geometry import Geometry
 from ._model import Model
 
@@ -45,17 +47,31 @@ def _mirror_centred(theta_i_deg: float, n_psi: int, n_chi: int):
     return light, eye, weight
 
 
-def _albedo(mod: Model, params, theta_i_deg: float, n_psi: int, n_chi: int) -> np.ndarray:
-    light, eye, weight = _mirror_centred(theta_i_deg, n_psi, n_chi)
+def _albedo_structure(mod, *arrays):
+    return 0  # one array: (channels, angles)
+
+
+@program(_albedo_structure)
+def _albedos(mod: Model, params, light, eye, weight):
+    """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the directions of
+    :func:`_mirror_centred` stacked over angles."""
+    f = mod.brdf(params, Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye))
     cos_o = eye[..., 2]
-    f = np.asarray(mod.brdf(params, Geometry.from_vectors(np.broadcast_to(light, eye.shape), eye)))
-    return np.sum(np.where(cos_o > 0, f, 0.0) * np.maximum(cos_o, 0.0) * weight, axis=(-2, -1))  # f may be inf below
+    return jnp.sum(jnp.where(cos_o > 0, f, 0.0) * jnp.maximum(cos_o, 0.0) * weight, axis=(-2, -1))  # f may be inf below
+
+
+def _albedo(mod: Model, params: Mapping[str, np.ndarray], theta_i_deg, n_psi: int, n_chi: int) -> np.ndarray:
+    """(channels, angles) albedo for ``params`` of shape (channels,) at the angles ``theta_i_deg``: one program."""
+    rules = [_mirror_centred(float(t), n_psi, n_chi) for t in np.atleast_1d(theta_i_deg)]
+    light, eye, weight = (np.stack(parts) for parts in zip(*rules))
+    stacked = {k: np.asarray(v, dtype=float).reshape(-1, 1, 1, 1) for k, v in params.items()}
+    return np.asarray(_albedos(mod, stacked, light, eye, weight))
 
 
 def directional_albedo(mod: Model, params: Mapping[str, float], theta_i_deg: float = 0.0,
                        n_psi: int = 256, n_chi: int = 128) -> float:
     """The albedo at one incidence angle; ``params`` of one channel (plain names)."""
-    return float(_albedo(mod, dict(params), theta_i_deg, n_psi, n_chi))
+    return float(_albedo(mod, {k: np.atleast_1d(v) for k, v in params.items()}, theta_i_deg, n_psi, n_chi)[0, 0])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,8 +109,8 @@ class Energy:
 def energy(mod: Model, channel_params: Mapping[str, Mapping[str, float]], theta_i=ENERGY_ANGLES,
            n_psi: int = 128, n_chi: int = 64) -> Energy:
     """The albedo of each channel's parameters (label -> params; one entry '' for a plain fit) over ``theta_i``,
-    all channels in one evaluation per angle."""
+    all channels and angles in one compiled program."""
     labels = tuple(channel_params)
-    stacked = {k: np.array([float(channel_params[c][k]) for c in labels])[:, None, None] for k in mod.param_names}
-    albedo = np.stack([_albedo(mod, stacked, ti, n_psi, n_chi) for ti in theta_i], axis=1)  # (channels, angles)
+    stacked = {k: np.array([float(channel_params[c][k]) for c in labels]) for k in mod.param_names}
+    albedo = _albedo(mod, stacked, theta_i, n_psi, n_chi)  # (channels, angles)
     return Energy(tuple(float(x) for x in theta_i), labels, tuple(tuple(float(v) for v in row) for row in albedo))

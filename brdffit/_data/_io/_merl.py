@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..._data._measurements import MeasurementError, Measurements
+from ..._data._measurements import MeasurementError, Measurements, unit_vectors
 
 DIMS = (90, 90, 180)
 SCALES = np.array([1.0 / 1500.0, 1.15 / 1500.0, 1.66 / 1500.0])
@@ -129,5 +129,4 @@ def _unscale(brdf: np.ndarray, scale: float) -> np.ndarray:
 
 
 def _unit(theta_deg, phi_deg):
-    t, p = np.radians(theta_deg), np.radians(phi_deg)
-    return np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)
+    return tuple(np.moveaxis(unit_vectors(theta_deg, phi_deg), -1, 0))

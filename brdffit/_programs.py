@@ -1,0 +1,171 @@
+"""Compiled programs kept between processes, so that a warm ``brdffit fit`` neither traces nor lowers.
+
+JAX's persistent compilation cache keeps XLA's work, but every new process still traces the Python
+function to a jaxpr and lowers it to StableHLO before it can look the executable up: for one fit's solver
+about 3 s of a 5 s warm run (measured, 2-vCPU Xeon). A :class:`Program` serializes the lowered
+computation with ``jax.export`` the first time it meets a (static configuration, argument shapes and
+dtypes) and, in later processes, deserializes it (milliseconds) and hands it to the compilation cache.
+
+Where: a ``brdffit-programs`` folder inside JAX's compilation cache directory
+(``jax.config.jax_compilation_cache_dir``; the command line sets ``~/.cache/brdffit/jax``), one file per
+program, named by a SHA-256 of everything the trace depends on — the configuration's full text, the
+argument structure, shapes and dtypes, the precision, the backend, the versions of jax, jaxlib, equinox,
+lineax and optimistix, and a digest of brdffit's own source. A changed brdffit or JAX therefore never
+meets a stale program; deleting the folder clears it. Without a cache directory, with several devices or
+processes (sharded arguments), or when a program cannot be exported, a Program is a plain ``jax.jit``.
+
+Files are written to a temporary name and renamed, so concurrent processes never read half a program;
+an unreadable file is ignored and rewritten.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import math
+import os
+import tempfile
+import types
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+FOLDER = "brdffit-programs"
+# LAPACK kernels (lineax's QR and LU, the SVD): export refuses custom calls without a compatibility guarantee
+# unless told; the key holds jaxlib's version, so a program is only ever run by the jaxlib that wrote it.
+_LAPACK = tuple(f"lapack_{p}{op}_ffi" for p in "sdcz" for op in (
+    "geqrf", "geqp3", "orgqr", "ungqr", "ormqr", "unmqr", "potrf", "getrf", "gesdd", "gesvd", "syevd", "heevd",
+    "trsm", "gees", "geev", "gehrd", "sytrd", "hetrd", "gtsv"))
+
+
+def stable_text(obj: Any) -> str:
+    """A text of ``obj`` that is the same in every process and names every field (a repr may omit defaults,
+    and Python's hash of a str changes between processes)."""
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        inner = ", ".join(f"{f.name}={stable_text(getattr(obj, f.name))}" for f in dataclasses.fields(obj))
+        return f"{type(obj).__module__}.{type(obj).__qualname__}({inner})"
+    if isinstance(obj, (tuple, list)):
+        return "(" + ", ".join(stable_text(x) for x in obj) + ")"
+    if isinstance(obj, dict):
+        return "{" + ", ".join(f"{stable_text(k)}: {stable_text(obj[k])}" for k in sorted(obj, key=repr)) + "}"
+    if isinstance(obj, float):
+        return repr(obj) if math.isfinite(obj) else str(obj)
+    if isinstance(obj, (type, types.FunctionType)):
+        return f"{obj.__module__}.{obj.__qualname__}"
+    return repr(obj)
+
+
+@functools.lru_cache(maxsize=1)
+def _environment() -> str:
+    """Versions of everything that shapes a trace, and a digest of brdffit's source."""
+    from importlib.metadata import version
+
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.rglob("*.py")):
+        digest.update(path.relative_to(Path(__file__).parent).as_posix().encode())
+        digest.update(path.read_bytes())
+    versions = [f"{name}={version(name)}" for name in ("jax", "jaxlib", "equinox", "lineax", "optimistix")]
+    return ";".join(versions + [f"brdffit-source={digest.hexdigest()}"])
+
+
+def _directory() -> Path | None:
+    root = jax.config.jax_compilation_cache_dir
+    if not root or jax.process_count() > 1 or jax.device_count() > 1:
+        return None
+    return Path(root) / FOLDER
+
+
+def _load(path: Path):
+    """The jitted call of the program stored at ``path`` (None when absent or unreadable)."""
+    try:
+        exported = jax.export.deserialize(bytearray(path.read_bytes()))
+    except Exception:  # absent, truncated by a full disk, or from another format: export it again
+        return None
+    return jax.jit(exported.call)
+
+
+def _write_atomic(path: Path, payload: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(payload)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class Program:
+    """``fun(static, *arrays)`` jitted with ``static`` (hashable) as a compile-time constant, kept on disk
+    between processes when a compilation cache directory is set (module docstring).
+
+    ``structure(static, *arrays)`` returns any pytree with the structure of ``fun``'s result (its leaves
+    are ignored): the exported program returns flat leaves, and the result's container types (equinox
+    modules) are rebuilt around them on the host."""
+
+    def __init__(self, fun: Callable, structure: Callable, name: str | None = None):
+        self._fun = fun
+        self._structure = structure
+        self._jit = jax.jit(fun, static_argnums=0)
+        self.name = name or f"{fun.__module__}.{fun.__qualname__}"
+        # this process's loaded programs by (static, argument structure, shapes and dtypes, cache, precision),
+        # as jax.jit keeps its traces: a second call neither hashes nor reads a file
+        self._calls: dict[tuple, tuple[Callable, Any]] = {}
+        functools.update_wrapper(self, fun)
+
+    def __call__(self, static, *args):
+        directory = _directory()
+        if directory is None:
+            return self._jit(static, *args)
+        leaves, in_tree = jax.tree_util.tree_flatten(args)
+        leaves = [x if isinstance(x, jax.Array) else np.asarray(x) for x in leaves]
+        signature = (static, in_tree, tuple((x.shape, x.dtype) for x in leaves), directory,
+                     jax.dtypes.canonicalize_dtype(np.float64))
+        found = self._calls.get(signature)
+        if found is None:
+            out_tree = jax.tree_util.tree_structure(self._structure(static, *args))
+            path = directory / f"{self.key(static, in_tree, leaves)}.jaxexport"
+            call = _load(path) or self._export(static, in_tree, leaves, out_tree, path)
+            if call is None:
+                return self._jit(static, *args)
+            found = self._calls[signature] = (call, out_tree)
+        call, out_tree = found
+        return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+
+    def key(self, static, in_tree, leaves) -> str:
+        """The program's file name: a SHA-256 of everything its trace depends on."""
+        shapes = [(tuple(np.shape(x)), str(x.dtype)) for x in leaves]
+        text = "\n".join([self.name, stable_text(static), str(in_tree), repr(shapes),
+                          str(jax.dtypes.canonicalize_dtype(np.float64)), jax.default_backend(),
+                          jax.devices()[0].device_kind, _environment()])
+        return hashlib.sha256(text.encode()).hexdigest()[:40]
+
+    def _export(self, static, in_tree, leaves, out_tree, path: Path):
+        def flat(*xs):
+            out = self._fun(static, *jax.tree_util.tree_unflatten(in_tree, xs))
+            if jax.tree_util.tree_structure(out) != out_tree:  # a wrong structure() would mislabel the result
+                raise TypeError(f"{self.name}: its structure() does not match its result")
+            return jax.tree_util.tree_leaves(out)
+
+        checks = [jax.export.DisabledSafetyCheck.custom_call(t) for t in _LAPACK]
+        try:
+            exported = jax.export.export(jax.jit(flat), disabled_checks=checks)(
+                *[jax.ShapeDtypeStruct(np.shape(x), x.dtype) for x in leaves])
+            payload = exported.serialize()
+        except (ValueError, ImportError):  # a custom call not listed above; flatbuffers missing
+            return None
+        try:
+            _write_atomic(path, bytes(payload))
+        except OSError:  # a read-only or full cache: the program still runs, only not kept
+            pass
+        return jax.jit(exported.call)
+
+
+def program(structure: Callable, name: str | None = None) -> Callable[[Callable], Program]:
+    """Decorator form of :class:`Program`."""
+    return lambda fun: Program(fun, structure, name)

@@ -1,0 +1,117 @@
+"""Compiled programs kept between processes (brdffit._programs): a warm process runs the stored program
+without tracing, the key separates what must not share a program, and a broken file is replaced."""
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from brdffit._fit._objective import Spec
+from brdffit._programs import FOLDER, Program, stable_text
+
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
+
+
+@pytest.fixture
+def cache_dir(tmp_path):
+    """JAX's compilation cache directory pointed at a fresh folder for one test, then restored."""
+    before = jax.config.jax_compilation_cache_dir
+    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
+    yield tmp_path
+    jax.config.update("jax_compilation_cache_dir", before)
+
+
+def _scaled(k, x):
+    return {"a": x["a"] * k, "b": jnp.sum(x["b"]) + k}
+
+
+SCALED = Program(_scaled, lambda k, x: {"a": 0, "b": 0}, name="tests.scaled")
+
+
+def test_a_program_is_written_once_and_its_result_equals_the_plain_jit(cache_dir):
+    x = {"a": np.arange(4.0), "b": np.ones((2, 3))}
+    out = SCALED(2.0, x)
+    files = list((cache_dir / FOLDER).glob("*.jaxexport"))
+    assert len(files) == 1
+    np.testing.assert_array_equal(out["a"], np.arange(4.0) * 2)
+    assert float(out["b"]) == 8.0
+    again = SCALED(2.0, {"a": np.arange(4.0) + 1, "b": np.ones((2, 3))})  # same shapes: the same program
+    np.testing.assert_array_equal(again["a"], (np.arange(4.0) + 1) * 2)
+    assert len(list((cache_dir / FOLDER).glob("*.jaxexport"))) == 1
+
+
+def test_the_key_changes_with_the_static_value_shapes_dtypes_and_structure():
+    def key(k, x):
+        leaves, tree = jax.tree_util.tree_flatten((x,))
+        return SCALED.key(k, tree, [np.asarray(v) for v in leaves])
+
+    base = {"a": np.zeros(4), "b": np.zeros((2, 3))}
+    keys = {key(2.0, base), key(3.0, base), key(2.0, {**base, "a": np.zeros(5)}),
+            key(2.0, {**base, "a": np.zeros(4, np.float32)}), key(2.0, {"a": np.zeros(4), "c": np.zeros((2, 3))})}
+    assert len(keys) == 5
+    assert key(2.0, base) == key(2.0, {"a": np.ones(4), "b": np.ones((2, 3))})  # values do not matter
+
+
+def test_stable_text_names_default_fields_that_a_repr_leaves_out():
+    import dataclasses
+
+    from brdffit._data._synth import synthesize
+    from brdffit._fit._objective import _make_spec, channels_of
+    from brdffit._models._model import model
+
+    m = synthesize("aluminium", model="blinn", pattern="in-plane", samples=200, seed=0)
+    spec = _make_spec(model("blinn"), "absolute", "brdf", {}, {}, 200, 1e-10, 3, channels_of([m]))
+    other = dataclasses.replace(spec, refine=4)
+    assert "refine" not in repr(spec)  # equinox's repr omits a field at its default...
+    assert stable_text(spec) != stable_text(other)  # ...the key's text does not
+    assert "refine=3" in stable_text(spec) and "GaussNewton" in stable_text(spec)
+    assert isinstance(spec, Spec)
+
+
+def test_an_unreadable_program_file_is_replaced(cache_dir):
+    x = {"a": np.arange(3.0), "b": np.ones(2)}
+    SCALED(5.0, x)
+    (path,) = (cache_dir / FOLDER).glob("*.jaxexport")
+    path.write_bytes(b"not a program")
+    fresh = Program(_scaled, SCALED._structure, name="tests.scaled")  # a new process: nothing loaded yet
+    out = fresh(5.0, x)
+    np.testing.assert_array_equal(out["a"], np.arange(3.0) * 5)
+    assert path.read_bytes() != b"not a program"
+
+
+def test_a_structure_that_does_not_match_the_result_is_an_error(cache_dir):
+    wrong = Program(_scaled, lambda k, x: {"a": 0}, name="tests.wrong")
+    with pytest.raises(TypeError, match="structure"):
+        wrong(1.0, {"a": np.zeros(2), "b": np.zeros(2)})
+
+
+@pytest.mark.slow
+def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
+    """The second process replaces the solver's Python function by one that raises: it still fits, with the same
+    numbers as the first process, so the stored program ran and nothing was traced."""
+    script = textwrap.dedent(f"""
+        import json, sys
+        import jax
+        jax.config.update("jax_compilation_cache_dir", {str(tmp_path)!r})
+        import brdffit
+        from brdffit._fit import _solve
+        if sys.argv[1] == "warm":
+            def refuse(*a, **k):
+                raise AssertionError("traced in a warm process")
+            _solve._solve_one = refuse
+            _solve._continue_one = refuse
+        r = brdffit.fit(brdffit.load({str(DATA / "aluminium_blinn_in-plane.csv")!r}), "blinn")
+        print(json.dumps({{k: v for k, v in r.params.items()}}))
+    """)
+    runs = [subprocess.run([sys.executable, "-c", script, mode], capture_output=True, text=True) for mode in ("cold", "warm")]
+    for run in runs:
+        assert run.returncode == 0, run.stderr[-2000:]
+    cold, warm = (json.loads(run.stdout.strip().splitlines()[-1]) for run in runs)
+    assert cold == warm
+    assert len(list((tmp_path / FOLDER).glob("*.jaxexport"))) >= 2  # the solve and the energy check
