@@ -52,9 +52,14 @@ def _bin_stats(z: np.ndarray, key: np.ndarray, max_bins: int) -> tuple[np.ndarra
     if n_bins < 1:
         return np.zeros(0), np.zeros(0)
     order = np.argsort(key, kind="stable")
-    parts = np.array_split(order, n_bins)
-    return (np.array([z[p].sum() / math.sqrt(p.size) for p in parts]),
-            np.array([float(np.median(key[p])) for p in parts]))
+    # np.array_split's bins, summed and their medians taken on the sorted keys at once (a loop over bins cost
+    # more than the fit of a 200-sample problem in a batch)
+    size, extra = divmod(z.size, n_bins)
+    counts = np.full(n_bins, size) + (np.arange(n_bins) < extra)
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    k = key[order]
+    return (np.add.reduceat(z[order], starts) / np.sqrt(counts),
+            0.5 * (k[starts + (counts - 1) // 2] + k[starts + counts // 2]))
 
 
 def _mirror_angle(m: Measurements) -> np.ndarray:
