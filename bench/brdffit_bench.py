@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import os
 import platform
+import shutil
 import statistics
 import subprocess
 import sys
@@ -152,6 +153,24 @@ def _problems(count: int, samples: int = 200):
             for i in range(count)]
 
 
+GRID_POINTS, NONLINEAR = 56, 2  # blinn's start grid (c3 x n) and its nonlinear parameters
+
+
+def _batched_evaluation_ms(ms) -> float:
+    """ms per problem of one jitted, vmapped blinn evaluation over a chunk of 200-sample problems."""
+    import jax
+
+    from brdffit import Geometry, model
+
+    m = model("blinn")
+    angles = [np.stack([getattr(x, k) for x in ms]) for k in ("theta_i", "phi_i", "theta_o", "phi_o")]
+    params = {k: np.full((len(ms), 1), v) for k, v in m.defaults.items()}
+    geom = Geometry.from_degrees(*angles)  # the fit computes each problem's geometry once, outside its loops
+    f = jax.jit(m.brdf)
+    f(params, geom).block_until_ready()
+    return _median_time(lambda: f(params, geom).block_until_ready(), 50) / len(ms) * 1e3
+
+
 def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     """Many problems of 200 samples in one vmapped solve, against a scipy loop over some of them."""
     all_ms = _problems(max(counts))
@@ -159,13 +178,20 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     rows = []
     # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
     fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
+    eval_ms = _batched_evaluation_ms(all_ms[:chunk])
     for count in counts:
         ms = all_ms[:count]
         t0 = time.perf_counter()
         rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine)
         dt = time.perf_counter() - t0
+        # the compute floor: the model evaluations this algorithm needs per problem (the grid, and per step one
+        # residual and one tangent per nonlinear parameter, at each problem's own step count: no lockstep),
+        # at the measured rate of a batched evaluation
+        floor = float(np.mean([(GRID_POINTS + r.steps * (1 + NONLINEAR)) * eval_ms for r in rs]))
+        c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, ms)]))
         rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine})", "seconds": dt,
-                     "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count})
+                     "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
+                     "median_c3_error": c3_error, "floor_ms": floor, "floor_fraction": floor / (dt / count * 1e3)})
     try:
         sub = all_ms[:scipy_count]
         t0 = time.perf_counter()
@@ -358,16 +384,24 @@ def bench_cli_cache(repeats: int = 3) -> list[dict]:
             {"case": "import brdffit", "seconds": _wall([py, "-c", "import brdffit"], repeats=repeats)},
             {"case": "brdffit --help", "seconds": _wall([py, "-m", "brdffit._cli", "--help"], repeats=repeats)}]
     fit = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
+    select = [py, "-m", "brdffit._cli", "select", str(data)]
     with tempfile.TemporaryDirectory() as cache:
         env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
         cold = _wall(fit, env=env)
         warm = _wall(fit, env=env, repeats=repeats)
+        programs = Path(cache) / "brdffit-programs"  # brdffit._programs.FOLDER
+
+        def without_programs():  # XLA's executables kept, brdffit's exported programs not: the warm run traces
+            shutil.rmtree(programs, ignore_errors=True)
+            return _wall(fit, env=env)
+
+        traced = float(np.median([without_programs() for _ in range(repeats)]))
         rows += [{"case": f"brdffit fit {data.name} --model blinn, {label}", "seconds": t,
                   "over_jax_startup_s": t - jax_floor, "x_scipy_script": t / scipy_s}
-                 for label, t in (("cold (empty compilation cache)", cold), ("warm (persistent compilation cache)", warm))]
-        _wall([py, "-m", "brdffit._cli", "select", str(data)], env=env)  # fills the cache
-        rows.append({"case": f"brdffit select {data.name}, warm", "seconds":
-                     _wall([py, "-m", "brdffit._cli", "select", str(data)], env=env)})
+                 for label, t in (("cold (empty caches)", cold), ("warm (stored programs + XLA's cache)", warm),
+                                  ("warm, XLA's cache only (traces and lowers again)", traced))]
+        rows.append({"case": f"brdffit select {data.name}, cold (empty caches)", "seconds": _wall(select, env=env)})
+        rows.append({"case": f"brdffit select {data.name}, warm", "seconds": _wall(select, env=env, repeats=repeats)})
         real = root.parent / "shared" / "realdata" / "cornell_garnet_red.astm"
         if real.exists():
             _wall([py, "-m", "brdffit._cli", "fit", str(real), "--model", "blinn", "--quiet"], env=env)
