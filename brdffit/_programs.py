@@ -12,7 +12,7 @@ program, named by a SHA-256 of everything the trace depends on — the configura
 argument structure, shapes and dtypes, the precision, the backend, the versions of jax, jaxlib, equinox,
 lineax and optimistix, and a digest of brdffit's own source. A changed brdffit or JAX therefore never
 meets a stale program; deleting the folder clears it. Without a cache directory, with several devices or
-processes (sharded arguments), or when a program cannot be exported, a Program is a plain ``jax.jit``.
+processes (sharded arguments), in float32, or when a program cannot be exported, a Program is a plain ``jax.jit``.
 
 Files are written to a temporary name and renamed, so concurrent processes never read half a program;
 an unreadable file is ignored and rewritten.
@@ -62,19 +62,29 @@ def stable_text(obj: Any) -> str:
 @functools.lru_cache(maxsize=1)
 def _environment() -> str:
     """Versions of everything that shapes a trace, and a digest of brdffit's source."""
-    from importlib.metadata import version
+    from importlib.metadata import PackageNotFoundError, version
+
+    def installed(name: str) -> str:
+        try:
+            return version(name)
+        except PackageNotFoundError:  # e.g. a source checkout of JAX: its module says which
+            return str(getattr(__import__(name), "__version__", "?"))
 
     digest = hashlib.sha256()
     for path in sorted(Path(__file__).parent.rglob("*.py")):
         digest.update(path.relative_to(Path(__file__).parent).as_posix().encode())
         digest.update(path.read_bytes())
-    versions = [f"{name}={version(name)}" for name in ("jax", "jaxlib", "equinox", "lineax", "optimistix")]
+    versions = [f"{name}={installed(name)}" for name in ("jax", "jaxlib", "equinox", "lineax", "optimistix")]
     return ";".join(versions + [f"brdffit-source={digest.hexdigest()}"])
 
 
 def _directory() -> Path | None:
     root = jax.config.jax_compilation_cache_dir
     if not root or jax.process_count() > 1 or jax.device_count() > 1:
+        return None
+    if jax.dtypes.canonicalize_dtype(np.float64) != np.float64:
+        # float32 (x64 off) stays a plain jit: once in the test suite XLA crashed (SIGSEGV) serializing such a
+        # program's executable into its persistent cache; float64 programs never did
         return None
     return Path(root) / FOLDER
 
