@@ -12,7 +12,13 @@ program, named by a SHA-256 of everything the trace depends on — the configura
 argument structure, shapes and dtypes, the precision, the backend, the versions of jax, jaxlib, equinox,
 lineax and optimistix, and a digest of brdffit's own source. A changed brdffit or JAX therefore never
 meets a stale program; deleting the folder clears it. Without a cache directory, with several devices or
-processes (sharded arguments), in float32, or when a program cannot be exported, a Program is a plain ``jax.jit``.
+processes (sharded arguments), with ``BRDFFIT_PROGRAMS=0`` in the environment, or when a program cannot be
+exported, a Program is a plain ``jax.jit``.
+
+Known problem: in long test-suite workers (hundreds of compilations in one process) XLA twice crashed (SIGSEGV)
+inside ``executable.serialize()`` while writing an exported program's executable to its persistent cache (a
+20 000-sample float64 fit); never in a command-line run. The test suite therefore runs with the switch off,
+except tests/test_programs.py.
 
 Files are written to a temporary name and renamed, so concurrent processes never read half a program;
 an unreadable file is ignored and rewritten.
@@ -82,9 +88,7 @@ def _directory() -> Path | None:
     root = jax.config.jax_compilation_cache_dir
     if not root or jax.process_count() > 1 or jax.device_count() > 1:
         return None
-    if jax.dtypes.canonicalize_dtype(np.float64) != np.float64:
-        # float32 (x64 off) stays a plain jit: once in the test suite XLA crashed (SIGSEGV) serializing such a
-        # program's executable into its persistent cache; float64 programs never did
+    if os.environ.get("BRDFFIT_PROGRAMS", "1") == "0":  # the switch (README, "What is cached where")
         return None
     return Path(root) / FOLDER
 

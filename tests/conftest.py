@@ -15,6 +15,11 @@ if _OWN_CACHE:
     os.environ["JAX_COMPILATION_CACHE_DIR"] = tempfile.mkdtemp(prefix="brdffit-tests-jax-cache-")
     os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 
+# brdffit's stored programs (brdffit._programs) off for the run, except where tests/test_programs.py turns them on:
+# XLA crashed twice serializing an exported program's executable in a long-lived worker (README, "What is cached
+# where")
+os.environ.setdefault("BRDFFIT_PROGRAMS", "0")
+
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

@@ -2,6 +2,7 @@
 without tracing, the key separates what must not share a program, and a broken file is replaced."""
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -19,8 +20,9 @@ DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 
 @pytest.fixture
-def cache_dir(tmp_path):
-    """JAX's compilation cache directory pointed at a fresh folder for one test, then restored."""
+def cache_dir(tmp_path, monkeypatch):
+    """JAX's compilation cache directory pointed at a fresh folder for one test, then restored; programs on."""
+    monkeypatch.setenv("BRDFFIT_PROGRAMS", "1")
     before = jax.config.jax_compilation_cache_dir
     jax.config.update("jax_compilation_cache_dir", str(tmp_path))
     yield tmp_path
@@ -44,6 +46,13 @@ def test_a_program_is_written_once_and_its_result_equals_the_plain_jit(cache_dir
     again = SCALED(2.0, {"a": np.arange(4.0) + 1, "b": np.ones((2, 3))})  # same shapes: the same program
     np.testing.assert_array_equal(again["a"], (np.arange(4.0) + 1) * 2)
     assert len(list((cache_dir / FOLDER).glob("*.jaxexport"))) == 1
+
+
+def test_the_switch_turns_programs_off(cache_dir, monkeypatch):
+    monkeypatch.setenv("BRDFFIT_PROGRAMS", "0")
+    out = SCALED(3.0, {"a": np.ones(2), "b": np.ones(2)})
+    np.testing.assert_array_equal(out["a"], [3.0, 3.0])
+    assert not (cache_dir / FOLDER).exists()
 
 
 def test_the_key_changes_with_the_static_value_shapes_dtypes_and_structure():
@@ -109,7 +118,9 @@ def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
         r = brdffit.fit(brdffit.load({str(DATA / "aluminium_blinn_in-plane.csv")!r}), "blinn")
         print(json.dumps({{k: v for k, v in r.params.items()}}))
     """)
-    runs = [subprocess.run([sys.executable, "-c", script, mode], capture_output=True, text=True) for mode in ("cold", "warm")]
+    env = dict(os.environ, BRDFFIT_PROGRAMS="1")
+    runs = [subprocess.run([sys.executable, "-c", script, mode], capture_output=True, text=True, env=env)
+            for mode in ("cold", "warm")]
     for run in runs:
         assert run.returncode == 0, run.stderr[-2000:]
     cold, warm = (json.loads(run.stdout.strip().splitlines()[-1]) for run in runs)
