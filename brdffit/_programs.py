@@ -15,12 +15,12 @@ meets a stale program; deleting the folder clears it. Without a cache directory,
 processes (sharded arguments), with ``BRDFFIT_PROGRAMS=0`` in the environment, or when a program cannot be
 exported, a Program is a plain ``jax.jit``.
 
-Known problem: in long test-suite workers (hundreds of compilations in one process) XLA twice crashed (SIGSEGV)
-inside ``executable.serialize()`` while writing an exported program's executable to its persistent cache (a
-20 000-sample float64 fit); never in a command-line run. The test suite therefore runs with the switch off,
-except tests/test_programs.py.
+In the test suite stored programs are off (tests/conftest.py) except in tests/test_programs.py: the suite's
+other tests check the plain-jit path a library user without a cache directory gets. (A segfault inside XLA's
+``executable.serialize()`` in a long-lived test worker was first blamed on exported programs; it struck with
+them off too: tests/test_stability.py.)
 
-Files are written to a temporary name and renamed, so concurrent processes never read half a program;
+Files are written atomically (brdffit._files.write_atomic), so concurrent processes never read half a program;
 an unreadable file is ignored and rewritten.
 """
 
@@ -31,7 +31,6 @@ import functools
 import hashlib
 import math
 import os
-import tempfile
 import types
 from collections.abc import Callable
 from pathlib import Path
@@ -39,6 +38,8 @@ from typing import Any
 
 import jax
 import numpy as np
+
+from ._files import write_atomic
 
 FOLDER = "brdffit-programs"
 # LAPACK kernels (lineax's QR and LU, the SVD): export refuses custom calls without a compatibility guarantee
@@ -102,18 +103,6 @@ def _load(path: Path):
     return jax.jit(exported.call)
 
 
-def _write_atomic(path: Path, payload: bytes) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(payload)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 class Program:
     """``fun(static, *arrays)`` jitted with ``static`` (hashable) as a compile-time constant, kept on disk
     between processes when a compilation cache directory is set (module docstring).
@@ -174,7 +163,7 @@ class Program:
         except (ValueError, ImportError):  # a custom call not listed above; flatbuffers missing
             return None
         try:
-            _write_atomic(path, bytes(payload))
+            write_atomic(path, bytes(payload))
         except OSError:  # a read-only or full cache: the program still runs, only not kept
             pass
         return jax.jit(exported.call)

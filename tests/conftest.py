@@ -16,8 +16,7 @@ if _OWN_CACHE:
     os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"] = "0.2"
 
 # brdffit's stored programs (brdffit._programs) off for the run, except where tests/test_programs.py turns them on:
-# XLA crashed twice serializing an exported program's executable in a long-lived worker (README, "What is cached
-# where")
+# the other tests check the plain-jit path that a library user without a cache directory gets
 os.environ.setdefault("BRDFFIT_PROGRAMS", "0")
 
 import jax  # noqa: E402

@@ -13,7 +13,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from brdffit._fit._objective import Spec
 from brdffit._programs import FOLDER, Program, stable_text
 
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
@@ -80,7 +79,6 @@ def test_stable_text_names_default_fields_that_a_repr_leaves_out():
     assert "refine" not in repr(spec)  # equinox's repr omits a field at its default...
     assert stable_text(spec) != stable_text(other)  # ...the key's text does not
     assert "refine=3" in stable_text(spec) and "GaussNewton" in stable_text(spec)
-    assert isinstance(spec, Spec)
 
 
 def test_an_unreadable_program_file_is_replaced(cache_dir):

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from ..._data._measurements import MeasurementError, Measurements
+from ..._files import write_atomic as write_atomic
 from ._astm import format_astm, read_astm
 from ._csv import format_csv, read_csv
 from ._merl import format_merl, read_merl
@@ -42,24 +42,6 @@ def load(path: str | os.PathLike, *, max_samples: int | None = None, seed: int =
         return m
     return m.select(np.sort(np.random.default_rng(seed).choice(len(m), max_samples, replace=False)))
 
-
-def write_atomic(path: str | os.PathLike, data: bytes | str) -> Path:
-    """Write to a temporary file beside ``path``, then rename: never a half-written file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
 
 
 def save(m: Measurements, path: str | os.PathLike) -> Path:
