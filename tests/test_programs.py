@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from brdffit import _programs as programs
 from brdffit._programs import FOLDER, Program, stable_text
 
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
@@ -20,12 +21,10 @@ DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 @pytest.fixture
 def cache_dir(tmp_path, monkeypatch):
-    """JAX's compilation cache directory pointed at a fresh folder for one test, then restored; programs on."""
-    monkeypatch.setenv("BRDFFIT_PROGRAMS", "1")
-    before = jax.config.jax_compilation_cache_dir
-    jax.config.update("jax_compilation_cache_dir", str(tmp_path))
-    yield tmp_path
-    jax.config.update("jax_compilation_cache_dir", before)
+    """Programs kept in a fresh folder for one test. JAX's own cache directory is left alone: switching it in a
+    worker that has compiled many programs is what crashed XLA in later tests of the same worker (session 6)."""
+    monkeypatch.setattr(programs, "_directory", lambda: tmp_path / FOLDER)
+    return tmp_path
 
 
 def _scaled(k, x):
@@ -47,11 +46,12 @@ def test_a_program_is_written_once_and_its_result_equals_the_plain_jit(cache_dir
     assert len(list((cache_dir / FOLDER).glob("*.jaxexport"))) == 1
 
 
-def test_the_switch_turns_programs_off(cache_dir, monkeypatch):
+def test_the_switch_turns_programs_off(monkeypatch):
+    assert jax.config.jax_compilation_cache_dir  # the suite's (tests/conftest.py): programs would be kept...
+    monkeypatch.setenv("BRDFFIT_PROGRAMS", "1")
+    assert programs._directory() == Path(jax.config.jax_compilation_cache_dir) / FOLDER
     monkeypatch.setenv("BRDFFIT_PROGRAMS", "0")
-    out = SCALED(3.0, {"a": np.ones(2), "b": np.ones(2)})
-    np.testing.assert_array_equal(out["a"], [3.0, 3.0])
-    assert not (cache_dir / FOLDER).exists()
+    assert programs._directory() is None  # ...unless switched off
 
 
 def test_the_key_changes_with_the_static_value_shapes_dtypes_and_structure():

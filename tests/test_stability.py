@@ -88,20 +88,6 @@ def test_gross_outliers_are_reported():
     _assert_honest(r, {"c3": 0.35, "n": 1.8}, ("c3", "n"))
 
 
-@pytest.fixture
-def no_cache_writes():
-    """XLA's persistent-cache write (executable.serialize()) segfaulted in this test's 20 000-sample float64 fit
-    in 3 of 4 full suite runs of session 6, with or without brdffit's stored programs; passing alone. Not understood:
-    this test's programs are not written to the cache."""
-    import jax
-
-    before = jax.config.jax_persistent_cache_min_compile_time_secs
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1e9)
-    yield
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", before)
-
-
-@pytest.mark.usefixtures("no_cache_writes")
 def test_float32_says_when_it_is_not_enough():
     m = brdffit.synthesize("mgo", pattern="hemisphere", samples=20000, noise=1e-5, floor=1e-9, seed=6)
     r = brdffit.fit(m, "blinn", dtype="float32")
