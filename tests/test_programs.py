@@ -9,7 +9,6 @@ import textwrap
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -19,39 +18,26 @@ from brdffit._programs import FOLDER, Program, stable_text
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 
-@pytest.fixture
-def cache_dir(tmp_path, monkeypatch):
-    """Programs kept in a fresh folder for one test. JAX's own cache directory is left alone: switching it in a
-    worker that has compiled many programs is what crashed XLA in later tests of the same worker (session 6)."""
-    monkeypatch.setattr(programs, "_directory", lambda: tmp_path / FOLDER)
-    return tmp_path
+SCALED = Program(lambda k, x: {"a": x["a"] * k}, lambda k, x: {"a": 0}, name="tests.scaled")
 
 
-def _scaled(k, x):
-    return {"a": x["a"] * k, "b": jnp.sum(x["b"]) + k}
-
-
-SCALED = Program(_scaled, lambda k, x: {"a": 0, "b": 0}, name="tests.scaled")
-
-
-def test_a_program_is_written_once_and_its_result_equals_the_plain_jit(cache_dir):
-    x = {"a": np.arange(4.0), "b": np.ones((2, 3))}
-    out = SCALED(2.0, x)
-    files = list((cache_dir / FOLDER).glob("*.jaxexport"))
-    assert len(files) == 1
-    np.testing.assert_array_equal(out["a"], np.arange(4.0) * 2)
-    assert float(out["b"]) == 8.0
-    again = SCALED(2.0, {"a": np.arange(4.0) + 1, "b": np.ones((2, 3))})  # same shapes: the same program
-    np.testing.assert_array_equal(again["a"], (np.arange(4.0) + 1) * 2)
-    assert len(list((cache_dir / FOLDER).glob("*.jaxexport"))) == 1
+def test_exported_programs_are_kept_replaced_and_checked_in_a_process_of_their_own():
+    """tests/programs_in_process.py: a program is written once and equals the plain jit, an unreadable file is
+    replaced, a wrong structure is an error — run by pytest in a fresh process with programs on."""
+    env = dict(os.environ, BRDFFIT_PROGRAMS="1")
+    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          str(Path(__file__).with_name("programs_in_process.py"))],
+                         capture_output=True, text=True, env=env, cwd=Path(__file__).parents[1])
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert "3 passed" in run.stdout
 
 
 def test_the_switch_turns_programs_off(monkeypatch):
-    assert jax.config.jax_compilation_cache_dir  # the suite's (tests/conftest.py): programs would be kept...
+    root = jax.config.jax_compilation_cache_dir  # the suite's (tests/conftest.py) when JAX was imported after it
     monkeypatch.setenv("BRDFFIT_PROGRAMS", "1")
-    assert programs._directory() == Path(jax.config.jax_compilation_cache_dir) / FOLDER
+    assert programs._directory() == (Path(root) / FOLDER if root else None)
     monkeypatch.setenv("BRDFFIT_PROGRAMS", "0")
-    assert programs._directory() is None  # ...unless switched off
+    assert programs._directory() is None
 
 
 def test_the_key_changes_with_the_static_value_shapes_dtypes_and_structure():
@@ -79,23 +65,6 @@ def test_stable_text_names_default_fields_that_a_repr_leaves_out():
     assert "refine" not in repr(spec)  # equinox's repr omits a field at its default...
     assert stable_text(spec) != stable_text(other)  # ...the key's text does not
     assert "refine=3" in stable_text(spec) and "GaussNewton" in stable_text(spec)
-
-
-def test_an_unreadable_program_file_is_replaced(cache_dir):
-    x = {"a": np.arange(3.0), "b": np.ones(2)}
-    SCALED(5.0, x)
-    (path,) = (cache_dir / FOLDER).glob("*.jaxexport")
-    path.write_bytes(b"not a program")
-    fresh = Program(_scaled, SCALED._structure, name="tests.scaled")  # a new process: nothing loaded yet
-    out = fresh(5.0, x)
-    np.testing.assert_array_equal(out["a"], np.arange(3.0) * 5)
-    assert path.read_bytes() != b"not a program"
-
-
-def test_a_structure_that_does_not_match_the_result_is_an_error(cache_dir):
-    wrong = Program(_scaled, lambda k, x: {"a": 0}, name="tests.wrong")
-    with pytest.raises(TypeError, match="structure"):
-        wrong(1.0, {"a": np.zeros(2), "b": np.zeros(2)})
 
 
 @pytest.mark.slow
