@@ -16,9 +16,9 @@ processes (sharded arguments), with ``BRDFFIT_PROGRAMS=0`` in the environment, o
 exported, a Program is a plain ``jax.jit``.
 
 In the test suite stored programs are off (tests/conftest.py) except in tests/test_programs.py: the suite's
-other tests check the plain-jit path a library user without a cache directory gets. (Switching JAX's
-compilation cache directory at run time, in a worker that had compiled many programs, was followed by XLA
-crashing in later compilations of that worker: tests/test_programs.py no longer does it.)
+other tests check the plain-jit path a library user without a cache directory gets.
+(Full suite runs crashed inside XLA in workers that had run exported programs; not understood: the checks that
+export run in a process of their own.)
 
 Files are written atomically (brdffit._files.write_atomic), so concurrent processes never read half a program;
 an unreadable file is ignored and rewritten.
