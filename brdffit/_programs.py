@@ -15,10 +15,11 @@ meets a stale program; deleting the folder clears it. Without a cache directory,
 processes (sharded arguments), with ``BRDFFIT_PROGRAMS=0`` in the environment, or when a program cannot be
 exported, a Program is a plain ``jax.jit``.
 
-In the test suite stored programs are off (tests/conftest.py) except in tests/test_programs.py: the suite's
-other tests check the plain-jit path a library user without a cache directory gets.
-(Full suite runs crashed inside XLA in workers that had run exported programs; not understood: the checks that
-export run in a process of their own.)
+A Program keeps at most :data:`LIVE` compiled executables in a process, the least recently used dropped
+first. ``jax.jit`` keeps every one for the life of the process, and on Linux each XLA CPU executable holds
+its kernels' code in its own memory maps (about three per kernel, ~100-300 per solver program; measured):
+a notebook that ran ``select`` five times, or a test worker after a few hundred fits, reached the kernel's
+``vm.max_map_count`` (65 530) and XLA crashed in its next allocation (a segfault or an abort in a compile).
 
 Files are written atomically (brdffit._files.write_atomic), so concurrent processes never read half a program;
 an unreadable file is ignored and rewritten.
@@ -32,6 +33,7 @@ import hashlib
 import math
 import os
 import types
+from collections import OrderedDict
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -42,6 +44,9 @@ import numpy as np
 from ._files import write_atomic
 
 FOLDER = "brdffit-programs"
+# compiled executables a Program keeps alive (module docstring): more than select's candidates on one file
+# (each candidate is fitted once), few enough that all of brdffit's programs together stay far below vm.max_map_count
+LIVE = 16
 # LAPACK kernels (lineax's QR and LU, the SVD): export refuses custom calls without a compatibility guarantee
 # unless told; the key holds jaxlib's version, so a program is only ever run by the jaxlib that wrote it.
 _LAPACK = tuple(f"lapack_{p}{op}_ffi" for p in "sdcz" for op in (
@@ -114,31 +119,39 @@ class Program:
     def __init__(self, fun: Callable, structure: Callable, name: str | None = None):
         self._fun = fun
         self._structure = structure
-        self._jit = jax.jit(fun, static_argnums=0)
         self.name = name or f"{fun.__module__}.{fun.__qualname__}"
-        # this process's loaded programs by (static, argument structure, shapes and dtypes, cache, precision),
-        # as jax.jit keeps its traces: a second call neither hashes nor reads a file
-        self._calls: dict[tuple, tuple[Callable, Any]] = {}
+        # this process's compiled calls by (static, argument structure, shapes and dtypes, cache, precision),
+        # least recently used first: (call, out_tree), out_tree None for a plain jit that returns the pytree
+        self._live: OrderedDict[tuple, tuple[Callable, Any]] = OrderedDict()
         functools.update_wrapper(self, fun)
 
     def __call__(self, static, *args):
         directory = _directory()
-        if directory is None:
-            return self._jit(static, *args)
         leaves, in_tree = jax.tree_util.tree_flatten(args)
         leaves = [x if isinstance(x, jax.Array) else np.asarray(x) for x in leaves]
         signature = (static, in_tree, tuple((x.shape, x.dtype) for x in leaves), directory,
                      jax.dtypes.canonicalize_dtype(np.float64))
-        found = self._calls.get(signature)
+        found = self._live.pop(signature, None)
         if found is None:
-            out_tree = jax.tree_util.tree_structure(self._structure(static, *args))
-            path = directory / f"{self.key(static, in_tree, leaves)}.jaxexport"
-            call = _load(path) or self._export(static, in_tree, leaves, out_tree, path)
-            if call is None:
-                return self._jit(static, *args)
-            found = self._calls[signature] = (call, out_tree)
+            found = self._compile(static, args, in_tree, leaves, directory)
+        self._live[signature] = found
+        if len(self._live) > LIVE:
+            self._live.popitem(last=False)  # its executable is freed with the last reference to its jit
         call, out_tree = found
+        if out_tree is None:
+            return call(*args)
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
+
+    def _compile(self, static, args, in_tree, leaves, directory):
+        # a jit of its own per signature (not one jit with a static argument, whose cache only grows), over a
+        # partial: JAX's trace caches are keyed weakly on the function, so they go with it
+        plain = (jax.jit(functools.partial(self._fun, static)), None)
+        if directory is None:
+            return plain
+        out_tree = jax.tree_util.tree_structure(self._structure(static, *args))
+        path = directory / f"{self.key(static, in_tree, leaves)}.jaxexport"
+        call = _load(path) or self._export(static, in_tree, leaves, out_tree, path)
+        return plain if call is None else (call, out_tree)
 
     def key(self, static, in_tree, leaves) -> str:
         """The program's file name: a SHA-256 of everything its trace depends on."""

@@ -22,9 +22,6 @@ os.environ.setdefault("BRDFFIT_PROGRAMS", "0")
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
-# ...but not in this process (the xdist workers): in session 6, 5 of 6 full runs had a worker crash inside XLA,
-# mostly in executable.serialize() writing this cache, not understood; subprocesses (notebooks, the CLI) still use it
-jax.config.update("jax_enable_compilation_cache", False)
 jax.config.update("jax_cpu_enable_async_dispatch", False)  # as the command line runs (brdffit._cli)
 
 

@@ -9,6 +9,7 @@ import textwrap
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -18,18 +19,83 @@ from brdffit._programs import FOLDER, Program, stable_text
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 
-SCALED = Program(lambda k, x: {"a": x["a"] * k}, lambda k, x: {"a": 0}, name="tests.scaled")
 
 
-def test_exported_programs_are_kept_replaced_and_checked_in_a_process_of_their_own():
-    """tests/programs_in_process.py: a program is written once and equals the plain jit, an unreadable file is
-    replaced, a wrong structure is an error — run by pytest in a fresh process with programs on."""
-    env = dict(os.environ, BRDFFIT_PROGRAMS="1")
-    run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          str(Path(__file__).with_name("programs_in_process.py"))],
-                         capture_output=True, text=True, env=env, cwd=Path(__file__).parents[1])
-    assert run.returncode == 0, run.stdout[-3000:]
-    assert "3 passed" in run.stdout
+@pytest.fixture
+def cache_dir(tmp_path, monkeypatch):
+    """Programs kept in a fresh folder for one test (JAX's own cache directory left alone)."""
+    monkeypatch.setattr(programs, "_directory", lambda: tmp_path / FOLDER)
+    return tmp_path
+
+
+def _scaled(k, x):
+    return {"a": x["a"] * k, "b": jnp.sum(x["b"]) + k}
+
+
+SCALED = Program(_scaled, lambda k, x: {"a": 0, "b": 0}, name="tests.scaled")
+
+
+def test_a_program_is_written_once_and_its_result_equals_the_plain_jit(cache_dir):
+    x = {"a": np.arange(4.0), "b": np.ones((2, 3))}
+    out = SCALED(2.0, x)
+    files = list((cache_dir / FOLDER).glob("*.jaxexport"))
+    assert len(files) == 1
+    np.testing.assert_array_equal(out["a"], np.arange(4.0) * 2)
+    assert float(out["b"]) == 8.0
+    again = SCALED(2.0, {"a": np.arange(4.0) + 1, "b": np.ones((2, 3))})  # same shapes: the same program
+    np.testing.assert_array_equal(again["a"], (np.arange(4.0) + 1) * 2)
+    assert len(list((cache_dir / FOLDER).glob("*.jaxexport"))) == 1
+
+
+def test_an_unreadable_program_file_is_replaced(cache_dir):
+    x = {"a": np.arange(3.0), "b": np.ones(2)}
+    SCALED(5.0, x)
+    (path,) = (cache_dir / FOLDER).glob("*.jaxexport")
+    path.write_bytes(b"not a program")
+    fresh = Program(_scaled, SCALED._structure, name="tests.scaled")  # a new process: nothing loaded yet
+    out = fresh(5.0, x)
+    np.testing.assert_array_equal(out["a"], np.arange(3.0) * 5)
+    assert path.read_bytes() != b"not a program"
+
+
+def test_a_structure_that_does_not_match_the_result_is_an_error(cache_dir):
+    wrong = Program(_scaled, lambda k, x: {"a": 0}, name="tests.wrong")
+    with pytest.raises(TypeError, match="structure"):
+        wrong(1.0, {"a": np.zeros(2), "b": np.zeros(2)})
+
+
+def _kernels(k, x):
+    """Several loops, hence several XLA kernels (and memory maps) per executable; ``k`` makes each static value
+    its own executable."""
+    for i in range(4):
+        x = jax.lax.while_loop(lambda c: c[0] < 3, lambda c: (c[0] + 1, jnp.tanh(c[1] * k + i) + jnp.sum(c[1])),
+                               (0, x))[1]
+    return x
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="counts Linux memory maps")
+def test_a_program_keeps_a_bounded_number_of_executables_alive(monkeypatch):
+    """jax.jit keeps every executable; each holds memory maps, and a process that reached vm.max_map_count
+    crashed inside XLA (brdffit._programs). Past LIVE executables, the maps stop growing."""
+    def maps():
+        return len(Path("/proc/self/maps").read_text().splitlines())
+
+    monkeypatch.setattr(programs, "LIVE", 4)
+    chain = Program(_kernels, lambda k, x: 0, name="tests.kernels")
+    x = np.linspace(0.0, 1.0, 350).reshape(50, 7)
+    base = maps()
+    for k in range(4):
+        chain(float(k), x)
+    kept = maps() - base
+    assert kept > 40  # enough maps per executable to tell bounded from growing
+    for k in range(4, 16):
+        want = x
+        for i in range(4):
+            for _ in range(3):
+                want = np.tanh(want * k + i) + want.sum()
+        np.testing.assert_allclose(chain(float(k), x), want, rtol=1e-12)
+    assert len(chain._live) == 4
+    assert maps() - base < 1.5 * kept  # unbounded, it would be about 4 x kept
 
 
 def test_the_switch_turns_programs_off(monkeypatch):
