@@ -44,8 +44,8 @@ import numpy as np
 from ._files import write_atomic
 
 FOLDER = "brdffit-programs"
-# compiled executables a Program keeps alive (module docstring): more than select's candidates on one file
-# (each candidate is fitted once), few enough that all of brdffit's programs together stay far below vm.max_map_count
+# compiled executables a Program keeps alive (module docstring): select and compare use each candidate's
+# programs once, a batch of files a few padded lengths; six Programs x 16 stay far below vm.max_map_count
 LIVE = 16
 # LAPACK kernels (lineax's QR and LU, the SVD): export refuses custom calls without a compatibility guarantee
 # unless told; the key holds jaxlib's version, so a program is only ever run by the jaxlib that wrote it.
