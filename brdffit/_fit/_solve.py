@@ -21,10 +21,7 @@ from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _tra
 from ._problem import Data
 from ._residuals import LOG_KINDS
 
-# steps of each start's first run; the best continues up to max_steps. 8 (was 16): the same optimum on 2000
-# synthetic problems (c3 to 1e-10) and on the three real files with blinn, torrance-sparrow and phong
-# (unexplained fraction to 1e-15), fit_many 1.5x faster (session 7)
-REFINE_STEPS = 8
+REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
 SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 # optimistix's outcomes, by position: brdffit's integer result codes (0 = successful)
