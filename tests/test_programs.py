@@ -19,8 +19,6 @@ from brdffit._programs import FOLDER, Program, stable_text
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
 
 
-
-
 @pytest.fixture
 def cache_dir(tmp_path, monkeypatch):
     """Programs kept in a fresh folder for one test (JAX's own cache directory left alone)."""
