@@ -43,7 +43,6 @@ def load(path: str | os.PathLike, *, max_samples: int | None = None, seed: int =
     return m.select(np.sort(np.random.default_rng(seed).choice(len(m), max_samples, replace=False)))
 
 
-
 def save(m: Measurements, path: str | os.PathLike) -> Path:
     """Write measurements as .csv (everything), .astm (BRDF, channels as columns) or .binary (MERL)."""
     path = Path(path)
