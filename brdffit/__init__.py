@@ -50,6 +50,9 @@ _EXPORTS = {
     "FitResult": "._fit._results",
     "ParameterEstimate": "._fit._results",
     "Posterior": "._fit._results",
+    "Family": "._models._family",
+    "families": "._models._family",
+    "family_of": "._models._family",
     "COMPONENTS": "._models._model",
     "PRESETS": "._models._model",
     "Model": "._models._model",
@@ -118,6 +121,9 @@ if TYPE_CHECKING:
     from ._fit._results import FitResult as FitResult
     from ._fit._results import ParameterEstimate as ParameterEstimate
     from ._fit._results import Posterior as Posterior
+    from ._models._family import Family as Family
+    from ._models._family import families as families
+    from ._models._family import family_of as family_of
     from ._models._model import COMPONENTS as COMPONENTS
     from ._models._model import PRESETS as PRESETS
     from ._models._model import Model as Model

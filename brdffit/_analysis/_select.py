@@ -16,6 +16,7 @@ from .._data._measurements import Measurements
 from .._fit._adequacy import TRY_SECOND_LOBE
 from .._fit._api import fit, with_energy
 from .._fit._results import FitResult
+from .._models._family import families
 from .._models._model import COMPONENTS, PRESETS, Distribution
 from .._models._model import model as make_model
 from ._compare import evaluation_cost_ns
@@ -86,7 +87,7 @@ def _cost_key(form: str, costs: dict[str, float]) -> tuple:
 
 def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float | None = None, *,
            residual: str | None = None, costs: dict[str, float] | None = None,
-           presets: tuple[str, ...] = SELECT_PRESETS) -> Selection:
+           presets: tuple[str, ...] = SELECT_PRESETS, programs: str = "family") -> Selection:
     """The cheapest candidate whose unexplained fraction is within ``tolerance`` of the best candidate's.
 
     The presets are fitted first (the best of them sets the bar); when the best leaves structured
@@ -94,8 +95,12 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     better. The other candidates are then tried from the cheapest up, stopping at the first that meets
     the bar, so no model richer than needed is fitted. ``costs`` (ns per sample by component form)
     replaces the measured costs. ``presets`` are the families considered (the source page's four by
-    default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing, ~30 % more fits).
+    default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing, ~30 % more fits). ``programs``: 'family'
+    (default) fits every candidate of one distribution in one compiled program (:class:`brdffit.Family`), 'own'
+    compiles each candidate's own (faster per fit, slower to compile; the README's ``select`` benchmark).
     """
+    if programs not in ("family", "own"):
+        raise ValueError(f"programs must be 'family' or 'own', not {programs!r}")
     if not tolerance >= 0:
         raise ValueError(f"tolerance must be >= 0, not {tolerance}")
     scene = measurements if max_theta is None else measurements.within(max_theta)
@@ -108,10 +113,12 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     forms = candidates(tuple(presets))
     costs = dict(costs) if costs else {f: evaluation_cost_ns(f) for f in forms}
     fits: dict[str, FitResult] = {}
+    # one compiled program per distribution, its members' components switched at run time (brdffit._models._family)
+    shared = families([make_model(f) for f in forms]) if programs == "family" else {}
 
     def fitted(form: str) -> FitResult:
-        if form not in fits:
-            fits[form] = fit(scene, form, residual=residual, check_energy=False)  # the chosen one's, below
+        if form not in fits:  # the chosen one's energy, below
+            fits[form] = fit(scene, form, residual=residual, check_energy=False, family=shared.get(form))
         return fits[form]
 
     best = min((fitted(make_model(p).components_form) for p in presets), key=lambda r: r.unexplained if r.converged else math.inf)

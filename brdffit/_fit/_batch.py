@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING
 
 import jax
 import jax.numpy as jnp
@@ -17,6 +18,9 @@ from .._data._measurements import Measurements
 from ._objective import Spec
 from ._problem import pack, padded_length
 from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single
+
+if TYPE_CHECKING:
+    from ._family import Route
 
 RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
 
@@ -51,9 +55,15 @@ def _fetch(tree):
 
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
-               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None) -> list[Solution]:
+               chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
+               route: Route | None = None) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
-    start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it)."""
+    start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
+    With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program."""
+    if route is not None:
+        raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
+                          progress)
+        return [route.member(raw) for raw in raws]
     raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
     raws = [dataclasses.replace(raw, continuation=spec.continuation.__name__) for raw in raws]
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]

@@ -17,10 +17,12 @@ import numpy as np
 
 from .._data._channels import DEFAULT_PER_CHANNEL, base_name
 from .._data._measurements import Measurements
+from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
 from ._batch import _run_batch
+from ._family import Route, route
 from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
 from ._noise import estimate as estimate_noise
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
@@ -208,6 +210,7 @@ def fit_many(
     per_channel: Sequence[str] = DEFAULT_PER_CHANNEL,
     throw: bool = False,
     progress=None,
+    family: Family | None = None,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -223,6 +226,10 @@ def fit_many(
     are fitted jointly: the parameters in ``per_channel`` (kd and ks by default;
     add 'n' for spectral data) get one value per channel, named 'kd[R]', the
     rest (roughness) are shared (brdffit._channels).
+
+    ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
+    compiled program, which every member shares: fitting several members (``select`` does) compiles once,
+    each fit costs the whole family's evaluation. The result is the model's own.
     """
     ms = list(measurements)
     if not ms:
@@ -236,10 +243,11 @@ def fit_many(
     spec = _make_spec(m, "absolute" if kind == NOISE_MODEL else kind, common_quantity(ms), fixed, bounds, max_steps,
                       rtol, refine, channels_of(ms, per_channel))
     grid, groups = _start_grid(spec)  # cached: building it costs more than a small fit
+    via = None if family is None else route(spec, family, fixed, channels_of(ms, per_channel))
     if kind == NOISE_MODEL:
-        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     else:
-        raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+        raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
         results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     if dtype == jnp.float32:
@@ -252,7 +260,7 @@ def fit_many(
 
 
 def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
-                      progress) -> list[FitResult]:
+                      progress, via: Route | None = None) -> list[FitResult]:
     """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
 
     Pass 0 weights by the floor alone (least squares in the detector's units); each later pass weights by
@@ -263,7 +271,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
     plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
     index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
-    raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress)
+    raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
     todo = list(range(len(ms)))
@@ -281,7 +289,8 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             f = raws[i].fitted[:len(ms[i])]
             sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
-        again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups)
+        again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups,
+                           route=via)
         for i, raw in zip(todo, again):
             raws[i] = raw
     results = []

@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import optimistix as optx
 
-from .._data._channels import DEFAULT_PER_CHANNEL, Channels
+from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from .._data._measurements import Measurements
 from .._models._model import Model
 from .._models._parameters import lobe_base
@@ -143,6 +143,15 @@ def _full_residual(spec: Spec, data: Data, geom, params):
     return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
 
 
+def held_residual(spec: Spec, fixed, u, u_start):
+    """Rows that hold the parameters a family's switches turn off at their start (brdffit._models._family), or
+    None for a plain model. Without them those parameters' Jacobian columns are zero, and Gauss-Newton's
+    least-squares step is singular; with them the step leaves them where they are."""
+    held = spec.model.held(fixed)
+    rows = [held[base_name(n)] * (u[i] - u_start[i]) for i, (n, _) in enumerate(spec.nonlinear) if base_name(n) in held]
+    return jnp.stack(rows) if rows else None
+
+
 def _cost(spec: Spec, data: Data, geom, fixed, u):
     r = _projected(spec, data, geom, fixed, u)[1]
     return jnp.sum(r * r)
@@ -182,7 +191,7 @@ def _cached_spec(m: Model, kind: str, quantity: str, fixed_items: tuple, bounds_
                  max_steps: int, rtol: float, refine: int, channels: Channels) -> Spec:
     fixed, bounds = dict(fixed_items), dict(bounds_items)
     unknown = set(fixed) | set(bounds)
-    unknown -= set(m.param_names)
+    unknown -= set(m.param_names) | set(m.switch_names)
     if unknown:
         raise ValueError(f"model {m.name} has no parameter(s) {', '.join(sorted(unknown))}; "
                          f"its parameters are {', '.join(m.param_names)}")

@@ -17,7 +17,7 @@ import optimistix as optx
 
 from .._data._channels import base_name
 from .._programs import program
-from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms
+from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms, held_residual
 from ._problem import Data
 from ._residuals import LOG_KINDS
 
@@ -70,8 +70,12 @@ def _solver(spec: Spec, dtype, rtol: float | None = None, solver: type = optx.Le
 
 def _run_from(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, solver=optx.LevenbergMarquardt):
     """Variable-projection least squares from u0: (u, optimistix result code, cost, steps)."""
-    sol = optx.least_squares(lambda u, _: _projected(spec, data, geom, fixed, u)[1],
-                             _solver(spec, data.y.dtype, rtol, solver), u0, max_steps=steps, throw=False)
+    def residual(u, _):
+        r = _projected(spec, data, geom, fixed, u)[1]
+        held = held_residual(spec, fixed, u, u0)
+        return r if held is None else jnp.concatenate([r, held])
+
+    sol = optx.least_squares(residual, _solver(spec, data.y.dtype, rtol, solver), u0, max_steps=steps, throw=False)
     return sol.value, result_code(sol.result), _cost(spec, data, geom, fixed, sol.value), sol.stats["num_steps"]
 
 

@@ -268,7 +268,11 @@ class Lobe(eqx.Module):
         d = self.distribution.distribution(p, geom)
         if self.fresnel is not None:
             d = d * self.fresnel.reflectance(p, geom)
-        return d * (self._brdf_attenuation(p, geom) if quantity == "brdf" else self._intensity_attenuation(p, geom))
+        return d * self.attenuation(p, geom, quantity)
+
+    def attenuation(self, p: Params, geom: Geometry, quantity: str) -> Array:
+        """The lobe's factor besides D and F (``p``: this lobe's parameters, see :class:`_LobeParams`)."""
+        return self._brdf_attenuation(p, geom) if quantity == "brdf" else self._intensity_attenuation(p, geom)
 
     def _brdf_attenuation(self, p: Params, geom: Geometry) -> Array:
         """G/(N.E N.L) for facet lobes, G/(N.L) for Phong lobes (G = 1 without shadowing)."""
@@ -331,6 +335,15 @@ class Model(eqx.Module):
     @property
     def bounds(self) -> dict[str, tuple[float, float]]:
         return {p.name: (p.lower, p.upper) for p in self.parameters}
+
+    @property
+    def switch_names(self) -> tuple[str, ...]:
+        """Names of the runtime component switches the model reads from its parameters (a Family's; none here)."""
+        return ()
+
+    def held(self, params: Params) -> dict[str, Array]:
+        """Parameters the switches turn off, 1.0 where off (brdffit._models._family); a plain model has none."""
+        return {}
 
     @property
     def anisotropic(self) -> bool:
