@@ -9,7 +9,7 @@ import pytest
 import brdffit
 from brdffit._analysis._select import RENDERER_PRESETS, candidates
 from brdffit._fit import _solve
-from brdffit._models._family import FRESNEL, LOBE
+from brdffit._models._family import DISTRIBUTION, FRESNEL, LOBE
 
 DATA = "data_synthetic"
 FORMS = candidates(RENDERER_PRESETS)
@@ -24,14 +24,14 @@ def _geometry(n=3000, seed=1):
     return brdffit.Geometry.from_degrees(ti, rng.uniform(-180, 180, n), to, rng.uniform(-180, 180, n))
 
 
-def test_the_candidates_fall_into_one_family_per_distribution():
+def test_the_candidates_share_one_family_and_conductors_get_their_own():
     assert set(FAMILIES) == set(FORMS)
-    names = {f.name for f in FAMILIES.values()}
-    assert names == {"family of lambert+phong-lobe", "family of lambert+blinn-phong-lobe",
-                     "family of lambert+gaussian|v-groove|fresnel|schlick",
-                     "family of lambert+trowbridge-reitz|smith|v-groove|fresnel|schlick"}
-    assert FAMILIES["lambert+trowbridge-reitz+smith+fresnel"] is FAMILIES["trowbridge-reitz+v-groove+schlick"]
-    assert FAMILIES["lambert"] in FAMILIES.values()
+    assert {f.name for f in FAMILIES.values()} == {
+        "family of lambert+blinn-phong-lobe|gaussian|phong-lobe|trowbridge-reitz|smith|v-groove|fresnel|schlick"}
+    fams = brdffit.families([brdffit.model(f) for f in ("blinn", "ggx-conductor", "phong", "lambert+phong-lobe+phong-lobe")])
+    assert fams["lambert+trowbridge-reitz+v-groove+fresnel"] is fams["lambert+phong-lobe"]
+    assert fams["trowbridge-reitz+smith+fresnel-conductor"].param_names == ("kd", "ks", "c3", "n", "k")
+    assert "lambert+phong-lobe+phong-lobe" not in fams  # two lobes: no family
 
 
 @pytest.mark.parametrize("quantity", ["brdf", "intensity"])
@@ -48,29 +48,29 @@ def test_every_member_is_its_family_with_its_switches(quantity):
 def test_gradients_are_finite_where_values_are_for_switched_off_terms():
     geom = _geometry(400)
     fam = FAMILIES["lambert+trowbridge-reitz+v-groove+fresnel"]
-    for form in ("lambert", "trowbridge-reitz", "lambert+trowbridge-reitz+v-groove"):
+    for form in ("lambert", "trowbridge-reitz", "lambert+trowbridge-reitz+v-groove", "phong-lobe"):
         switches = fam.switches(brdffit.model(form))
 
         def f(x, switches=switches):
-            p = {"kd": 0.3, "ks": 0.5, "c3": x[0], "n": x[1], **switches}
+            p = {"kd": 0.3, "ks": 0.5, "c2": 3.0, "shininess": 20.0, "c3": x[0], "n": x[1], **switches}
             return fam.evaluate(p, geom)
 
         values = np.asarray(f(jnp.array([0.3, 1.6])))
         jac = np.asarray(jax.jacfwd(f)(jnp.array([0.3, 1.6])))
         finite = np.isfinite(values)
         assert np.all(np.isfinite(jac[finite])), form
-        if form == "lambert":  # nothing depends on the held parameters
+        if form in ("lambert", "phong-lobe"):  # nothing depends on the held parameters
             assert np.all(jac[finite] == 0)
 
 
 def test_a_model_outside_the_family_is_refused_by_name():
-    fam = FAMILIES["lambert+gaussian+v-groove+fresnel"]
+    fam = brdffit.family_of([brdffit.model("torrance-sparrow")])
     with pytest.raises(brdffit.ModelError, match="trowbridge-reitz.*not a member"):
         fam.switches(brdffit.model("blinn"))
     with pytest.raises(brdffit.ModelError, match="2 lobes"):
         fam.switches(brdffit.model("lambert+gaussian+gaussian"))
-    with pytest.raises(brdffit.ModelError, match="one lobe"):
-        brdffit.family_of([brdffit.model("blinn"), brdffit.model("torrance-sparrow")])
+    with pytest.raises(brdffit.ModelError, match="different parameters"):
+        brdffit.family_of([brdffit.model("blinn"), brdffit.model("ggx-conductor")])
 
 
 def test_held_parameters_follow_the_switches():
@@ -83,6 +83,10 @@ def test_held_parameters_follow_the_switches():
     assert float(held["c3"]) == 0.0 and float(held["n"]) == 0.0
     assert fam.switches(brdffit.model("trowbridge-reitz+schlick"))[FRESNEL] == 2.0
     assert fam.switches(brdffit.model("lambert"))[LOBE] == 0.0
+    phong = fam.switches(brdffit.model("lambert+phong-lobe"))  # shininess, which blinn-phong shares; not c2, c3
+    held = fam.held(phong)
+    assert float(held["shininess"]) == 0.0 and float(held["c2"]) == 1.0 and float(held["c3"]) == 1.0
+    assert phong[DISTRIBUTION] == 2.0  # blinn-phong-lobe, gaussian, phong-lobe, trowbridge-reitz
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +94,8 @@ def mgo():
     return brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv")
 
 
-# the preset, a member without the diffuse term and Fresnel (n held), a Schlick member, lambert alone (all held)
-MEMBERS = ("blinn", "trowbridge-reitz+v-groove", "lambert+trowbridge-reitz+schlick", "lambert")
+# the preset, a member without the diffuse term and Fresnel (n held), another distribution, lambert alone (all held)
+MEMBERS = ("blinn", "trowbridge-reitz+v-groove", "lambert+phong-lobe", "lambert")
 
 
 @pytest.mark.slow

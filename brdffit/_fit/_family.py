@@ -9,14 +9,16 @@ the member's at every sample, and the parameters the member lacks are held at th
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 
 import numpy as np
+import optimistix as optx
 
 from .._data._channels import Channels, base_name
 from .._models._family import Family
 from ._objective import Spec, _channels_for, _make_spec
-from ._solve import Solution, _start_grid
+from ._solve import Solution, _start_grid, start_axes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,12 +48,25 @@ def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: C
     channels = dataclasses.replace(member.channels, per_channel=tuple(p for p in family.param_names if p in wanted))
     fam = _make_spec(family, member.kind, member.quantity, {**fixed, **switches}, bounds, member.max_steps,
                      member.rtol, member.refine, channels)
-    fam = dataclasses.replace(fam, continuation=member.continuation)
+    # Levenberg-Marquardt continues every member: Gauss-Newton cycles on some (a lobe without the diffuse term,
+    # measured on the mgo file), and its fallback would compile the whole family a second time (7 s, measured)
+    fam = dataclasses.replace(fam, continuation=optx.LevenbergMarquardt)
     own, own_groups = _start_grid(member)
-    full, _ = _start_grid(fam)
-    grid = _embed(own, member, fam, len(full))
-    groups = np.concatenate([own_groups, np.full(len(full) - len(own), own_groups[-1], own_groups.dtype)])
+    length = _grid_length(family, fam)
+    grid = _embed(own, member, fam, length)
+    groups = np.concatenate([own_groups, np.full(length - len(own), own_groups[-1], own_groups.dtype)])
     return Route(fam, {**fixed, **switches}, grid, groups, tuple(fam.free_names.index(n) for n in member.free_names))
+
+
+def _grid_length(family: Family, fam: Spec) -> int:
+    """The most starts a member can have: one distribution's parameters' start grid times the Fresnel term's
+    (a member never uses two distributions, so the family's full product would be wasted)."""
+    axes = start_axes(fam)
+    fresnel = math.prod(len(axes.get(p.name, [0])) for p in (family.reflectances[0].parameters if
+                                                                  family.reflectances else ()))
+    shapes = [math.prod(len(axes.get(p.name, [0])) for p in type(d).parameters if not p.linear)
+              for d in family.distributions]
+    return max(shapes) * fresnel
 
 
 def _embed(own: np.ndarray, member: Spec, fam: Spec, length: int) -> np.ndarray:

@@ -214,15 +214,8 @@ def _start_grid(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
 
     A per-channel parameter (n per wavelength) starts every channel at the same value: one axis, not one per channel.
     """
-    params = {p.name: p for p in spec.model.parameters}
     transforms = {base_name(n): tr for n, tr in spec.nonlinear}
-    axes = []
-    for name, tr in transforms.items():
-        vals = [v for v in params[name].starts if tr.lower < v < tr.upper]
-        if not vals:  # user bounds exclude every default start: spread starts over the bounded range
-            hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
-            vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
-        axes.append([float(tr.to_unconstrained(v)) for v in vals])
+    axes = list(start_axes(spec).values())
     if not axes:
         return np.zeros((1, 0)), np.zeros(1, dtype=np.int32)  # fresh each call: nothing to share
     grid = np.array(list(itertools.product(*axes)), dtype=float)
@@ -232,3 +225,16 @@ def _start_grid(spec: Spec) -> tuple[np.ndarray, np.ndarray]:
     grid.setflags(write=False)  # shared by every fit with this spec (lru_cache)
     groups.setflags(write=False)
     return grid, groups
+
+
+def start_axes(spec: Spec) -> dict[str, list[float]]:
+    """Each free nonlinear parameter's (base name's) start values, unconstrained: its starts inside its bounds."""
+    params = {p.name: p for p in spec.model.parameters}
+    axes = {}
+    for name, tr in {base_name(n): tr for n, tr in spec.nonlinear}.items():
+        vals = [v for v in params[name].starts if tr.lower < v < tr.upper]
+        if not vals:  # user bounds exclude every default start: spread starts over the bounded range
+            hi = tr.upper if math.isfinite(tr.upper) else tr.lower + 10 * max(abs(tr.lower), 1.0)
+            vals = list(np.linspace(tr.lower, hi, 6)[1:-1])
+        axes[name] = [float(tr.to_unconstrained(v)) for v in vals]
+    return axes

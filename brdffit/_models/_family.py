@@ -1,17 +1,17 @@
 """A family of one-lobe models in one compiled program: the components as runtime switches.
 
 ``select`` fits ~30 candidates, the subsets of a few presets and their Schlick variants, and a fit's
-compilation costs seconds each. Every candidate with a given distribution D is one model of its family,
+compilation costs seconds each. Every candidate is one member of a family,
 
-    I = s_d kd/pi (N.L) + s_l ks D F_j A_k     (and f = I / (N.L))
+    I = s_d kd/pi (N.L) + s_l ks D_i F_j A_ik     (and f = I / (N.L))
 
-with s_d, s_l in {0, 1} switching the diffuse term and the lobe, F_0 = 1 and F_1, F_2, ... the family's
-Fresnel terms (exact, Schlick), A_0 the lobe without shadowing and A_1, ... with each shadowing term. The
-switches are runtime values (the fit passes them with its fixed parameters), so one program per family
-serves every member; a parameter the member lacks (n without Fresnel, the roughness without a lobe) is
-held at its start by the fit (brdffit._fit._objective), so its column of the Jacobian is dropped, not
-singular. Every option is evaluated and the switch picks one: a member costs the whole family at run
-time, measured in the README (bench ``select``).
+with s_d, s_l in {0, 1} switching the diffuse term and the lobe, D_i one of the family's distributions,
+F_0 = 1 and F_1, F_2, ... its Fresnel terms (exact, Schlick), A_i0 the lobe of D_i without shadowing and
+A_i1, ... with each shadowing term. The switches are runtime values (the fit passes them with its fixed
+parameters), so one program serves every member; a parameter the member lacks (n without Fresnel, the
+other distributions' roughness) is held at its start by the fit (brdffit._fit._objective), and its column
+of the Jacobian dropped. Every option is evaluated and the switch picks one: a member pays the whole
+family's evaluation at run time (measured: README, "Model choice in one program").
 """
 
 from __future__ import annotations
@@ -25,9 +25,10 @@ from jax import Array
 
 from .._terms._geometry import Geometry
 from ._model import Distribution, Lambert, Lobe, Model, ModelError, Params, Reflectance, Shadowing, _LobeParams
-from ._parameters import KD, Parameter
+from ._parameters import KD, KS, Parameter
 
-DIFFUSE, LOBE, SHADOWING, FRESNEL = "switch:diffuse", "switch:lobe", "switch:shadowing", "switch:fresnel"
+DIFFUSE, LOBE, DISTRIBUTION = "switch:diffuse", "switch:lobe", "switch:distribution"
+SHADOWING, FRESNEL = "switch:shadowing", "switch:fresnel"
 
 
 def _choose(index: Array, options: Sequence[Array]) -> Array:
@@ -39,113 +40,133 @@ def _choose(index: Array, options: Sequence[Array]) -> Array:
 
 
 class Family(Model):
-    """The diffuse term and one lobe of ``distribution`` with a choice of ``shadowings`` and ``reflectances``
-    (each also absent), picked by the runtime switches :data:`DIFFUSE`, :data:`LOBE`, :data:`SHADOWING`,
-    :data:`FRESNEL` in the parameters. Build one with :func:`family_of`; :meth:`switches` gives a member's."""
+    """The diffuse term and one lobe of one of ``distributions`` with a choice of ``shadowings`` and
+    ``reflectances`` (each also absent), picked by the runtime switches :data:`DIFFUSE`, :data:`LOBE`,
+    :data:`DISTRIBUTION`, :data:`SHADOWING`, :data:`FRESNEL` in the parameters. Build one with
+    :func:`family_of`; :meth:`switches` gives a member's."""
 
+    distributions: tuple[Distribution, ...] = ()
     shadowings: tuple[Shadowing, ...] = ()
     reflectances: tuple[Reflectance, ...] = ()
 
     def __check_init__(self):
-        if len(self.lobes) != 1 or self.diffuse is None:
-            raise ModelError("a family has the diffuse term and exactly one lobe")
+        if not self.distributions or self.diffuse is None or self.lobes != (Lobe(self.distributions[0]),):
+            raise ModelError("a family has the diffuse term and one lobe of one of its distributions")
         if len({r.parameters for r in self.reflectances}) > 1:
             raise ModelError("a family's Fresnel terms must share their parameters: "
                              f"{', '.join(r.name for r in self.reflectances)} do not")
 
     @property
-    def distribution(self) -> Distribution:
-        return self.lobes[0].distribution
-
-    @property
     def name(self) -> str:
-        options = [self.distribution.name, *(s.name for s in self.shadowings), *(r.name for r in self.reflectances)]
+        options = ["|".join(d.name for d in self.distributions), *(s.name for s in self.shadowings),
+                   *(r.name for r in self.reflectances)]
         return "family of lambert+" + "|".join(options)
+
+    def _nonlinear(self, d: Distribution) -> tuple[Parameter, ...]:
+        return tuple(p for p in type(d).parameters if not p.linear)
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
+        shape = {p.name: p for d in self.distributions for p in self._nonlinear(d)}  # phong lobes share shininess
         fresnel = self.reflectances[0].parameters if self.reflectances else ()
-        return (KD,) + type(self.distribution).parameters + fresnel
+        return (KD, KS) + tuple(shape.values()) + fresnel
 
     @property
     def switch_names(self) -> tuple[str, ...]:
-        return DIFFUSE, LOBE, SHADOWING, FRESNEL
+        return DIFFUSE, LOBE, DISTRIBUTION, SHADOWING, FRESNEL
 
     def switches(self, member: Model) -> dict[str, float]:
         """The switch values that make this family ``member``; a :class:`ModelError` when it is not one."""
-        lobe = member.lobes[0] if len(member.lobes) == 1 else None
-        shadowing = fresnel = 0
+        if len(member.lobes) > 1:
+            raise ModelError(f"{member.name} has {len(member.lobes)} lobes; a family has one")
+        lobe = member.lobes[0] if member.lobes else None
+        which = shadowing = fresnel = 0
         if lobe is not None:
-            kinds = [type(s) for s in self.shadowings]
+            kinds = [type(d) for d in self.distributions]
+            shadows = [type(s) for s in self.shadowings]
             fresnels = [type(r) for r in self.reflectances]
-            ok = (type(lobe.distribution) is type(self.distribution)
-                  and (lobe.shadowing is None or type(lobe.shadowing) in kinds)
+            ok = (type(lobe.distribution) in kinds
+                  and (lobe.shadowing is None or type(lobe.shadowing) in shadows)
                   and (lobe.fresnel is None or type(lobe.fresnel) in fresnels))
             if not ok:
                 raise ModelError(f"{member.name} ({member.components_form}) is not a member of the {self.name}: "
                                  "fit it without a family, or build its own with brdffit.family_of")
-            shadowing = 0 if lobe.shadowing is None else 1 + kinds.index(type(lobe.shadowing))
+            which = kinds.index(type(lobe.distribution))
+            shadowing = 0 if lobe.shadowing is None else 1 + shadows.index(type(lobe.shadowing))
             fresnel = 0 if lobe.fresnel is None else 1 + fresnels.index(type(lobe.fresnel))
-        elif member.lobes:
-            raise ModelError(f"{member.name} has {len(member.lobes)} lobes; a family has one")
         return {DIFFUSE: float(member.diffuse is not None), LOBE: float(lobe is not None),
-                SHADOWING: float(shadowing), FRESNEL: float(fresnel)}
+                DISTRIBUTION: float(which), SHADOWING: float(shadowing), FRESNEL: float(fresnel)}
 
     def held(self, params: Params) -> dict[str, Array]:
-        off_lobe = 1.0 - params[LOBE]
-        held = {p.name: off_lobe for p in type(self.distribution).parameters if not p.linear}
+        used: dict[str, Array] = {}  # 1.0 where some chosen distribution uses the parameter
+        for i, d in enumerate(self.distributions):
+            chosen = jnp.where((params[LOBE] == 1) & (params[DISTRIBUTION] == i), 1.0, 0.0)
+            for p in self._nonlinear(d):
+                used[p.name] = jnp.maximum(used.get(p.name, 0.0), chosen)
         if self.reflectances:
-            fresnel_off = jnp.where(params[FRESNEL] == 0, 1.0, off_lobe)
-            held.update({p.name: fresnel_off for p in self.reflectances[0].parameters})
-        return held
+            with_fresnel = jnp.where((params[LOBE] == 1) & (params[FRESNEL] != 0), 1.0, 0.0)
+            used.update({p.name: with_fresnel for p in self.reflectances[0].parameters})
+        return {name: 1.0 - on for name, on in used.items()}
 
     def linear_basis(self, params: Params, geom: Geometry, quantity: str = "brdf") -> dict[str, Array]:
         if quantity not in ("brdf", "intensity"):
             raise ValueError(f"quantity must be 'brdf' or 'intensity', not {quantity!r}")
-        lobe = self.lobes[0]
         p = _LobeParams(params, "")
         dtype = jnp.result_type(geom.n_dot_l)
         diffuse = jnp.full(geom.shape, 1.0 / math.pi, dtype) * (geom.n_dot_l if quantity == "intensity" else 1.0)
         one = jnp.ones(geom.shape, dtype)
         fresnel = _choose(params[FRESNEL], [one] + [r.reflectance(p, geom) for r in self.reflectances])
-        variants = (lobe,) + tuple(dataclasses.replace(lobe, shadowing=s) for s in self.shadowings)
-        attenuation = _choose(params[SHADOWING], [v.attenuation(p, geom, quantity) for v in variants])
-        specular = self.distribution.distribution(p, geom) * fresnel * attenuation
+        d = _choose(params[DISTRIBUTION], [dist.distribution(p, geom) for dist in self.distributions])
+        # one attenuation per (distribution, shadowing or none); XLA shares the common ones (v-groove's G)
+        attenuations = []
+        for dist in self.distributions:
+            for shadowing in (None, *self.shadowings):
+                try:
+                    attenuations.append(Lobe(dist, shadowing).attenuation(p, geom, quantity))
+                except ModelError:  # Smith on a distribution without a Smith Lambda: never a member
+                    attenuations.append(one)
+        index = params[DISTRIBUTION] * (1 + len(self.shadowings)) + params[SHADOWING]
+        specular = d * fresnel * _choose(index, attenuations)
         # where, not a product: a switched-off lobe may be infinite at grazing angles (no shadowing)
         return {"kd": jnp.where(params[DIFFUSE] == 1, diffuse, 0.0), "ks": jnp.where(params[LOBE] == 1, specular, 0.0)}
 
 
 def family_of(members: Sequence[Model]) -> Family:
-    """The smallest family that holds every model of ``members`` (one distribution, at most one lobe each,
-    Fresnel terms with the same parameters); a :class:`ModelError` naming the one that does not fit."""
-    lobes = [m.lobes[0] for m in members if m.lobes]
-    if not lobes:
-        raise ModelError("a family needs a member with a lobe (lambert alone has no distribution to share)")
-    first = lobes[0].distribution
-    shadowings, reflectances = {}, {}
+    """The smallest family that holds every model of ``members`` (at most one lobe each, Fresnel terms with
+    the same parameters); a :class:`ModelError` naming the one that does not fit."""
+    distributions, shadowings, reflectances = {}, {}, {}
     for m in members:
-        if len(m.lobes) > 1 or (m.lobes and type(m.lobes[0].distribution) is not type(first)):
-            raise ModelError(f"{m.name} is not in the family of {first.name}: one lobe of {first.name} at most")
-        if m.lobes and m.lobes[0].shadowing is not None:
-            shadowings.setdefault(type(m.lobes[0].shadowing), m.lobes[0].shadowing)
-        if m.lobes and m.lobes[0].fresnel is not None:
-            reflectances.setdefault(type(m.lobes[0].fresnel), m.lobes[0].fresnel)
+        if len(m.lobes) > 1:
+            raise ModelError(f"{m.name} has {len(m.lobes)} lobes; a family's members have one at most")
+        for lobe in m.lobes:
+            distributions.setdefault(type(lobe.distribution), lobe.distribution)
+            if lobe.shadowing is not None:
+                shadowings.setdefault(type(lobe.shadowing), lobe.shadowing)
+            if lobe.fresnel is not None:
+                reflectances.setdefault(type(lobe.fresnel), lobe.fresnel)
+    if not distributions:
+        raise ModelError("a family needs a member with a lobe (lambert alone has no distribution to share)")
+    if len({r.parameters for r in reflectances.values()}) > 1:
+        raise ModelError(f"the Fresnel terms {', '.join(r.name for r in reflectances.values())} have different "
+                         "parameters: fit their models in separate families")
     order = lambda d: tuple(d[k] for k in sorted(d, key=lambda t: t.name))  # noqa: E731
-    return Family(Lambert(), (Lobe(first),), order(shadowings), order(reflectances))
+    dists = order(distributions)
+    return Family(Lambert(), (Lobe(dists[0]),), dists, order(shadowings), order(reflectances))
 
 
 def families(members: Sequence[Model]) -> dict[str, Family]:
-    """Each one-lobe model's family by its component form, one family per distribution; lambert alone joins the
-    first family. Models with several lobes, or whose Fresnel terms differ in parameters, get none."""
-    by_distribution: dict[type, list[Model]] = {}
+    """The family of each model of ``members`` that can have one, by component form: every one-lobe model
+    and lambert alone, grouped by their Fresnel terms' parameters (dielectric n; a conductor's n, k);
+    models with several lobes get none."""
+    groups: dict[tuple, list[Model]] = {}
     for m in members:
         if len(m.lobes) == 1:
-            by_distribution.setdefault(type(m.lobes[0].distribution), []).append(m)
+            fresnel = m.lobes[0].fresnel
+            groups.setdefault(() if fresnel is None else fresnel.parameters, []).append(m)
+    if () in groups and len(groups) > 1:  # members without Fresnel join the first group that has it
+        groups[next(k for k in groups if k)].extend(groups.pop(()))
     out: dict[str, Family] = {}
-    for group in by_distribution.values():
-        params = {m.lobes[0].fresnel.parameters for m in group if m.lobes[0].fresnel is not None}
-        if len(params) > 1:
-            continue
+    for group in groups.values():
         fam = family_of(group)
         out.update({m.components_form: fam for m in group})
     if out:
