@@ -28,10 +28,14 @@ def test_the_candidates_share_one_family_and_conductors_get_their_own():
     assert set(FAMILIES) == set(FORMS)
     assert {f.name for f in FAMILIES.values()} == {
         "family of lambert+blinn-phong-lobe|gaussian|phong-lobe|trowbridge-reitz|smith|v-groove|fresnel|schlick"}
-    fams = brdffit.families([brdffit.model(f) for f in ("blinn", "ggx-conductor", "phong", "lambert+phong-lobe+phong-lobe")])
+    forms = ("blinn", "ggx-conductor", "trowbridge-reitz+fresnel-conductor", "phong", "lambert+phong-lobe+phong-lobe",
+             "ggx")
+    fams = brdffit.families([brdffit.model(f) for f in forms])
     assert fams["lambert+trowbridge-reitz+v-groove+fresnel"] is fams["lambert+phong-lobe"]
     assert fams["trowbridge-reitz+smith+fresnel-conductor"].param_names == ("kd", "ks", "c3", "n", "k")
     assert "lambert+phong-lobe+phong-lobe" not in fams  # two lobes: no family
+    alone = brdffit.families([brdffit.model(f) for f in ("blinn", "ggx-conductor")])
+    assert alone == {}  # neither shares: their own programs are faster
 
 
 @pytest.mark.parametrize("quantity", ["brdf", "intensity"])

@@ -14,6 +14,7 @@ from .._data._measurements import ANGLE_TOLERANCE, Measurements
 from .._fit._api import fit
 from .._fit._results import FitResult
 from .._models._energy import IMPLAUSIBLE
+from .._models._family import families
 from .._models._model import Model
 from .._models._model import model as make_model
 from .._programs import program
@@ -160,13 +161,16 @@ class Comparison:
 
 def compare(measurements: Measurements, models: Sequence[str], *, residual: str | None = None,
             fits: dict[str, FitResult] | None = None) -> Comparison:
-    """Fit every model (least squares) to the same data and collect the comparison."""
+    """Fit every model (least squares) to the same data and collect the comparison. The one-lobe models share
+    one compiled program (brdffit._models._family)."""
     if not models:
         raise ValueError("give at least one model to compare")
     results, costs, by_inc = [], {}, {}
-    for spec in models:
-        mod = make_model(spec)
-        r = (fits or {}).get(mod.components_form) or fit(measurements, mod, residual=residual)
+    mods = [make_model(spec) for spec in models]
+    shared = families(mods)
+    for mod in mods:
+        r = (fits or {}).get(mod.components_form) or fit(measurements, mod, residual=residual,
+                                                         family=shared.get(mod.components_form))
         results.append(r)
         costs[r.model] = evaluation_cost_ns(mod.components_form)
         by_inc[r.model] = residuals_by_incidence(measurements, r)

@@ -16,7 +16,6 @@ family's evaluation at run time (measured: README, "Model choice in one program"
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -155,9 +154,9 @@ def family_of(members: Sequence[Model]) -> Family:
 
 
 def families(members: Sequence[Model]) -> dict[str, Family]:
-    """The family of each model of ``members`` that can have one, by component form: every one-lobe model
-    and lambert alone, grouped by their Fresnel terms' parameters (dielectric n; a conductor's n, k);
-    models with several lobes get none."""
+    """The family of each model of ``members`` that can share one, by component form: the one-lobe models,
+    grouped by their Fresnel terms' parameters (dielectric n; a conductor's n, k), and lambert alone. A
+    model alone in its group, or with several lobes, gets none (its own program is faster)."""
     groups: dict[tuple, list[Model]] = {}
     for m in members:
         if len(m.lobes) == 1:
@@ -167,6 +166,8 @@ def families(members: Sequence[Model]) -> dict[str, Family]:
         groups[next(k for k in groups if k)].extend(groups.pop(()))
     out: dict[str, Family] = {}
     for group in groups.values():
+        if len({m.components_form for m in group}) < 2:
+            continue
         fam = family_of(group)
         out.update({m.components_form: fam for m in group})
     if out:
