@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import numpy_reference as ref  # bench/ is on sys.path (brdffit._cli._load_bench, tests/conftest.py)
+from family_bench import bench_family
 
 from brdffit import fit, fit_many, synthesize
 
@@ -400,7 +401,10 @@ def bench_cli_cache(repeats: int = 3) -> list[dict]:
                   "over_jax_startup_s": t - jax_floor, "x_scipy_script": t / scipy_s}
                  for label, t in (("cold (empty caches)", cold), ("warm (stored programs + XLA's cache)", warm),
                                   ("warm, XLA's cache only (traces and lowers again)", traced))]
-        rows.append({"case": f"brdffit select {data.name}, cold (empty caches)", "seconds": _wall(select, env=env)})
+        with tempfile.TemporaryDirectory() as empty:  # its own empty cache: the fit's programs are not select's
+            rows.append({"case": f"brdffit select {data.name}, cold (empty caches)",
+                         "seconds": _wall(select, env=dict(os.environ, BRDFFIT_CACHE_DIR=empty))})
+            _wall(select, env=env)
         rows.append({"case": f"brdffit select {data.name}, warm", "seconds": _wall(select, env=env, repeats=repeats)})
         real = root.parent / "shared" / "realdata" / "cornell_garnet_red.astm"
         if real.exists():
@@ -410,7 +414,7 @@ def bench_cli_cache(repeats: int = 3) -> list[dict]:
     return rows
 
 
-SECTIONS = ("single_fit", "sizes", "batched", "model_choice", "throughput", "mcmc", "chain_length", "cli")
+SECTIONS = ("single_fit", "sizes", "batched", "model_choice", "family", "throughput", "mcmc", "chain_length", "cli")
 
 
 def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
@@ -424,6 +428,7 @@ def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
         "sizes": lambda: bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5),
         "batched": lambda: bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100),
         "model_choice": lambda: bench_model_choice(1 if quick else 5),
+        "family": lambda: bench_family(1 if quick else 5),
         "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),
         "mcmc": lambda: bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000),
         "chain_length": lambda: bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000),
