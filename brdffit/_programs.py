@@ -30,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import hashlib
+import json
 import math
 import os
 import types
@@ -185,3 +186,30 @@ class Program:
 def program(structure: Callable, name: str | None = None) -> Callable[[Callable], Program]:
     """Decorator form of :class:`Program`."""
     return lambda fun: Program(fun, structure, name)
+
+
+MEASUREMENTS = "measurements.json"
+
+
+def kept(name: str, measure: Callable[[], float]) -> float:
+    """``measure()``, measured once per (``name``, machine, versions and source) and kept beside the programs, so
+    that later processes read it back (``select``'s evaluation costs: ~30 small programs to load and time).
+    Without a programs folder (module docstring) it is measured every time."""
+    directory = _directory()
+    if directory is None:
+        return measure()
+    key = hashlib.sha256("\n".join([name, jax.default_backend(), jax.devices()[0].device_kind,
+                                    _environment()]).encode()).hexdigest()[:40]
+    path = directory / MEASUREMENTS
+    try:
+        known = json.loads(path.read_text())
+    except (OSError, ValueError):  # absent or unreadable: measured again, and the file rewritten
+        known = {}
+    if not isinstance(known, dict) or not isinstance(known.get(key), float):
+        known = known if isinstance(known, dict) else {}
+        known[key] = float(measure())
+        try:
+            write_atomic(path, json.dumps(known))
+        except OSError:
+            pass
+    return known[key]

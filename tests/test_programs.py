@@ -157,3 +157,26 @@ def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
     cold, warm = (json.loads(run.stdout.strip().splitlines()[-1]) for run in runs)
     assert cold == warm
     assert len(list((tmp_path / FOLDER).glob("*.jaxexport"))) >= 2  # the solve and the energy check
+
+
+def test_a_kept_measurement_is_measured_once_and_read_back(cache_dir):
+    calls = []
+
+    def measure():
+        calls.append(1)
+        return 3.25 + len(calls)
+
+    assert programs.kept("tests.cost", measure) == 4.25
+    assert programs.kept("tests.cost", measure) == 4.25  # read back from the file, not measured again
+    assert programs.kept("tests.other", measure) == 5.25
+    assert len(calls) == 2
+    (cache_dir / FOLDER / programs.MEASUREMENTS).write_text("{not json")  # a broken file is measured anew
+    assert programs.kept("tests.cost", measure) == 6.25
+    assert list(json.loads((cache_dir / FOLDER / programs.MEASUREMENTS).read_text()).values()) == [6.25]
+
+
+def test_without_a_programs_folder_a_measurement_is_taken_every_time(monkeypatch):
+    monkeypatch.setenv("BRDFFIT_PROGRAMS", "0")
+    values = iter([1.0, 2.0])
+    assert programs.kept("tests.cost", lambda: next(values)) == 1.0
+    assert programs.kept("tests.cost", lambda: next(values)) == 2.0

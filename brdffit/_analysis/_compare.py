@@ -17,7 +17,7 @@ from .._models._energy import IMPLAUSIBLE
 from .._models._family import families
 from .._models._model import Model
 from .._models._model import model as make_model
-from .._programs import program
+from .._programs import kept, program
 from .._terms._geometry import Geometry
 
 STRONG_CORRELATION = 0.95
@@ -44,8 +44,13 @@ def evaluation_cost_ns(components: str, n: int = 65536, repeats: int = 9) -> flo
     The minimum over repeats, not the median: the code is deterministic, so
     the fastest run is the one least disturbed by the (shared, noisy) machine.
     (n = 65536: 1-5 ms a run, long against the timer, short enough that timing select's ~30 candidates takes
-    about a second.)
+    about a second.) Kept with brdffit's programs (brdffit._programs.kept): measured once per machine and version.
     """
+    return kept(f"evaluation_cost_ns({components!r}, n={n}, repeats={repeats})",
+                lambda: _measure_cost_ns(components, n, repeats))
+
+
+def _measure_cost_ns(components: str, n: int, repeats: int) -> float:
     m = make_model(components)
     geom = _timing_geometry(n)
     params = {k: np.asarray(v, dtype=float) for k, v in m.defaults.items()}
