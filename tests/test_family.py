@@ -106,7 +106,10 @@ MEMBERS = ("blinn", "trowbridge-reitz+v-groove", "lambert+phong-lobe", "lambert"
 @pytest.mark.parametrize("residual, members", [(None, MEMBERS), ("log", MEMBERS[1::2])])  # log: the joint polish
 def test_a_member_fitted_in_its_family_reaches_its_own_optimum_and_shares_one_program(mgo, residual, members):
     fam = FAMILIES["lambert+trowbridge-reitz+v-groove+fresnel"]
-    compiled = len(_solve._solve_single._live)
+    def family_programs():  # this process's compiled solves of this family (a signature's first item: the spec)
+        return [key for key in _solve._solve_single._live if key[0].model == fam]
+
+    before = family_programs()
     for form in members:
         own = brdffit.fit(mgo, form, residual=residual, check_energy=False)
         shared = brdffit.fit(mgo, form, residual=residual, check_energy=False, family=fam)
@@ -119,5 +122,5 @@ def test_a_member_fitted_in_its_family_reaches_its_own_optimum_and_shares_one_pr
             if se_own is not None:
                 assert se_shared == pytest.approx(se_own, rel=1e-4), (form, name)
         assert shared.unexplained == pytest.approx(own.unexplained, rel=1e-8), form
-    # the members' own programs, one per member, and the family's, one for all of them
-    assert len(_solve._solve_single._live) - compiled == len(members) + 1
+    # one program for all the members (another test in this process may have compiled it already)
+    assert len(set(family_programs()) - set(before)) <= 1 and len(family_programs()) >= 1
