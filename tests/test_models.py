@@ -156,6 +156,24 @@ def test_intensity_is_brdf_times_cos_theta_i_and_grazing_limits_are_finite():
     assert np.all(np.isfinite(near)) and abs(float(near[2]) - float(near[1])) < 1e-5 * abs(float(near[1]))
 
 
+@pytest.mark.parametrize("name", ["phong", "blinn-phong", "lambert+gaussian"])
+def test_a_lobe_that_is_zero_around_grazing_incidence_is_zero_there_not_nan(name):
+    # theta_i = 90: without shadowing the brdf's 1/(N.L) is infinite; where the lobe itself is 0 (viewing away
+    # from the mirror, shininess high) the brdf is kd/pi, the limit from every nearby direction
+    m = brdffit.model(name)
+    p = {k: jnp.asarray(v) for k, v in m.defaults.items()} | {"shininess": jnp.asarray(1e4), "c2": jnp.asarray(1e3),
+                                                              "c3": jnp.asarray(1e-3)}
+    p = {k: v for k, v in p.items() if k in m.param_names}
+    geom = Geometry.from_degrees(np.array([90.0, 89.9]), np.zeros(2), np.array([0.0, 0.0]), np.zeros(2))
+    value = np.asarray(m.brdf(p, geom))
+    diffuse = float(p.get("kd", 0.0)) / np.pi
+    assert value[0] == pytest.approx(diffuse, abs=1e-300) and value[1] == pytest.approx(diffuse, rel=1e-12)
+    grads = jax.jacfwd(m.brdf)(p, geom)
+    assert all(np.all(np.isfinite(g)) for g in grads.values()), grads
+    grads = jax.grad(lambda q: m.brdf(q, geom)[0])(p)
+    assert all(np.isfinite(float(g)) for g in grads.values()), grads
+
+
 def test_jit_and_vmap_agree_with_eager():
     m = brdffit.model("torrance-sparrow")
     p = PARAMS["torrance-sparrow"]

@@ -23,7 +23,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from .._terms._geometry import Geometry
-from ._model import Distribution, Lambert, Lobe, Model, ModelError, Params, Reflectance, Shadowing, _LobeParams
+from ._model import Distribution, Lambert, Lobe, Model, ModelError, Params, Reflectance, Shadowing, _LobeParams, lobe_value
 from ._parameters import KD, KS, Parameter
 
 DIFFUSE, LOBE, DISTRIBUTION = "switch:diffuse", "switch:lobe", "switch:distribution"
@@ -125,7 +125,7 @@ class Family(Model):
                 except ModelError:  # Smith on a distribution without a Smith Lambda: never a member
                     attenuations.append(one)
         index = params[DISTRIBUTION] * (1 + len(self.shadowings)) + params[SHADOWING]
-        specular = d * fresnel * _choose(index, attenuations)
+        specular = lobe_value(d * fresnel, _choose(index, attenuations))
         # where, not a product: a switched-off lobe may be infinite at grazing angles (no shadowing)
         return {"kd": jnp.where(params[DIFFUSE] == 1, diffuse, 0.0), "ks": jnp.where(params[LOBE] == 1, specular, 0.0)}
 

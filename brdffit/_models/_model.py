@@ -240,6 +240,14 @@ def _reciprocal(x: Array) -> Array:
     return jnp.where(zero, jnp.inf, 1.0 / jnp.where(zero, 1.0, x))
 
 
+def lobe_value(d: Array, attenuation: Array) -> Array:
+    """D F times the attenuation, 0 where D F is 0: without shadowing the attenuation is infinite at N.L = 0
+    (or N.E = 0), and there a lobe that is 0 all around has the limit 0, not 0 x inf = NaN (double where:
+    the gradient stays finite too)."""
+    off = d == 0
+    return jnp.where(off, 0.0, d * jnp.where(off, 1.0, attenuation))
+
+
 class Lobe(eqx.Module):
     """One specular lobe: its distribution, and the shadowing and Fresnel terms that follow it."""
 
@@ -268,7 +276,7 @@ class Lobe(eqx.Module):
         d = self.distribution.distribution(p, geom)
         if self.fresnel is not None:
             d = d * self.fresnel.reflectance(p, geom)
-        return d * self.attenuation(p, geom, quantity)
+        return lobe_value(d, self.attenuation(p, geom, quantity))
 
     def attenuation(self, p: Params, geom: Geometry, quantity: str) -> Array:
         """The lobe's factor besides D and F (``p``: this lobe's parameters, see :class:`_LobeParams`)."""
