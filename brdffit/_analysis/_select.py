@@ -96,8 +96,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     the bar, so no model richer than needed is fitted. ``costs`` (ns per sample by component form)
     replaces the measured costs. ``presets`` are the families considered (the source page's four by
     default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing, ~30 % more fits). ``programs``: 'family'
-    (default) fits every candidate of one distribution in one compiled program (:class:`brdffit.Family`), 'own'
-    compiles each candidate's own (faster per fit, slower to compile; the README's ``select`` benchmark).
+    (default) fits the one-lobe candidates and lambert in one compiled program (:class:`brdffit.Family`), 'own'
+    compiles each candidate's own (3-8x faster per fit, ~5 s to compile each; README, "family").
     """
     if programs not in ("family", "own"):
         raise ValueError(f"programs must be 'family' or 'own', not {programs!r}")
@@ -113,7 +113,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     forms = candidates(tuple(presets))
     costs = dict(costs) if costs else {f: evaluation_cost_ns(f) for f in forms}
     fits: dict[str, FitResult] = {}
-    # one compiled program per distribution, its members' components switched at run time (brdffit._models._family)
+    # one compiled program for the candidates, their components switched at run time (brdffit._models._family)
     shared = families([make_model(f) for f in forms]) if programs == "family" else {}
 
     def fitted(form: str) -> FitResult:

@@ -83,4 +83,3 @@ def _embed(own: np.ndarray, member: Spec, fam: Spec, length: int) -> np.ndarray:
             value = min(max(defaults[base_name(name)], tr.lower), tr.upper)
             out[:, j] = tr.to_unconstrained(value)
     return out
-
