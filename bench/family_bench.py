@@ -17,8 +17,9 @@ def _timed(fn) -> tuple[float, object]:
     return time.perf_counter() - t0, out
 
 
-def bench_family(repeats: int = 5) -> list[dict]:
-    """Members of select's family on the 2000-sample mgo file, default residual (the noise model's passes)."""
+def bench_family(repeats: int = 5, members: tuple[str, ...] = MEMBERS, presets: tuple[str, ...] | None = None) -> list[dict]:
+    """Members of select's family (of ``presets``' candidates; select's default) on the 2000-sample mgo file,
+    default residual (the noise model's passes)."""
     import brdffit
     from brdffit._analysis._select import candidates
 
@@ -26,9 +27,9 @@ def bench_family(repeats: int = 5) -> list[dict]:
     if not data.exists():
         return [{"case": "family skipped (no data_synthetic/ beside the package)"}]
     m = brdffit.load(data)
-    shared = brdffit.families([brdffit.model(f) for f in candidates()])
+    shared = brdffit.families([brdffit.model(f) for f in (candidates(presets) if presets else candidates())])
     rows = []
-    for form in MEMBERS:
+    for form in members:
         runs = {}
         for label, family in (("own program", None), ("the family's program", shared[form])):
             def once(family=family):

@@ -1,7 +1,7 @@
 """Write the notebooks from the cell sources below and execute them, so they are stored with outputs.
 
 python notebooks/build.py            # full run (a few minutes), outputs saved into the .ipynb files
-BRDFFIT_QUICK=1 python notebooks/build.py --check   # what the test does: execute each, quick, save nothing
+BRDFFIT_QUICK=1 python notebooks/build.py --check [--only NAME.ipynb]   # what the test does: execute, quick, save nothing
 """
 
 import sys
@@ -86,8 +86,10 @@ def build(name: str, cells) -> nbformat.NotebookNode:
     return nb
 
 
-def main(check: bool) -> None:
+def main(check: bool, only: str | None = None) -> None:
     for name, cells in NOTEBOOKS.items():
+        if only and name != only:
+            continue
         nb = build(name, cells)
         NotebookClient(nb, timeout=1200, kernel_name="python3", resources={"metadata": {"path": str(HERE.parent)}}).execute()
         if not check:
@@ -96,4 +98,4 @@ def main(check: bool) -> None:
 
 
 if __name__ == "__main__":
-    main("--check" in sys.argv)
+    main("--check" in sys.argv, sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else None)

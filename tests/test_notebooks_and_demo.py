@@ -13,16 +13,30 @@ pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_notebooks_execute_in_quick_mode():
+NOTEBOOKS = sorted(p.name for p in (ROOT / "notebooks").glob("*.ipynb"))
+
+
+def test_every_notebook_is_built_by_build_py_and_stored_with_outputs():
+    pytest.importorskip("nbclient")
+    sys.path.insert(0, str(ROOT / "notebooks"))
+    try:
+        import build
+    finally:
+        sys.path.remove(str(ROOT / "notebooks"))
+    assert sorted(build.NOTEBOOKS) == NOTEBOOKS
+    for name in NOTEBOOKS:
+        cells = json.loads((ROOT / "notebooks" / name).read_text())["cells"]
+        assert any(c.get("outputs") for c in cells if c["cell_type"] == "code"), name
+
+
+@pytest.mark.parametrize("name", NOTEBOOKS)  # one test each: the workers share them out
+def test_notebook_executes_in_quick_mode(name):
     pytest.importorskip("nbclient")
     env = dict(os.environ, BRDFFIT_QUICK="1")
-    out = subprocess.run([sys.executable, str(ROOT / "notebooks" / "build.py"), "--check"], cwd=ROOT, env=env,
-                         capture_output=True, text=True, timeout=900)
+    out = subprocess.run([sys.executable, str(ROOT / "notebooks" / "build.py"), "--check", "--only", name], cwd=ROOT,
+                         env=env, capture_output=True, text=True, timeout=900)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert out.stdout.count("checked") == 3
-    for nb in sorted((ROOT / "notebooks").glob("*.ipynb")):  # stored with their outputs
-        cells = json.loads(nb.read_text())["cells"]
-        assert any(c.get("outputs") for c in cells if c["cell_type"] == "code"), nb.name
+    assert out.stdout.split() == ["checked", name]
 
 
 def test_demo_writes_every_report(tmp_path):
