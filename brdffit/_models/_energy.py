@@ -16,6 +16,7 @@ The colour of a material under diffuse light is the colour of its albedo.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 
@@ -60,10 +61,20 @@ def _albedos(mod: Model, params, light, eye, weight):
     return jnp.sum(jnp.where(cos_o > 0, f, 0.0) * jnp.maximum(cos_o, 0.0) * weight, axis=(-2, -1))  # f may be inf below
 
 
+@functools.lru_cache(maxsize=16)
+def _rules(theta_i_deg: tuple[float, ...], n_psi: int, n_chi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The quadrature of every angle, stacked (light, eye, weight): built once per (angles, size), since building
+    it (4.9 ms for the energy check's) cost more than the fit it checks (measured, 2000-sample blinn: 4.8 ms)."""
+    rules = [_mirror_centred(t, n_psi, n_chi) for t in theta_i_deg]
+    out = tuple(np.stack(parts) for parts in zip(*rules))
+    for a in out:
+        a.setflags(write=False)  # shared by every later call
+    return out
+
+
 def _albedo(mod: Model, params: Mapping[str, np.ndarray], theta_i_deg, n_psi: int, n_chi: int) -> np.ndarray:
     """(channels, angles) albedo for ``params`` of shape (channels,) at the angles ``theta_i_deg``: one program."""
-    rules = [_mirror_centred(float(t), n_psi, n_chi) for t in np.atleast_1d(theta_i_deg)]
-    light, eye, weight = (np.stack(parts) for parts in zip(*rules))
+    light, eye, weight = _rules(tuple(float(t) for t in np.atleast_1d(theta_i_deg)), n_psi, n_chi)
     stacked = {k: np.asarray(v, dtype=float).reshape(-1, 1, 1, 1) for k, v in params.items()}
     return np.asarray(_albedos(mod, stacked, light, eye, weight))
 
