@@ -425,10 +425,10 @@ def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
         raise ValueError(f"unknown bench section(s) {', '.join(sorted(unknown))}; choose from {', '.join(SECTIONS)}")
     sections = {
         "single_fit": lambda: bench_single_fit(500 if quick else 2000, 2 if quick else 7),
-        "sizes": lambda: bench_sizes((100, 1000) if quick else (100, 1000, 10000), 2 if quick else 5),
+        "sizes": lambda: bench_sizes((100,) if quick else (100, 1000, 10000), 2 if quick else 5),
         "batched": lambda: bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100),
         "model_choice": lambda: bench_model_choice(1 if quick else 5),
-        "family": lambda: bench_family(1, ("lambert+phong-lobe", "lambert"), ("phong",)) if quick else bench_family(5),
+        "family": lambda: bench_family(1, ("lambert",), ("phong",)) if quick else bench_family(5),
         "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),
         "mcmc": lambda: bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000),
         "chain_length": lambda: bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000),
