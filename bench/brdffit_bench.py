@@ -404,7 +404,7 @@ def bench_cli_cache(repeats: int = 3) -> list[dict]:
         with tempfile.TemporaryDirectory() as empty:  # its own empty cache: the fit's programs are not select's
             rows.append({"case": f"brdffit select {data.name}, cold (empty caches)",
                          "seconds": _wall(select, env=dict(os.environ, BRDFFIT_CACHE_DIR=empty))})
-            _wall(select, env=env)
+        _wall(select, env=env)  # the warm rows' cache gets select's programs
         rows.append({"case": f"brdffit select {data.name}, warm", "seconds": _wall(select, env=env, repeats=repeats)})
         real = root.parent / "shared" / "realdata" / "cornell_garnet_red.astm"
         if real.exists():

@@ -205,8 +205,9 @@ def kept(name: str, measure: Callable[[], float]) -> float:
         known = json.loads(path.read_text())
     except (OSError, ValueError):  # absent or unreadable: measured again, and the file rewritten
         known = {}
-    if not isinstance(known, dict) or not isinstance(known.get(key), float):
-        known = known if isinstance(known, dict) else {}
+    if not isinstance(known, dict):
+        known = {}
+    if not isinstance(known.get(key), float):
         known[key] = float(measure())
         try:
             write_atomic(path, json.dumps(known))

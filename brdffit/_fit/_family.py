@@ -38,7 +38,7 @@ class Route:
 def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: Channels) -> Route:
     """How to fit ``member`` (its spec built from the user's ``fixed`` and channels ``requested``) in
     ``family``'s program. Every member of one family, fitted with the same options, gets the same family Spec."""
-    switches = family.switches(member.model)
+    fixed = {**fixed, **family.switches(member.model)}
     bounds = {base_name(n): (tr.lower, tr.upper) for n, tr in member.nonlinear}
     bounds.update({n: (lo, hi) for n, lo, hi in member.linear})
     # the member's channels where it has the parameter; the request's for those it lacks (held, so either
@@ -46,7 +46,7 @@ def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: C
     wanted = set(member.channels.per_channel) | (set(_channels_for(family, requested).per_channel) - set(
         member.model.param_names))
     channels = dataclasses.replace(member.channels, per_channel=tuple(p for p in family.param_names if p in wanted))
-    fam = _make_spec(family, member.kind, member.quantity, {**fixed, **switches}, bounds, member.max_steps,
+    fam = _make_spec(family, member.kind, member.quantity, fixed, bounds, member.max_steps,
                      member.rtol, member.refine, channels)
     # Levenberg-Marquardt continues every member: Gauss-Newton cycles on some (a lobe without the diffuse term,
     # measured on the mgo file), and its fallback would compile the whole family a second time (7 s, measured)
@@ -55,7 +55,7 @@ def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: C
     length = _grid_length(family, fam)
     grid = _embed(own, member, fam, length)
     groups = np.concatenate([own_groups, np.full(length - len(own), own_groups[-1], own_groups.dtype)])
-    return Route(fam, {**fixed, **switches}, grid, groups, tuple(fam.free_names.index(n) for n in member.free_names))
+    return Route(fam, fixed, grid, groups, tuple(fam.free_names.index(n) for n in member.free_names))
 
 
 def _grid_length(family: Family, fam: Spec) -> int:
