@@ -5,6 +5,7 @@ problems whose Gauss-Newton continuation failed."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
@@ -34,15 +35,31 @@ def _mesh_sharding():
     """The batch axis over every device of every process (jax.devices() is global after jax.distributed)."""
     devices = jax.devices()
     mesh = jax.sharding.Mesh(np.array(devices), ("batch",))
-    return NamedSharding(mesh, PartitionSpec("batch")), NamedSharding(mesh, PartitionSpec()), len(devices)
+    return NamedSharding(mesh, PartitionSpec("batch")), len(devices)
 
 
-def _global(tree, sharding):
-    """Host arrays (the same in every process) as global jax.Arrays: each process supplies its own shards."""
-    if jax.process_count() == 1:
-        return jax.device_put(tree, sharding)
-    return jax.tree_util.tree_map(
-        lambda x: jax.make_array_from_callback(np.shape(x), sharding, lambda index, x=np.asarray(x): x[index]), tree)
+def _on_each_device(call, batched, replicated, sharding, n_dev):
+    """``call(*batched, *replicated)`` with each device of the mesh solving its own slice of the chunk's batch, as
+    a program of its own; the slices' results are put together as global jax.Arrays of ``sharding``.
+
+    The problems are independent, so nothing passes between devices until the results are gathered. (A plain
+    ``jit`` of the sharded batch partitions the vmapped while loops with a collective in each iteration: two
+    CPU devices of one process deadlocked in it at 128 problems a device, measured; ``jax.shard_map`` does not
+    trace lineax's solves, whose structure checks see the manual axes' sharding.) Each process runs only its
+    own devices' slices; with asynchronous dispatch the devices of a process run at the same time."""
+    devices = list(sharding.mesh.devices.flat)
+    local = set(jax.local_devices())
+    size = len(jax.tree_util.tree_leaves(batched)[0]) // n_dev
+    outs = []
+    for k, device in enumerate(devices):
+        if device in local:
+            part = jax.tree_util.tree_map(lambda x, k=k: x[k * size:(k + 1) * size], batched)
+            outs.append(call(*jax.device_put((*part, *replicated), device)))
+    leaves = [jax.tree_util.tree_leaves(o) for o in outs]
+    treedef = jax.tree_util.tree_structure(outs[0])
+    whole = [jax.make_array_from_single_device_arrays((size * n_dev, *xs[0].shape[1:]), sharding, list(xs))
+             for xs in zip(*leaves)]
+    return jax.tree_util.tree_unflatten(treedef, whole)
 
 
 def _fetch(tree):
@@ -86,7 +103,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 progress=None) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result."""
-    sharding, replicated, n_dev = _mesh_sharding()
+    sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
     # every chunk has the same size (a multiple of the device count), so all share one compilation
@@ -108,18 +125,19 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             solve = _continue_single if len(part) == 1 else _continue_batch
         if dtype == jnp.float32:
             data, fixed_arr, rest = _to32((data, fixed_arr, rest))
-        if n_dev > 1:
-            data, fixed_arr = _global((data, fixed_arr), sharding)
-            if searches is None:  # the start grid: the same in every process, replicated
-                rest = _global(rest, replicated)
-            else:
-                rest = _global(rest, sharding)
+        batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
+
+        def run(solve=solve, batched=batched, replicated=replicated):
+            if n_dev == 1:
+                return _fetch(solve(spec, *batched, *replicated))
+            return _fetch(_on_each_device(functools.partial(solve, spec), batched, replicated, sharding, n_dev))
+
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = _fetch(solve(spec, data, fixed_arr, *rest))
+                raw = run()
         else:
-            raw = _fetch(solve(spec, data, fixed_arr, *rest))
+            raw = run()
         out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:
             progress(n_real)

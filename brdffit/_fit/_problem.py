@@ -14,7 +14,11 @@ from .._data._measurements import Measurements
 from .._terms._geometry import Geometry
 from ._residuals import scales, solid_angle_weights
 
-PAD_MULTIPLE = 128  # sample counts are padded up to this, so nearby sizes share one compilation
+# Sample counts are padded up to a bucket, so nearby sizes share one compilation: eight buckets per octave
+# (padding at most 1/8), at least MIN_PAD. A multiple of 128 padded a 200-sample texel to 256, and every step of
+# its solve paid for the 28 % more: fit_many over 200-sample problems 1.89 -> 1.46 ms a problem at 208.
+BUCKETS_PER_OCTAVE = 8
+MIN_PAD = 16
 
 
 class Data(eqx.Module):
@@ -46,7 +50,11 @@ def common_quantity(ms: Sequence[Measurements]) -> str:
 
 
 def padded_length(n: int) -> int:
-    return max(PAD_MULTIPLE, -(-n // PAD_MULTIPLE) * PAD_MULTIPLE)
+    """The bucket of ``n`` samples: the next multiple of 2**(floor(log2 n)) / BUCKETS_PER_OCTAVE (1000-2047 -> a
+    multiple of 128, as before; 200 -> 208; 44 609 -> 45 056)."""
+    n = max(int(n), 1)
+    step = max(MIN_PAD, (1 << (n.bit_length() - 1)) // BUCKETS_PER_OCTAVE)
+    return -(-n // step) * step
 
 
 def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bool = False,

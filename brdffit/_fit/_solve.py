@@ -22,7 +22,9 @@ from ._problem import Data
 from ._residuals import LOG_KINDS
 
 REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
-SEARCH_RTOL = 1e-5  # tolerance of the short runs; the continuation uses the fit's rtol
+# Tolerance of the short runs; the continuation uses the fit's rtol. They only rank basins: 1e-3 against 1e-5
+# gave the same optima on 12 real and synthetic fits (to 2e-10) and more starts that agree, in 25 % less time.
+SEARCH_RTOL = 1e-3
 SEARCH_SAMPLES = 512  # the basin search (grid, short runs) uses a strided subsample of at most this many
 # optimistix's outcomes, by position: brdffit's integer result codes (0 = successful)
 RESULT_NAMES = ("successful", "max_steps_reached", "nonlinear_max_steps_reached", "nonlinear_divergence", "singular",
