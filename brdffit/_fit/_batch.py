@@ -82,7 +82,6 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
                           progress)
         return [route.member(raw) for raw in raws]
     raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
-    raws = [dataclasses.replace(raw, continuation=spec.continuation.__name__) for raw in raws]
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation is optx.LevenbergMarquardt or not retry:
         return raws
@@ -138,6 +137,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 raw = run()
         else:
             raw = run()
+        raw = dataclasses.replace(raw, continuation=spec.continuation.__name__)  # once a chunk, not once a problem
         out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:
             progress(n_real)

@@ -9,6 +9,7 @@ parameters follows.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping, Sequence
 
@@ -89,8 +90,39 @@ def _describe_code(code: int) -> str:
     return _RESULT_MESSAGES.get(name, f"optimistix reported {name!r}")
 
 
-def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int) -> FitResult:
-    names = spec.free_names
+@dataclasses.dataclass(frozen=True)
+class _Layout:
+    """What ``_result`` reads of a Spec, computed once per fit (in a batch of 200-sample problems, the Spec's and
+    Model's computed properties, read per problem, were 45 % of the host's work after the solve)."""
+
+    free_names: tuple[str, ...]
+    all_names: tuple[str, ...]
+    linear_names: frozenset[str]
+    transforms: Mapping[str, Transform]
+    kind: str
+    quantity: str
+    nonlinear: bool
+    last_nonlinear: str  # the base name of the last nonlinear parameter (its ranges pick the starts)
+    refine: int
+    model_name: str
+    components: str
+    channels: tuple[str, ...]  # the labels of a joint fit, () for a plain one
+
+
+@functools.lru_cache(maxsize=64)
+def _layout(spec: Spec) -> _Layout:
+    return _Layout(
+        spec.free_names, spec.all_names, frozenset(e for nm, _, _ in spec.linear for e in spec.channels.names_of(nm)),
+        _transforms(spec), spec.kind, spec.quantity, bool(spec.nonlinear),
+        base_name(spec.nonlinear[-1][0]) if spec.nonlinear else "", spec.refine, spec.model.name,
+        spec.model.components_form, spec.channels.labels if spec.channels.joint else ())
+
+
+def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int,
+            layout: _Layout | None = None) -> FitResult:
+    """The FitResult of one problem; ``layout`` (``_layout(spec)``) once per batch saves hashing the Spec per problem."""
+    lay = _layout(spec) if layout is None else layout
+    names = lay.free_names
     n = len(m)
     r = raw.residual[:n]  # padding sits after the real samples
     jac = raw.jacobian[:n]
@@ -98,16 +130,16 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     rss = float(np.sum(r * r))
     k = len(names)
     dof = n - k
-    has_sigma = m.sigma is not None and spec.kind == "absolute"
+    has_sigma = m.sigma is not None and lay.kind == "absolute"
     scale = 1.0 if has_sigma else (rss / dof if dof > 0 else math.inf)
     cov, singular_values = _covariance(jac, scale)
-    transforms = _transforms(spec)
+    transforms = lay.transforms
     t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
     notes: list[str] = []
     estimates: dict[str, ParameterEstimate] = {}
-    linear_names = {e for nm, _, _ in spec.linear for e in spec.channels.names_of(nm)}
+    linear_names = lay.linear_names
     finite = bool(np.all(np.isfinite(estimate))) and math.isfinite(rss)
-    for name in spec.all_names:
+    for name in lay.all_names:
         if name in fixed:
             estimates[name] = ParameterEstimate(float(fixed[name]), None, None, fixed=True)
             continue
@@ -146,24 +178,24 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         message = "the fit produced non-finite values; check the data (zeros with the log residual?) or fix n"
     elif code != 0:
         message = _describe_code(code)
-        y_all = m.values_of(spec.quantity)
-        if spec.kind in LOG_KINDS and np.any(y_all <= 0):
+        y_all = m.values_of(lay.quantity)
+        if lay.kind in LOG_KINDS and np.any(y_all <= 0):
             message += (f" ({int(np.sum(y_all <= 0))} values are zero or negative: a logarithmic residual magnifies "
                         "the noise at the floor; the default residual (floor-proportional) or e2 handles them)")
     else:
         message = f"converged in {int(raw.steps)} steps"
-        if spec.nonlinear:
-            message += (f"; {int(raw.search.agree)} of {min(spec.refine, n_starts)} starts (the best of {n_starts} grid "
-                        f"points in each range of {base_name(spec.nonlinear[-1][0])}) reached the same optimum")
+        if lay.nonlinear:
+            message += (f"; {int(raw.search.agree)} of {min(lay.refine, n_starts)} starts (the best of {n_starts} grid "
+                        f"points in each range of {lay.last_nonlinear}) reached the same optimum")
             if int(raw.search.search_stride) > 1:
                 message += f" in the search on a 1-in-{int(raw.search.search_stride)} subsample"
     with np.errstate(divide="ignore", invalid="ignore"):
         sd = np.sqrt(np.diag(cov))
         corr = cov / np.outer(sd, sd)
-    y = m.values_of(spec.quantity)
+    y = m.values_of(lay.quantity)
     diff = y - raw.fitted[:n]
     rmse = float(np.sqrt(np.mean(diff**2)))
-    detector = floor_scale(m, spec.quantity)  # the instrument's own units: its noise floor is constant there
+    detector = floor_scale(m, lay.quantity)  # the instrument's own units: its noise floor is constant there
     signal = float(np.sqrt(np.mean((y / detector) ** 2)))
     unexplained = float(np.sqrt(np.mean((diff / detector) ** 2))) / signal if signal else math.inf
     rmse_rel = float(np.sqrt(np.mean((diff / np.where(y != 0, y, 1.0)) ** 2)))
@@ -173,13 +205,13 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         aic = n * math.log(max(rss, 1e-300) / n) + 2 * k
         bic = n * math.log(max(rss, 1e-300) / n) + k * math.log(n)
     return FitResult(
-        model=spec.model.name, method="lsq", converged=converged, message=message, estimates=estimates,
-        n_samples=n, residual=spec.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss,
+        model=lay.model_name, method="lsq", converged=converged, message=message, estimates=estimates,
+        n_samples=n, residual=lay.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss,
         aic=aic, bic=bic,
         chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
-        correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=spec.quantity,
-        source=m.source, channels=spec.channels.labels if spec.channels.joint else (),
-        components=spec.model.components_form, singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
+        correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=lay.quantity,
+        source=m.source, channels=lay.channels, components=lay.components,
+        singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
         steps=int(raw.steps), continuation=raw.continuation, fixed=dict(fixed), metadata=dict(m.metadata),
     )
 
@@ -248,7 +280,8 @@ def fit_many(
         results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     else:
         raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
-        results = [_result(spec, x, raw, fixed, len(grid)) for x, raw in zip(ms, raws)]
+        layout = _layout(spec)
+        results = [_result(spec, x, raw, fixed, len(grid), layout) for x, raw in zip(ms, raws)]
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
@@ -294,16 +327,17 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
         for i, raw in zip(todo, again):
             raws[i] = raw
     results = []
+    layout = _layout(spec)
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid)), noise, f), f)
+        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout), noise, f), f)
         if r.adequate is False:
             # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
             # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
             # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone).
             # Built without sigma, so that its covariance scales by its residuals' own variance.
-            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid))
+            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid), layout)
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
                 f = floor_weighted[i].fitted[:len(x)]
                 sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
