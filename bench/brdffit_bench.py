@@ -426,7 +426,7 @@ def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
     sections = {
         "single_fit": lambda: bench_single_fit(500 if quick else 2000, 2 if quick else 7),
         "sizes": lambda: bench_sizes((100,) if quick else (100, 1000, 10000), 2 if quick else 5),
-        "batched": lambda: bench_batched((32,) if quick else (1000, 3000, 10000), 4 if quick else 100),
+        "batched": lambda: bench_batched((32,) if quick else (2000, 10000), 4 if quick else 200),
         "model_choice": lambda: bench_model_choice(1 if quick else 5),
         "family": lambda: bench_family(1, ("lambert",), ("phong",)) if quick else bench_family(5),
         "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),

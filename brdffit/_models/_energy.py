@@ -20,6 +20,7 @@ import functools
 import math
 from collections.abc import Mapping
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -48,35 +49,45 @@ def _mirror_centred(theta_i_deg: float, n_psi: int, n_chi: int):
     return light, eye, weight
 
 
+def _geometry_structure(static, *arrays):
+    return Geometry(*(0,) * 6)
+
+
+@program(_geometry_structure)
+def _quadrature_geometry(static, light, eye):
+    """The cosines of every quadrature direction (a program of its own: they do not change with the parameters)."""
+    return Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye)
+
+
 def _albedo_structure(mod, *arrays):
     return 0  # one array: (channels, angles)
 
 
 @program(_albedo_structure)
-def _albedos(mod: Model, params, light, eye, weight):
-    """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the directions of
-    :func:`_mirror_centred` stacked over angles."""
-    f = mod.brdf(params, Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye))
+def _albedos(mod: Model, params, geom: Geometry, weight):
+    """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the quadrature of
+    :func:`_rules` (``weight`` includes cos theta_o, and is 0 below the horizon, where f may be inf)."""
+    return jnp.sum(jnp.where(weight > 0, mod.brdf(params, geom), 0.0) * weight, axis=(-2, -1))
+
+
+@functools.lru_cache(maxsize=8)
+def _rules(theta_i_deg: tuple[float, ...], n_psi: int, n_chi: int, precision) -> tuple[Geometry, jax.Array]:
+    """The quadrature of every angle, stacked, on the device: (the directions' Geometry, the weight times
+    cos theta_o). Built once per (angles, size, precision), since it does not change with the parameters:
+    building it on the host cost 4.9 ms, more than the 2000-sample fit it checks (4.8 ms); passing the directions
+    from the host on every call, and computing their cosines, still 1.3 of the check's 2.0 ms (measured)."""
+    light, eye, weight = (np.stack(parts) for parts in zip(*[_mirror_centred(t, n_psi, n_chi) for t in theta_i_deg]))
+    geom = _quadrature_geometry((theta_i_deg, n_psi, n_chi), light, eye)
     cos_o = eye[..., 2]
-    return jnp.sum(jnp.where(cos_o > 0, f, 0.0) * jnp.maximum(cos_o, 0.0) * weight, axis=(-2, -1))  # f may be inf below
-
-
-@functools.lru_cache(maxsize=16)
-def _rules(theta_i_deg: tuple[float, ...], n_psi: int, n_chi: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The quadrature of every angle, stacked (light, eye, weight): built once per (angles, size), since building
-    it (4.9 ms for the energy check's) cost more than the fit it checks (measured, 2000-sample blinn: 4.8 ms)."""
-    rules = [_mirror_centred(t, n_psi, n_chi) for t in theta_i_deg]
-    out = tuple(np.stack(parts) for parts in zip(*rules))
-    for a in out:
-        a.setflags(write=False)  # shared by every later call
-    return out
+    return geom, jax.device_put(np.where(cos_o > 0, cos_o * weight, 0.0))
 
 
 def _albedo(mod: Model, params: Mapping[str, np.ndarray], theta_i_deg, n_psi: int, n_chi: int) -> np.ndarray:
     """(channels, angles) albedo for ``params`` of shape (channels,) at the angles ``theta_i_deg``: one program."""
-    light, eye, weight = _rules(tuple(float(t) for t in np.atleast_1d(theta_i_deg)), n_psi, n_chi)
+    geom, weight = _rules(tuple(float(t) for t in np.atleast_1d(theta_i_deg)), n_psi, n_chi,
+                          jax.dtypes.canonicalize_dtype(np.float64))
     stacked = {k: np.asarray(v, dtype=float).reshape(-1, 1, 1, 1) for k, v in params.items()}
-    return np.asarray(_albedos(mod, stacked, light, eye, weight))
+    return np.asarray(_albedos(mod, stacked, geom, weight))
 
 
 def directional_albedo(mod: Model, params: Mapping[str, float], theta_i_deg: float = 0.0,
