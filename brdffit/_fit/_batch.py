@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 from jax.sharding import NamedSharding, PartitionSpec
 
 from .._data._measurements import Measurements
@@ -83,9 +82,9 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         return [route.member(raw) for raw in raws]
     raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
-    if spec.continuation is optx.LevenbergMarquardt or not retry:
+    if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws
-    safe = dataclasses.replace(spec, continuation=optx.LevenbergMarquardt)
+    safe = dataclasses.replace(spec, continuation="LevenbergMarquardt")
     # chunks of RETRY_CHUNK (the last padded with copies): one more batch shape, compiled once, not one per count
     retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
     picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
@@ -137,7 +136,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 raw = run()
         else:
             raw = run()
-        raw = dataclasses.replace(raw, continuation=spec.continuation.__name__)  # once a chunk, not once a problem
+        raw = dataclasses.replace(raw, continuation=spec.continuation)  # once a chunk, not once a problem
         out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:
             progress(n_real)

@@ -13,7 +13,6 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import optimistix as optx
 
 from .._data._channels import Channels, base_name
 from .._models._family import Family
@@ -50,7 +49,7 @@ def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: C
                      member.rtol, member.refine, channels)
     # Levenberg-Marquardt continues every member: Gauss-Newton cycles on some (a lobe without the diffuse term,
     # measured on the mgo file), and its fallback would compile the whole family a second time (7 s, measured)
-    fam = dataclasses.replace(fam, continuation=optx.LevenbergMarquardt)
+    fam = dataclasses.replace(fam, continuation="LevenbergMarquardt")
     own, own_groups = _start_grid(member)
     length = _grid_length(family, fam)
     grid = _embed(own, member, fam, length)

@@ -16,7 +16,6 @@ from collections.abc import Mapping, Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from .._data._measurements import Measurements
@@ -43,8 +42,9 @@ class Spec(eqx.Module):
     rtol: float = eqx.field(static=True)
     refine: int = eqx.field(static=True, default=3)
     channels: Channels = eqx.field(static=True, default=Channels())
-    # the solver that takes the best start to convergence on all the data (see _finish)
-    continuation: type = eqx.field(static=True, default=optx.GaussNewton)
+    # the optimistix solver, by name, that takes the best start to convergence on all the data (see _finish);
+    # a name, so that a warm run that loads its programs from disk never imports optimistix (0.25 s)
+    continuation: str = eqx.field(static=True, default="GaussNewton")
 
     @property
     def all_names(self) -> tuple[str, ...]:

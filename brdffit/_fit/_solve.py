@@ -13,7 +13,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .._data._channels import base_name
 from .._programs import program
@@ -56,22 +55,28 @@ class Solution(eqx.Module):
 
 def result_code(result) -> jax.Array:
     """An optimistix RESULTS value as an integer index into RESULT_NAMES (len(RESULT_NAMES): another outcome)."""
+    import optimistix as optx  # here, not at import: a warm run loads its programs and never traces them
+
     code = jnp.array(len(RESULT_NAMES))
     for i in reversed(range(len(RESULT_NAMES))):
         code = jnp.where(result == getattr(optx.RESULTS, RESULT_NAMES[i]), i, code)
     return code
 
 
-def _solver(spec: Spec, dtype, rtol: float | None = None, solver: type = optx.LevenbergMarquardt):
-    """``solver`` at the fit's tolerance (or a looser one), never tighter than a few ulps of ``dtype``: in
-    float32 the default 1e-10 cannot be met, and undamped Gauss-Newton would then step to the limit."""
+def _solver(spec: Spec, dtype, rtol: float | None = None, solver: str = "LevenbergMarquardt"):
+    """The optimistix ``solver`` (by name) at the fit's tolerance (or a looser one), never tighter than a few ulps
+    of ``dtype``: in float32 the default 1e-10 cannot be met, and undamped Gauss-Newton would then step to the limit."""
+    import optimistix as optx
+
     rtol = spec.rtol if rtol is None else max(rtol, spec.rtol)
     rtol = max(rtol, 4 * float(jnp.finfo(dtype).eps))
-    return solver(rtol=rtol, atol=rtol)
+    return getattr(optx, solver)(rtol=rtol, atol=rtol)
 
 
-def _run_from(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, solver=optx.LevenbergMarquardt):
+def _run_from(spec: Spec, data: Data, geom, fixed, u0, steps, rtol=None, solver: str = "LevenbergMarquardt"):
     """Variable-projection least squares from u0: (u, optimistix result code, cost, steps)."""
+    import optimistix as optx
+
     def residual(u, _):
         r = _projected(spec, data, geom, fixed, u)[1]
         held = held_residual(spec, fixed, u, u0)
@@ -129,6 +134,8 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     estimate = jnp.stack([params[n] for n in names]) if names else jnp.zeros((0,), data.y.dtype)
 
     if spec.kind in LOG_KINDS and names:  # not linear in kd, ks: a joint polish
+        import optimistix as optx
+
         transforms = _transforms(spec)
         z0 = jnp.stack([transforms[n].to_unconstrained(estimate[i]) for i, n in enumerate(names)])
 
