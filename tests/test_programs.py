@@ -134,7 +134,8 @@ def test_stable_text_names_default_fields_that_a_repr_leaves_out():
 @pytest.mark.slow
 def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
     """The second process replaces the solver's Python function by one that raises: it still fits, with the same
-    numbers as the first process, so the stored program ran and nothing was traced."""
+    numbers as the first process, so the stored program ran and nothing was traced; nor was optimistix imported
+    (0.25 s of a warm run's start-up), which only tracing needs."""
     script = textwrap.dedent(f"""
         import json, sys
         import jax
@@ -147,6 +148,8 @@ def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
             _solve._solve_one = refuse
             _solve._continue_one = refuse
         r = brdffit.fit(brdffit.load({str(DATA / "aluminium_blinn_in-plane.csv")!r}), "blinn")
+        if sys.argv[1] == "warm":
+            assert "optimistix" not in sys.modules and "lineax" not in sys.modules
         print(json.dumps({{k: v for k, v in r.params.items()}}))
     """)
     env = dict(os.environ, BRDFFIT_PROGRAMS="1")
