@@ -43,8 +43,8 @@ def _on_each_device(call, batched, replicated, sharding, n_dev):
 
     The problems are independent, so nothing passes between devices until the results are gathered. (A plain
     ``jit`` of the sharded batch partitions the vmapped while loops with a collective in each iteration: two
-    CPU devices of one process deadlocked in it at 128 problems a device, measured; ``jax.shard_map`` does not
-    trace lineax's solves, whose structure checks see the manual axes' sharding.) Each process runs only its
+    CPU devices of one process deadlocked in it at 128 problems a device, measured. Under ``jax.shard_map``
+    lineax's solves fail: their structure checks compare shardings, and see the manual axes' one.) Each process runs only its
     own devices' slices; with asynchronous dispatch the devices of a process run at the same time."""
     devices = list(sharding.mesh.devices.flat)
     local = set(jax.local_devices())
