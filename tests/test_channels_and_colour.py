@@ -267,3 +267,22 @@ def test_cli_fits_one_channel_or_refuses_a_split_it_cannot_do(tmp_path):
     assert "channels" not in j and j["params"]["kd"]["value"] == pytest.approx(0.54, rel=0.02)
     p = run("--per-channel", "kd,shininess")
     assert p.returncode == 2 and p.stderr.count("\n") == 1 and "shininess" in p.stderr
+
+
+def test_channel_codes_keep_first_appearance_order_and_follow_the_samples():
+    from brdffit._data._channels import Channels
+
+    labels = np.array(["G", "R", "G", "B", "R", "B", "G"])
+    m = brdffit.Measurements(*(np.full(7, 30.0),) * 2, np.full(7, 30.0), np.full(7, 180.0), np.arange(7.0),
+                             channel=labels)
+    distinct, codes = m.channel_codes
+    assert m.channels == distinct == ("G", "R", "B")
+    assert [distinct[c] for c in codes] == labels.tolist()
+    # a fit's own channel order maps each sample to its label there
+    assert Channels(("R", "G", "B")).index_of(m).tolist() == [1, 0, 1, 2, 0, 2, 1]
+    same = m.replace(sigma=np.ones(7))  # the labels unchanged: the codes handed on, not computed again
+    assert same.__dict__["channel_codes"] is m.__dict__["channel_codes"]
+    part = m.select(labels != "G")  # new labels: new codes
+    assert part.channels == ("R", "B") and part.channel_codes[1].tolist() == [0, 1, 0, 1]
+    with pytest.raises(ValueError, match="not among"):
+        Channels(("R", "G")).index_of(m)

@@ -12,6 +12,7 @@ import pytest
 
 import brdffit
 from brdffit._fit._linear import _bounded_linear_lsq
+from brdffit._fit._lsq import TSQR_ROWS, _covariance, _triangular_factor
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
@@ -220,3 +221,17 @@ def test_bench_ratios_and_sections():
     assert rows[0]["x_scipy_trf"] == pytest.approx(2.5) and rows[0]["x_scipy_trf_3_starts"] == pytest.approx(8.0)
     assert "x_scipy_trf" not in rows[1]
     assert main(["bench", "--only", "single_fit,nope"]) == 2
+
+
+@pytest.mark.parametrize("rows, cols", [(9 * TSQR_ROWS + 17, 5), (3 * TSQR_ROWS, 64), (100, 3)])
+def test_the_blocked_qr_gives_the_covariance_of_the_normal_equations(rows, cols):
+    """R from the tall-skinny QR has R^T R = J^T J (it is J's R up to row signs), so the covariance is
+    (J^T J)^-1, here for well-conditioned J with columns of very different scales."""
+    rng = np.random.default_rng(rows)
+    jac = rng.normal(size=(rows, cols)) * np.logspace(0, 3, cols)
+    r = _triangular_factor(jac)
+    assert r.shape == (cols, cols) and np.allclose(np.tril(r, -1), 0)
+    np.testing.assert_allclose(r.T @ r, jac.T @ jac, rtol=1e-10, atol=1e-9 * np.abs(jac.T @ jac).max())
+    cov, s = _covariance(jac, 2.0)
+    np.testing.assert_allclose(cov, 2.0 * np.linalg.inv(jac.T @ jac), rtol=1e-8)
+    np.testing.assert_allclose(s, np.linalg.svd(jac, compute_uv=False), rtol=1e-12)

@@ -76,12 +76,12 @@ class Channels:
                 out[base_name(name)] = value
         return out
 
-    def index_of(self, labels: np.ndarray | None, n: int) -> np.ndarray:
-        """Channel index for each of ``n`` samples (0 everywhere for a plain fit)."""
-        if not self.joint or labels is None:
-            return np.zeros(n, dtype=np.int32)
-        distinct, inverse = np.unique(np.asarray(labels), return_inverse=True)  # vectorised, not per sample
+    def index_of(self, m) -> np.ndarray:
+        """Channel index for each sample of the Measurements ``m`` (0 everywhere for a plain fit)."""
+        if not self.joint or m.channel is None:
+            return np.zeros(len(m), dtype=np.int32)
+        distinct, codes = m.channel_codes  # kept on m: one sort of its labels, not one per call
         unknown = sorted(set(distinct) - set(self.labels))
         if unknown:
             raise ValueError(f"channel(s) {', '.join(unknown)} are not among this fit's channels {', '.join(self.labels)}")
-        return np.array([self.labels.index(c) for c in distinct], dtype=np.int32)[inverse.reshape(-1)]
+        return np.array([self.labels.index(c) for c in distinct], dtype=np.int32)[codes]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import warnings
 from collections.abc import Mapping
 from types import MappingProxyType
@@ -147,10 +148,22 @@ class Measurements:
     @property
     def channels(self) -> tuple[str, ...]:
         """Distinct channel labels in order of first appearance (() when there is no channel column)."""
+        return self.channel_codes[0]
+
+    @functools.cached_property
+    def channel_codes(self) -> tuple[tuple[str, ...], np.ndarray]:
+        """(the distinct channel labels in order of first appearance, each sample's index into them), from one
+        sort of the labels (a 31-channel file's 44 609 labels: 15 ms, paid eight times a fit before it was kept;
+        :meth:`replace` hands it on while the channel column stays)."""
         if self.channel is None:
-            return ()
-        _, first = np.unique(self.channel, return_index=True)
-        return tuple(self.channel[np.sort(first)])
+            return (), np.zeros(len(self), dtype=np.int32)
+        distinct, first, inverse = np.unique(self.channel, return_index=True, return_inverse=True)
+        order = np.argsort(first)  # sorted label -> its rank by first appearance
+        rank = np.empty(len(order), dtype=np.int32)
+        rank[order] = np.arange(len(order), dtype=np.int32)
+        codes = rank[inverse.reshape(-1)]
+        codes.setflags(write=False)
+        return tuple(distinct[order].tolist()), codes
 
     @property
     def signed_theta_o(self) -> np.ndarray:
@@ -159,7 +172,10 @@ class Measurements:
 
     # --- copies and selections ------------------------------------------------
     def replace(self, **changes) -> Measurements:
-        return dataclasses.replace(self, **changes)
+        out = dataclasses.replace(self, **changes)
+        if "channel" not in changes and "channel_codes" in self.__dict__:  # the same labels: the same codes
+            out.__dict__["channel_codes"] = self.__dict__["channel_codes"]
+        return out
 
     def select(self, mask) -> Measurements:
         mask = np.asarray(mask)
@@ -220,7 +236,7 @@ class Measurements:
         """Warn (MeasurementWarning) about repeated geometries. (H cannot reach the horizon: both polar angles are
         below 90 degrees, so N.L + N.E > 0.)"""
         key = np.stack([self.theta_i, np.mod(self.phi_i, 360), self.theta_o, np.mod(self.phi_o, 360)], axis=1)
-        labels = np.zeros(len(self), dtype=np.int64) if self.channel is None else np.unique(self.channel, return_inverse=True)[1]
+        labels = self.channel_codes[1]
         full = np.concatenate([key, labels[:, None].astype(float)], axis=1)
         n_unique = len(np.unique(full, axis=0)) if len(self) else 0
         if n_unique < len(self):

@@ -61,13 +61,27 @@ def _t_quantile_975(dof: int) -> float:
         3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
 
 
+TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
+
+
+def _triangular_factor(jac: np.ndarray) -> np.ndarray:
+    """R of J = QR, up to the signs of its rows (which leave R's singular values and right vectors alone), by the
+    tall-skinny QR (Demmel et al. 2012): the R of each block of rows, then the R of those Rs stacked. LAPACK's
+    QR of the whole 44609 x 64 Jacobian of a 31-channel fit took 0.26-0.32 s, the blocks 0.09 s (same R to 3e-16)."""
+    rows = max(TSQR_ROWS, 4 * jac.shape[1])
+    if jac.shape[0] <= 2 * rows:
+        return np.linalg.qr(jac, mode="r")
+    blocks = [np.linalg.qr(jac[i:i + rows], mode="r") for i in range(0, jac.shape[0], rows)]
+    return np.linalg.qr(np.vstack(blocks), mode="r")
+
+
 def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Covariance from J by SVD (pseudo-inverse); also the singular values (for identifiability)."""
     if jac.shape[1] == 0:
         return np.zeros((0, 0)), np.zeros(0)
     # the SVD of R from J = QR: the same s and V (U is not needed), half the time for a tall J (44609 x 64: 0.09
     # against 0.19 s)
-    r = np.linalg.qr(jac, mode="r") if jac.shape[0] > 2 * jac.shape[1] else jac
+    r = _triangular_factor(jac) if jac.shape[0] > 2 * jac.shape[1] else jac
     _, s, vt = np.linalg.svd(r, full_matrices=False)
     tiny = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, dtype=bool)
     inv = np.where(tiny, 1.0 / np.where(tiny, s, 1.0) ** 2, np.inf)
@@ -303,7 +317,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     floors = [floor_scale(x, spec.quantity) for x in ms]
     # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
     plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
-    index = [spec.channels.index_of(x.channel, len(x)) for x in ms]
+    index = [spec.channels.index_of(x) for x in ms]
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)

@@ -74,7 +74,7 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
         pad = n - len(m)
         # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
         fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0]
-        index = np.concatenate([channels.index_of(m.channel, len(m)), np.zeros(pad, np.int32)])
+        index = np.concatenate([channels.index_of(m), np.zeros(pad, np.int32)])
         rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [index])
     cols = [np.stack(c) for c in zip(*rows)]
     # NumPy leaves: jit moves them to the device in one call, cheaper than an eager jnp.asarray per field

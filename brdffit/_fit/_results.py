@@ -147,7 +147,7 @@ class FitResult:
 
     def channel_index(self, m) -> np.ndarray:
         """Each sample of ``m``'s index into ``channels`` (0 everywhere for a plain fit)."""
-        return Channels(self.channels).index_of(m.channel if self.channels else None, len(m))
+        return Channels(self.channels).index_of(m)
 
     def sample_params(self, m) -> dict[str, Any]:
         """Parameters for evaluating the model at each sample of ``m`` (per-channel ones as arrays over samples)."""
