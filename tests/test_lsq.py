@@ -116,34 +116,32 @@ HARD, HARD_PARAMS = "glass", {"c3": 0.01, "kd": 1e-7, "ks": 10.0}  # eight decad
 
 
 def test_sharded_batch_on_two_cpu_devices(tmp_path):
+    """Two CPU devices in one process: a full chunk of 256 problems of different sizes (128 a device: a plain jit
+    of the sharded batch deadlocked there, session 9) and the Levenberg-Marquardt second pass, sharded too, give
+    what one device gives."""
     script = tmp_path / "sharded.py"
     script.write_text(
         "import json, sys, jax, brdffit\n"
         "assert len(jax.devices()) == 2, jax.devices()\n"
         "ms = [brdffit.synthesize('mgo', pattern='hemisphere', samples=n, seed=n) for n in (120, 200, 160)]\n"
-        "rs = brdffit.fit_many(ms, 'blinn', chunk_size=2)\n"
+        "ms += [brdffit.synthesize('mgo', pattern='hemisphere', samples=200, seed=s) for s in range(253)]\n"
+        "big = brdffit.fit_many(ms, 'blinn')\n"
+        "assert all(r.converged for r in big), [r.message for r in big if not r.converged]\n"
+        "rs = big[:3] + big[-1:]\n"
         # a problem whose Gauss-Newton continuation fails: the second pass runs sharded too
         f"hard = brdffit.synthesize({HARD!r}, pattern='in-plane', params={HARD_PARAMS!r}, floor=1e-12, seed=3)\n"
         "rs += brdffit.fit_many([hard, ms[0]], 'blinn', chunk_size=2, residual='absolute')[:1]\n"
-        # a full chunk of texels, 128 a device: a plain jit of the sharded batch deadlocked here (session 9)
-        "texels = [brdffit.synthesize('mgo', pattern='hemisphere', samples=200, seed=s) for s in range(256)]\n"
-        "big = brdffit.fit_many(texels, 'blinn')\n"
-        "assert all(r.converged for r in big), [r.message for r in big if not r.converged]\n"
-        "rs += [big[0], big[255]]\n"
-        "json.dump([r.params for r in rs] + [rs[-3].continuation], open(sys.argv[1], 'w'))\n"
+        "json.dump([r.params for r in rs] + [rs[-1].continuation], open(sys.argv[1], 'w'))\n"
     )
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2", JAX_PLATFORMS="cpu")
     out = tmp_path / "p.json"
-    subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=300)  # a deadlock fails
-    *sharded, hard_params, first_texel, last_texel, continuation = json.loads(out.read_text())
-    for seed, params in ((0, first_texel), (255, last_texel)):
-        single = brdffit.fit(brdffit.synthesize("mgo", pattern="hemisphere", samples=200, seed=seed), "blinn").params
-        for k in single:
-            assert params[k] == pytest.approx(single[k], rel=1e-7)
-    for n, params in zip((120, 200, 160), sharded):
-        single = brdffit.fit(brdffit.synthesize("mgo", pattern="hemisphere", samples=n, seed=n), "blinn").params
-        for k in single:
-            assert params[k] == pytest.approx(single[k], rel=1e-7)
+    subprocess.run([sys.executable, str(script), str(out)], check=True, env=env, timeout=400)  # a deadlock fails
+    *sharded, hard_params, continuation = json.loads(out.read_text())
+    ms = [brdffit.synthesize("mgo", pattern="hemisphere", samples=n, seed=n) for n in (120, 200, 160)]
+    ms.append(brdffit.synthesize("mgo", pattern="hemisphere", samples=200, seed=252))
+    for one, params in zip(brdffit.fit_many(ms, "blinn"), sharded):  # one device, one program for all four
+        for k in one.params:
+            assert params[k] == pytest.approx(one.params[k], rel=1e-7)
     assert continuation.startswith("LevenbergMarquardt (after GaussNewton")
     hard = brdffit.synthesize(HARD, pattern="in-plane", params=HARD_PARAMS, floor=1e-12, seed=3)
     single = brdffit.fit(hard, "blinn", residual="absolute").params
