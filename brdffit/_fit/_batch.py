@@ -61,6 +61,14 @@ def _on_each_device(call, batched, replicated, sharding, n_dev):
     return jax.tree_util.tree_unflatten(treedef, whole)
 
 
+def _solve_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
+    """One chunk through ``solve`` (a batch Program), on the one device or each device its own slice; fetched."""
+    call = functools.partial(solve, spec)
+    if n_dev == 1:
+        return _fetch(call(*batched, *replicated))
+    return _fetch(_on_each_device(call, batched, replicated, sharding, n_dev))
+
+
 def _fetch(tree):
     """The whole result in this process: with several processes, each has only its shards, so gather them."""
     if jax.process_count() == 1:
@@ -124,18 +132,13 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         if dtype == jnp.float32:
             data, fixed_arr, rest = _to32((data, fixed_arr, rest))
         batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
-
-        def run(solve=solve, batched=batched, replicated=replicated):
-            if n_dev == 1:
-                return _fetch(solve(spec, *batched, *replicated))
-            return _fetch(_on_each_device(functools.partial(solve, spec), batched, replicated, sharding, n_dev))
-
+        args = (solve, spec, batched, replicated, sharding, n_dev)
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = run()
+                raw = _solve_chunk(*args)
         else:
-            raw = run()
+            raw = _solve_chunk(*args)
         raw = dataclasses.replace(raw, continuation=spec.continuation)  # once a chunk, not once a problem
         out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
         if progress is not None:

@@ -79,8 +79,7 @@ def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:
     """Covariance from J by SVD (pseudo-inverse); also the singular values (for identifiability)."""
     if jac.shape[1] == 0:
         return np.zeros((0, 0)), np.zeros(0)
-    # the SVD of R from J = QR: the same s and V (U is not needed), half the time for a tall J (44609 x 64: 0.09
-    # against 0.19 s)
+    # the SVD of R from J = QR: the same s and V, without computing U (for a tall J, the most of the work)
     r = _triangular_factor(jac) if jac.shape[0] > 2 * jac.shape[1] else jac
     _, s, vt = np.linalg.svd(r, full_matrices=False)
     tiny = s > s[0] * 1e-12 if s.size and s[0] > 0 else np.zeros_like(s, dtype=bool)
@@ -133,9 +132,8 @@ def _layout(spec: Spec) -> _Layout:
 
 
 def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int,
-            layout: _Layout | None = None) -> FitResult:
-    """The FitResult of one problem; ``layout`` (``_layout(spec)``) once per batch saves hashing the Spec per problem."""
-    lay = _layout(spec) if layout is None else layout
+            lay: _Layout) -> FitResult:
+    """The FitResult of one problem; ``lay`` is ``_layout(spec)``, taken once per batch (not a hash per problem)."""
     names = lay.free_names
     n = len(m)
     r = raw.residual[:n]  # padding sits after the real samples
