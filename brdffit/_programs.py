@@ -35,7 +35,7 @@ import math
 import os
 import types
 from collections import OrderedDict
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,11 @@ import numpy as np
 from ._files import write_atomic
 
 FOLDER = "brdffit-programs"
+# XLA's older CPU emitters, for the programs that run once or a few times a command (one problem's solve, the
+# energy check): measured on the 2000-sample blinn fit, its compile 3.3 -> 2.1 s and the energy check's
+# 0.23 -> 0.10 s, their run times the same (5.9 against 6.0 ms; 0.78 ms). Not for the batches: there the fusion
+# emitters' code is 15 % faster (fit_many of 200-sample problems, 1.47 against 1.68 ms a problem).
+QUICK_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 # compiled executables a Program keeps alive (module docstring): select and compare use each candidate's
 # programs once, a batch of files a few padded lengths; six Programs x 16 stay far below vm.max_map_count
 LIVE = 16
@@ -75,13 +80,20 @@ def stable_text(obj: Any) -> str:
 @functools.lru_cache(maxsize=1)
 def _environment() -> str:
     """Versions of everything that shapes a trace, and a digest of brdffit's source."""
-    from importlib.metadata import PackageNotFoundError, version
+    from importlib.metadata import PackageNotFoundError, distribution
 
     def installed(name: str) -> str:
+        # the METADATA header's Version line: importlib.metadata.version parses the whole file as e-mail
+        # (jax's is long), 30 of a warm fit's milliseconds
         try:
-            return version(name)
-        except PackageNotFoundError:  # e.g. a source checkout of JAX: its module says which
-            return str(getattr(__import__(name), "__version__", "?"))
+            for line in (distribution(name).read_text("METADATA") or "").splitlines():
+                if line.startswith("Version:"):
+                    return line.partition(":")[2].strip()
+                if not line:
+                    break
+        except PackageNotFoundError:
+            pass
+        return str(getattr(__import__(name), "__version__", "?"))  # e.g. a source checkout: its module says
 
     digest = hashlib.sha256()
     for path in sorted(Path(__file__).parent.rglob("*.py")):
@@ -101,12 +113,11 @@ def _directory() -> Path | None:
 
 
 def _load(path: Path):
-    """The jitted call of the program stored at ``path`` (None when absent or unreadable)."""
+    """The program stored at ``path`` (a jax.export.Exported; None when absent or unreadable)."""
     try:
-        exported = jax.export.deserialize(bytearray(path.read_bytes()))
+        return jax.export.deserialize(bytearray(path.read_bytes()))
     except Exception:  # absent, truncated by a full disk, or from another format: export it again
         return None
-    return jax.jit(exported.call)
 
 
 class Program:
@@ -117,10 +128,12 @@ class Program:
     are ignored): the exported program returns flat leaves, and the result's container types (equinox
     modules) are rebuilt around them on the host."""
 
-    def __init__(self, fun: Callable, structure: Callable, name: str | None = None):
+    def __init__(self, fun: Callable, structure: Callable, name: str | None = None,
+                 cpu_options: Mapping[str, Any] | None = None):
         self._fun = fun
         self._structure = structure
         self.name = name or f"{fun.__module__}.{fun.__qualname__}"
+        self._cpu_options = dict(cpu_options or {})  # XLA's compile options, on the CPU backend only
         # this process's compiled calls by (static, argument structure, shapes and dtypes, cache, precision),
         # least recently used first: (call, out_tree), out_tree None for a plain jit that returns the pytree
         self._live: OrderedDict[tuple, tuple[Callable, Any]] = OrderedDict()
@@ -143,16 +156,20 @@ class Program:
             return call(*args)
         return jax.tree_util.tree_unflatten(out_tree, call(*leaves))
 
+    def _jit(self, fun: Callable) -> Callable:
+        options = self._cpu_options if self._cpu_options and jax.default_backend() == "cpu" else None
+        return jax.jit(fun, compiler_options=options)
+
     def _compile(self, static, args, in_tree, leaves, directory):
         # a jit of its own per signature (not one jit with a static argument, whose cache only grows), over a
         # partial: JAX's trace caches are keyed weakly on the function, so they go with it
-        plain = (jax.jit(functools.partial(self._fun, static)), None)
+        plain = (self._jit(functools.partial(self._fun, static)), None)
         if directory is None:
             return plain
         out_tree = jax.tree_util.tree_structure(self._structure(static, *args))
         path = directory / f"{self.key(static, in_tree, leaves)}.jaxexport"
-        call = _load(path) or self._export(static, in_tree, leaves, out_tree, path)
-        return plain if call is None else (call, out_tree)
+        exported = _load(path) or self._export(static, in_tree, leaves, out_tree, path)
+        return plain if exported is None else (self._jit(exported.call), out_tree)
 
     def key(self, static, in_tree, leaves) -> str:
         """The program's file name: a SHA-256 of everything its trace depends on."""
@@ -180,12 +197,13 @@ class Program:
             write_atomic(path, bytes(payload))
         except OSError:  # a read-only or full cache: the program still runs, only not kept
             pass
-        return jax.jit(exported.call)
+        return exported
 
 
-def program(structure: Callable, name: str | None = None) -> Callable[[Callable], Program]:
+def program(structure: Callable, name: str | None = None,
+            cpu_options: Mapping[str, Any] | None = None) -> Callable[[Callable], Program]:
     """Decorator form of :class:`Program`."""
-    return lambda fun: Program(fun, structure, name)
+    return lambda fun: Program(fun, structure, name, cpu_options)
 
 
 MEASUREMENTS = "measurements.json"

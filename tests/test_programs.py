@@ -183,3 +183,17 @@ def test_without_a_programs_folder_a_measurement_is_taken_every_time(monkeypatch
     values = iter([1.0, 2.0])
     assert programs.kept("tests.cost", lambda: next(values)) == 1.0
     assert programs.kept("tests.cost", lambda: next(values)) == 2.0
+
+
+@pytest.mark.parametrize("kept", [True, False])
+def test_cpu_options_reach_xlas_compile(kept, cache_dir, monkeypatch):
+    """A Program's cpu_options are XLA's compile options on the CPU backend, kept or plain: an option XLA does not
+    know is refused by its compile (the solve's and the energy check's QUICK_COMPILE depend on them arriving)."""
+    if not kept:
+        monkeypatch.setattr(programs, "_directory", lambda: None)
+    x = {"a": np.arange(3.0), "b": np.ones(2)}
+    quick = Program(_scaled, SCALED._structure, name="tests.quick", cpu_options=programs.QUICK_COMPILE)
+    np.testing.assert_array_equal(quick(3.0, x)["a"], np.arange(3.0) * 3)
+    bogus = Program(_scaled, SCALED._structure, name="tests.bogus", cpu_options={"xla_no_such_option": True})
+    with pytest.raises(Exception, match="xla_no_such_option"):
+        bogus(3.0, x)

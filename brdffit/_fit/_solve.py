@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._data._channels import base_name
-from .._programs import program
+from .._programs import QUICK_COMPILE, program
 from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms, held_residual
 from ._problem import Data
 from ._residuals import LOG_KINDS
@@ -198,7 +198,7 @@ def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
     return jax.vmap(lambda d, f: _solve_one(spec, d, f, starts, groups))(data, fixed)
 
 
-@program(_solution_structure)
+@program(_solution_structure, cpu_options=QUICK_COMPILE)
 def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
     """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
@@ -210,7 +210,7 @@ def _continue_batch(spec: Spec, data: Data, fixed, search):
     return jax.vmap(lambda d, f, s: _continue_one(spec, d, f, s))(data, fixed, search)
 
 
-@program(_solution_structure)
+@program(_solution_structure, cpu_options=QUICK_COMPILE)
 def _continue_single(spec: Spec, data: Data, fixed, search):
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
     return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one))

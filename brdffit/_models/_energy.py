@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._programs import program
+from .._programs import QUICK_COMPILE, program
 from .._terms._geometry import Geometry
 from ._model import Model
 
@@ -53,7 +53,7 @@ def _geometry_structure(static, *arrays):
     return Geometry(*(0,) * 6)
 
 
-@program(_geometry_structure)
+@program(_geometry_structure, cpu_options=QUICK_COMPILE)
 def _quadrature_geometry(static, light, eye):
     """The cosines of every quadrature direction (a program of its own: they do not change with the parameters)."""
     return Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye)
@@ -63,7 +63,7 @@ def _albedo_structure(mod, *arrays):
     return 0  # one array: (channels, angles)
 
 
-@program(_albedo_structure)
+@program(_albedo_structure, cpu_options=QUICK_COMPILE)
 def _albedos(mod: Model, params, geom: Geometry, weight):
     """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the quadrature of
     :func:`_rules` (``weight`` includes cos theta_o, and is 0 below the horizon, where f may be inf)."""
