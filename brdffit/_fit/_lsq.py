@@ -30,7 +30,7 @@ from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_o
 from ._problem import common_quantity
 from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
-from ._solve import RESULT_NAMES, Solution, _start_grid
+from ._solve import AGREE_RTOL, REFINE_STEPS, RESULT_NAMES, Solution, _start_grid
 from ._transforms import Transform
 
 MAX_STEPS = 200
@@ -198,7 +198,8 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         message = f"converged in {int(raw.steps)} steps"
         if lay.nonlinear:
             message += (f"; {int(raw.search.agree)} of {min(lay.refine, n_starts)} starts (the best of {n_starts} grid "
-                        f"points in each range of {lay.last_nonlinear}) reached the same optimum")
+                        f"points in each range of {lay.last_nonlinear}) ended their {REFINE_STEPS}-step search "
+                        f"within {AGREE_RTOL:.1%} of the best cost")
             if int(raw.search.search_stride) > 1:
                 message += f" in the search on a 1-in-{int(raw.search.search_stride)} subsample"
     with np.errstate(divide="ignore", invalid="ignore"):

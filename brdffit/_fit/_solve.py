@@ -20,7 +20,13 @@ from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _tra
 from ._problem import Data
 from ._residuals import LOG_KINDS
 
-REFINE_STEPS = 16  # steps of each start's first run; the best continues up to max_steps
+# Steps of each start's short run; the best continues up to max_steps. A vmapped batch runs as many as its slowest
+# problem: 8 against 16 took fit_many's search 0.97 -> 0.72 ms a problem (256 x 200 samples), and every one of 1500
+# varied problems (blinn and torrance-sparrow on mgo and aluminium) that converged reached the same optimum (to 2e-15).
+REFINE_STEPS = 8
+# A short run agrees with the best when it ended within this fraction of the best's cost (converged or not: after
+# REFINE_STEPS a run in the same basin may still be converging; distinct basins differ by percents)
+AGREE_RTOL = 1e-3
 # Tolerance of the short runs; the continuation uses the fit's rtol. They only rank basins: 1e-3 against 1e-5
 # gave the same optima on 12 real and synthetic fits (to 2e-10) and more starts that agree, in 25 % less time.
 SEARCH_RTOL = 1e-3
@@ -36,7 +42,7 @@ class Search(eqx.Module):
 
     u_start: jax.Array  # the best start, unconstrained
     search_steps: jax.Array
-    agree: jax.Array  # how many of the short runs reached the same optimum
+    agree: jax.Array  # how many of the short runs ended within AGREE_RTOL of the best's cost
     search_stride: jax.Array  # the search ran on every k-th sample
 
 
@@ -103,11 +109,11 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     # to 8 % in cost. (Vmapping them instead of lax.map was measured slower, batched and alone: all run as long
     # as the slowest; one 2000-sample fit 5.9 against 4.0 ms, compile 7.1 against 4.5 s.)
     short = min(REFINE_STEPS, spec.max_steps)
-    us, codes, costs, steps = jax.lax.map(
+    us, _, costs, steps = jax.lax.map(
         lambda u0: _run_from(spec, sub, sub_geom, fixed, u0, short, SEARCH_RTOL), starts[best_starts])
     costs = jnp.where(jnp.isfinite(costs), costs, jnp.inf)
     best = jnp.argmin(costs)  # lowest cost wins, converged or not: it then continues
-    agree = jnp.sum((codes == 0) & (costs <= costs[best] * (1 + 1e-6)))  # on the search subsample when subsampled
+    agree = jnp.sum(costs <= costs[best] * (1 + AGREE_RTOL))  # on the search subsample when subsampled
     return us[best], steps[best], agree, jnp.array(stride)
 
 
