@@ -47,8 +47,9 @@ from ._files import write_atomic
 FOLDER = "brdffit-programs"
 # XLA's older CPU emitters, for the programs that run once or a few times a command (one problem's solve, the
 # energy check): measured on the 2000-sample blinn fit, its compile 3.3 -> 2.1 s and the energy check's
-# 0.23 -> 0.10 s, their run times the same (5.9 against 6.0 ms; 0.78 ms). Not for the batches: there the fusion
-# emitters' code is 15 % faster (fit_many of 200-sample problems, 1.47 against 1.68 ms a problem).
+# 0.23 -> 0.10 s, for 0.4 ms more a fit (5.5 against 5.1 ms with its energy check; three alternating runs): a
+# process breaks even after ~2500 fits of one shape, and many fits go through fit_many. Not for the batches: there
+# the fusion emitters' code is 15 % faster (fit_many of 200-sample problems, 1.47 against 1.68 ms a problem).
 QUICK_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 # compiled executables a Program keeps alive (module docstring): select and compare use each candidate's
 # programs once, a batch of files a few padded lengths; six Programs x 16 stay far below vm.max_map_count
