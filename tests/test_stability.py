@@ -115,3 +115,46 @@ def test_batch_fallback_matches_single_fits():
         assert r.converged and alone.converged
         for k, v in alone.params.items():
             assert r.params[k] == pytest.approx(v, rel=1e-7), k
+
+
+def _grid(m):
+    """The float32 grid's costs of every start for ``m`` (brdffit._fit._solve._grid_costs), and the float64 costs."""
+    import jax
+    import jax.numpy as jnp
+
+    from brdffit._fit import _solve
+    from brdffit._fit._objective import _cost, _make_spec
+    from brdffit._fit._problem import pack, padded_length
+
+    spec = _make_spec(brdffit.model("blinn"), "absolute", m.quantity, {}, {}, 200, 1e-10)
+    data = jax.tree_util.tree_map(lambda x: x[0], pack([m], "absolute", m.quantity, length=padded_length(len(m)),
+                                                       dtype=jnp.float64))
+    starts = jnp.asarray(_solve._start_grid(spec)[0])
+    lo = _solve._grid_costs(spec, data, data.geometry, {}, starts)
+    hi = jax.vmap(lambda u: _cost(spec, data, data.geometry, {}, u))(starts)
+    return np.asarray(lo, float), np.asarray(hi)
+
+
+@pytest.mark.parametrize("factor", [1.0, 1e-25, 1e25])
+def test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma(factor):
+    """The grid of starts is evaluated in float32, rescaled so that predicting zero costs 1: with sigma scaled by
+    1e-25 (costs 1e50, beyond float32) or 1e25 (1e-50, below it) its costs stay finite and nonzero, in the same order
+    as float64's, proportional to them to float32's accuracy (without the rescaling: inf, and 0)."""
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=400, noise=0.02, seed=11)
+    lo, hi = _grid(m.replace(sigma=np.full(len(m), 0.02 * factor)))
+    assert np.all(np.isfinite(lo)) and np.all(lo > 0)
+    assert np.argmin(lo) == np.argmin(hi)
+    np.testing.assert_allclose(lo / lo.min(), hi / hi.min(), rtol=1e-3)
+
+
+@pytest.mark.xfail(strict=True, reason="known: optimistix's absolute tolerance (atol = rtol) meets costs near 1e-50 "
+                   "and Levenberg-Marquardt stops early (kd 0.635 against 0.605); rescaling the solvers' data by the "
+                   "start's cost fixed this but changed real-file fits (golden paper's blinn fit then reached the "
+                   "step limit): left for an issue")
+def test_a_fit_does_not_depend_on_the_scale_of_sigma():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=400, noise=0.02, seed=11)
+    m = m.replace(sigma=np.full(len(m), 0.02))
+    base = brdffit.fit(m, "blinn", residual="absolute")
+    scaled = brdffit.fit(m.replace(sigma=m.sigma * 1e25), "blinn", residual="absolute")
+    for k in ("kd", "ks", "c3", "n"):
+        assert scaled.params[k] == pytest.approx(base.params[k], rel=1e-6)

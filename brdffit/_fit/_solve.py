@@ -97,7 +97,11 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     -> the lowest cost: (u, steps, agree, stride). For more than SEARCH_SAMPLES samples the grid and the
     short runs use a strided subsample."""
     sub, sub_geom, stride = _search_subsample(data, geom)
-    grid_costs = jax.vmap(lambda u: _cost(spec, sub, sub_geom, fixed, u))(starts)
+    # The grid only ranks the starts, so it is evaluated in float32 (float64 fits too): in a batch of 200-sample
+    # problems 0.28 -> 0.18 ms a problem, the same best start on 256 of 256 (costs to 4e-5 relative); the short
+    # runs and the continuation stay in the fit's precision. Rescaled so that predicting zero costs 1, any sigma's
+    # costs are within float32's range.
+    grid_costs = _grid_costs(spec, sub, sub_geom, fixed, starts)
     grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
     # the best grid point within each group of the last parameter's values (n, when it is
     # fitted): diverse starts, so a metal's large-n basin is tried even when a small-n one looks better
@@ -181,6 +185,21 @@ def _continue_one(spec: Spec, data: Data, fixed, search: Search):
     """The finish alone, from a search already done (the fallback's second pass)."""
     return _finish(spec, data, data.geometry, fixed, search.u_start, search.search_steps, search.agree,
                    search.search_stride)
+
+
+def _grid_costs(spec: Spec, data: Data, geom, fixed, starts):
+    """The cost of each start, in float32, relative to predicting zero: a common factor of the weights (every
+    ranking the same, the bounded kd, ks included) that keeps any sigma's costs within float32's range."""
+    zero = jnp.sum((data.weight / data.linear_divisor * data.y) ** 2)
+    usable = (zero > 0) & jnp.isfinite(zero)
+    data = eqx.tree_at(lambda d: d.weight, data, data.weight / jnp.sqrt(jnp.where(usable, zero, 1.0)))
+    lo_data, lo_geom, lo_fixed, lo_starts = _to_float32((data, geom, fixed, starts))
+    return jax.vmap(lambda u: _cost(spec, lo_data, lo_geom, lo_fixed, u))(lo_starts)
+
+
+def _to_float32(tree):
+    return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+                                  tree)
 
 
 def _search_subsample(data: Data, geom):
