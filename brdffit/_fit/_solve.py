@@ -18,7 +18,7 @@ from .._data._channels import base_name
 from .._programs import QUICK_COMPILE, program
 from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms, held_residual
 from ._problem import Data
-from ._residuals import LOG_KINDS
+from ._residuals import LOG_KINDS, residual
 
 # Steps of each start's short run; the best continues up to max_steps. A vmapped batch runs as many as its slowest
 # problem: 8 against 16 took fit_many's search 0.97 -> 0.72 ms a problem (256 x 200 samples), and every one of 1500
@@ -162,12 +162,16 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     def with_free(th):
         return {**fixed, **{n: th[i] for i, n in enumerate(names)}}
 
-    def natural_residual(th):
-        return _full_residual(spec, data, geom, with_free(th))
+    def natural_residual(th):  # (the residual, and as the auxiliary the residual and the model itself)
+        f = _evaluate(spec, data, geom, with_free(th))
+        r = data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
+        return r, (r, f)
 
-    r = natural_residual(estimate)
-    jac = jax.jacfwd(natural_residual)(estimate) if names else jnp.zeros((r.size, 0), r.dtype)
-    fitted = _evaluate(spec, data, geom, with_free(estimate))
+    if names:  # one trace of the model for the Jacobian, the residual and the fit (three before; 153 fewer operations)
+        jac, (r, fitted) = jax.jacfwd(natural_residual, has_aux=True)(estimate)
+    else:
+        _, (r, fitted) = natural_residual(estimate)
+        jac = jnp.zeros((r.size, 0), r.dtype)
     return Solution(estimate, code, n_steps, r, jac, fitted, Search(u_start, search_steps, agree, stride))
 
 
