@@ -17,17 +17,12 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .._data._measurements import Measurements
 from ._objective import Spec
 from ._problem import pack, padded_length
-from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single
+from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single, to_float32
 
 if TYPE_CHECKING:
     from ._family import Route
 
 RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
-
-
-def _to32(tree):
-    return jax.tree_util.tree_map(lambda x: np.asarray(x, np.float32) if np.issubdtype(np.asarray(x).dtype, np.floating)
-                                  else x, tree)
 
 
 def _mesh_sharding():
@@ -130,7 +125,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
         if dtype == jnp.float32:
-            data, fixed_arr, rest = _to32((data, fixed_arr, rest))
+            data, fixed_arr, rest = to_float32((data, fixed_arr, rest))
         batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
         args = (solve, spec, batched, replicated, sharding, n_dev)
         if dtype == jnp.float32:

@@ -138,9 +138,14 @@ def _evaluate(spec: Spec, data: Data, geom, params):
     return spec.model.evaluate(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
 
 
-def _full_residual(spec: Spec, data: Data, geom, params):
+def _residual_and_fit(spec: Spec, data: Data, geom, params):
+    """The weighted residual of ``spec.kind`` at every sample, and the model there."""
     f = _evaluate(spec, data, geom, params)
-    return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
+    return data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps), f
+
+
+def _full_residual(spec: Spec, data: Data, geom, params):
+    return _residual_and_fit(spec, data, geom, params)[0]
 
 
 def held_residual(spec: Spec, fixed, u, u_start):

@@ -16,9 +16,9 @@ import numpy as np
 
 from .._data._channels import base_name
 from .._programs import QUICK_COMPILE, program
-from ._objective import Spec, _cost, _evaluate, _full_residual, _projected, _transforms, held_residual
+from ._objective import Spec, _cost, _full_residual, _projected, _residual_and_fit, _transforms, held_residual
 from ._problem import Data
-from ._residuals import LOG_KINDS, residual
+from ._residuals import LOG_KINDS
 
 # Steps of each start's short run; the best continues up to max_steps. A vmapped batch runs as many as its slowest
 # problem: 8 against 16 took fit_many's search 0.97 -> 0.72 ms a problem (256 x 200 samples), and every one of 1500
@@ -99,8 +99,7 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     sub, sub_geom, stride = _search_subsample(data, geom)
     # The grid only ranks the starts, so it is evaluated in float32 (float64 fits too): in a batch of 200-sample
     # problems 0.28 -> 0.18 ms a problem, the same best start on 256 of 256 (costs to 4e-5 relative); the short
-    # runs and the continuation stay in the fit's precision. Rescaled so that predicting zero costs 1, any sigma's
-    # costs are within float32's range.
+    # runs and the continuation stay in the fit's precision.
     grid_costs = _grid_costs(spec, sub, sub_geom, fixed, starts)
     grid_costs = jnp.where(jnp.isfinite(grid_costs), grid_costs, jnp.inf)
     # the best grid point within each group of the last parameter's values (n, when it is
@@ -163,8 +162,7 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
         return {**fixed, **{n: th[i] for i, n in enumerate(names)}}
 
     def natural_residual(th):  # (the residual, and as the auxiliary the residual and the model itself)
-        f = _evaluate(spec, data, geom, with_free(th))
-        r = data.weight * residual(spec.kind, f, data.y, data.divisor, data.eps)
+        r, f = _residual_and_fit(spec, data, geom, with_free(th))
         return r, (r, f)
 
     if names:  # one trace of the model for the Jacobian, the residual and the fit (three before; 153 fewer operations)
@@ -197,11 +195,12 @@ def _grid_costs(spec: Spec, data: Data, geom, fixed, starts):
     zero = jnp.sum((data.weight / data.linear_divisor * data.y) ** 2)
     usable = (zero > 0) & jnp.isfinite(zero)
     data = eqx.tree_at(lambda d: d.weight, data, data.weight / jnp.sqrt(jnp.where(usable, zero, 1.0)))
-    lo_data, lo_geom, lo_fixed, lo_starts = _to_float32((data, geom, fixed, starts))
+    lo_data, lo_geom, lo_fixed, lo_starts = to_float32((data, geom, fixed, starts))
     return jax.vmap(lambda u: _cost(spec, lo_data, lo_geom, lo_fixed, u))(lo_starts)
 
 
-def _to_float32(tree):
+def to_float32(tree):
+    """Every floating leaf (NumPy or JAX, traced or not) as float32; the others as they are."""
     return jax.tree_util.tree_map(lambda x: x.astype(jnp.float32) if jnp.issubdtype(x.dtype, jnp.floating) else x,
                                   tree)
 
