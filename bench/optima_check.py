@@ -75,4 +75,7 @@ if __name__ == "__main__":
     both.add_argument("first")
     both.add_argument("second")
     args = parser.parse_args()
-    run(args.json) if args.what == "run" else compare(args.first, args.second)
+    if args.what == "run":
+        run(args.json)
+    else:
+        compare(args.first, args.second)
