@@ -8,6 +8,7 @@ from pathlib import Path
 
 # brdffit._fit._residuals.KINDS, spelled out so that parsing the arguments imports nothing (a test checks they agree)
 RESIDUAL_KINDS = ("floor-proportional", "absolute", "relative", "log", "e1", "e2", "ngan")
+UNCERTAINTY_METHODS = ("sandwich", "jackknife", "bootstrap", "model")  # brdffit._fit._uncertainty.METHODS
 
 
 def _cmd_demo(args) -> int:
@@ -82,16 +83,21 @@ def _cmd_fit(args) -> int:
     if args.method == "mcmc":
         from ._fit._mcmc import fit_mcmc
 
+        if args.uncertainty != "sandwich":
+            raise ValueError("--uncertainty applies to --method lsq; an MCMC posterior is tempered by the sandwich "
+                             "when the model does not describe the data")
+
         results = [fit_mcmc(m, args.model, seed=args.seed, resume=args.resume,
                             checkpoint=(f"{args.report}/chain_{i}.h5" if args.report else None),
                             progress=not args.quiet, **options) for i, m in enumerate(ms)]
     elif len(ms) == 1:
-        results = [fit(ms[0], args.model, **options)]
+        results = [fit(ms[0], args.model, uncertainty=args.uncertainty, n_boot=args.n_boot, seed=args.seed, **options)]
     else:
         from tqdm import tqdm
 
         with tqdm(total=len(ms), desc="fitting", unit="problem", disable=args.quiet) as bar:
-            results = fit_many(ms, args.model, progress=bar.update, **options)
+            results = fit_many(ms, args.model, progress=bar.update, uncertainty=args.uncertainty, n_boot=args.n_boot,
+                               seed=args.seed, **options)
     results = [r if r.energy is not None else with_energy(r) for r in results]  # every fit's albedo over theta_i
     for r in results:
         print(f"{r.source}:\n{r.summary()}")
@@ -216,7 +222,12 @@ def build_parser() -> argparse.ArgumentParser:
                       help="with several channels in the file: the parameters fitted per channel, the rest shared "
                            "(default kd,ks; add n for spectral data; kd,n keeps a white, shared ks)")
     fitp.add_argument("--channel", help="fit only this channel of the file (a label from its channel column)")
-    fitp.add_argument("--seed", type=int, default=0, help="MCMC seed")
+    fitp.add_argument("--uncertainty", choices=UNCERTAINTY_METHODS, default="sandwich",
+                      help="how the least-squares error bars are made: sandwich (default; cluster-robust over the "
+                           "incidence directions, honest when the model is wrong), jackknife or bootstrap (refits of "
+                           "the clusters, one batch), model (the textbook Jacobian errors alone)")
+    fitp.add_argument("--n-boot", type=int, default=200, help="resamples for --uncertainty bootstrap (default 200)")
+    fitp.add_argument("--seed", type=int, default=0, help="MCMC and bootstrap seed")
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")
     fitp.add_argument("--json", help="write the result as JSON here")
     fitp.add_argument("--report", help="write a report folder here")

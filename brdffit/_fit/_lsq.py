@@ -32,6 +32,8 @@ from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
 from ._solve import AGREE_RTOL, REFINE_STEPS, RESULT_NAMES, Solution, _start_grid
 from ._transforms import Transform
+from ._uncertainty import METHODS as UNCERTAINTY_METHODS
+from ._uncertainty import Uncertainty, apply, clusters_of, cr2_covariance, cr3_covariance, decide, t_quantile_975
 
 MAX_STEPS = 200
 _RESULT_MESSAGES = {
@@ -49,16 +51,6 @@ POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance fr
 # dim channels have kd 0.01 +- 0.003: measured, not undetermined)
 POORLY_DETERMINED_AMPLITUDE = 0.5
 
-
-
-def _t_quantile_975(dof: int) -> float:
-    """Student t 97.5 % quantile by the Cornish-Fisher expansion (error < 1e-3 for dof >= 3)."""
-    z = 1.959963984540054
-    if dof <= 0:
-        return math.inf
-    v = float(dof)
-    return z + (z**3 + z) / (4 * v) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * v**2) + (
-        3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
 
 
 TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
@@ -132,7 +124,7 @@ def _layout(spec: Spec) -> _Layout:
 
 
 def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int,
-            lay: _Layout) -> FitResult:
+            lay: _Layout, uncertainty: str = "sandwich") -> FitResult:
     """The FitResult of one problem; ``lay`` is ``_layout(spec)``, taken once per batch (not a hash per problem)."""
     names = lay.free_names
     n = len(m)
@@ -146,7 +138,7 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     scale = 1.0 if has_sigma else (rss / dof if dof > 0 else math.inf)
     cov, singular_values = _covariance(jac, scale)
     transforms = lay.transforms
-    t = _t_quantile_975(dof) if not has_sigma else 1.959963984540054
+    t = t_quantile_975(dof) if not has_sigma else 1.959963984540054
     notes: list[str] = []
     estimates: dict[str, ParameterEstimate] = {}
     linear_names = lay.linear_names
@@ -181,6 +173,18 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
                         "grazing-angle samples (theta above 80 degrees) would constrain it"
             notes.append(note)
         estimates[name] = ParameterEstimate(value, se, ci, note=note)
+    textbook = {k: e.stderr for k, e in estimates.items() if not e.fixed}
+    if uncertainty == "model":
+        robust_se, cl = {}, None
+    else:  # the sandwich's covariance; resampling methods replace it after their refits (brdffit._fit._resample)
+        cl = clusters_of(m)
+        determined = np.isfinite(np.diag(cov)) if cov.size else np.zeros(0, bool)
+        se_of = lambda c: {k: (math.sqrt(c[i, i]) if math.isfinite(c[i, i]) else None) for i, k in enumerate(names)}
+        robust_se = se_of(cr3_covariance(jac, r, cl, determined))
+        unbiased_se = se_of(cr2_covariance(jac, r, cl, determined))
+    unc = Uncertainty("model" if cl is None else "sandwich", 0 if cl is None else cl.count,
+                      "" if cl is None else cl.by, textbook, robust_se, dof=0 if cl is None else cl.count - 1,
+                      textbook_t=t, unbiased={} if cl is None else unbiased_se)
     if has_sigma and dof > 0 and rss / dof > CHI2_DOF_WARNING:
         notes.append(f"chi^2/dof = {rss / dof:.3g}: the model does not describe the data within their sigma "
                      "(a missing component, outliers, or sigma underestimated); the stated uncertainties are too small")
@@ -226,7 +230,18 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         source=m.source, channels=lay.channels, components=lay.components,
         singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
         steps=int(raw.steps), continuation=raw.continuation, fixed=dict(fixed), metadata=dict(m.metadata),
+        uncertainty=unc,
     )
+
+
+def settle(r: FitResult, lay: _Layout) -> FitResult:
+    """``r`` (judged) with its stated errors: the robust ones unless the model describes the data and they are
+    within chance of the textbook ones (brdffit._fit._uncertainty.decide)."""
+    if r.uncertainty is None:
+        return r
+    u = decide(r.uncertainty, r.adequate)
+    bounds = {k: (tr.lower, tr.upper) for k, tr in lay.transforms.items()}
+    return r.replace(uncertainty=u, estimates=apply(r.estimates, u, bounds))
 
 
 # --- public API -----------------------------------------------------------------------------
@@ -256,6 +271,9 @@ def fit_many(
     throw: bool = False,
     progress=None,
     family: Family | None = None,
+    uncertainty: str = "sandwich",
+    n_boot: int = 200,
+    seed: int = 0,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -272,6 +290,12 @@ def fit_many(
     add 'n' for spectral data) get one value per channel, named 'kd[R]', the
     rest (roughness) are shared (brdffit._channels).
 
+    ``uncertainty`` (docs/conventions.md §5b): 'sandwich' (the default), the cluster-robust CR3 covariance
+    over the incidence directions, stated unless the model describes the data and it is within chance of the
+    textbook one; 'jackknife' (delete one cluster) or 'bootstrap' (``n_boot`` resamples of the clusters, ``seed``),
+    the refits of every problem run as one more batch; 'model', the textbook (Jacobian) errors alone. The
+    textbook and robust errors and their ratio are in ``result.uncertainty`` whichever is stated.
+
     ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
     compiled program, which every member shares: fitting several members (``select`` does) compiles once,
     each fit costs the whole family's evaluation. The result is the model's own.
@@ -280,6 +304,10 @@ def fit_many(
     if not ms:
         return []
     m, kind, fixed, bounds = _parse_options(model, residual, fixed, bounds, ms)
+    if uncertainty not in UNCERTAINTY_METHODS:
+        raise ValueError(f"unknown uncertainty {uncertainty!r}; choose one of: {', '.join(UNCERTAINTY_METHODS)}")
+    if uncertainty == "bootstrap" and n_boot < 2:
+        raise ValueError(f"n_boot = {n_boot}: the bootstrap needs at least 2 resamples (200 is the default)")
     if dtype in ("float32", np.float32):
         dtype = jnp.float32
     elif dtype in ("float64", np.float64):
@@ -289,13 +317,24 @@ def fit_many(
                       rtol, refine, channels_of(ms, per_channel))
     grid, groups = _start_grid(spec)  # cached: building it costs more than a small fit
     via = None if family is None else route(spec, family, fixed, channels_of(ms, per_channel))
+    method = "model" if uncertainty == "model" else "sandwich"
+    layout = _layout(spec)
     if kind == NOISE_MODEL:
-        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
+        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
+                                    method)
     else:
         raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
-        layout = _layout(spec)
-        results = [_result(spec, x, raw, fixed, len(grid), layout) for x, raw in zip(ms, raws)]
+        results = [_result(spec, x, raw, fixed, len(grid), layout, method) for x, raw in zip(ms, raws)]
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
+    results = [settle(r, layout) for r in results]
+    if uncertainty in ("jackknife", "bootstrap"):
+        from ._resample import resample
+
+        refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
+                                  cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
+                                  chunk_size=chunk_size, dtype=dtype, per_channel=per_channel, family=family,
+                                  uncertainty="model")
+        results = resample(ms, results, refit, uncertainty, n_boot, seed, layout)
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
     if throw:
@@ -306,7 +345,7 @@ def fit_many(
 
 
 def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
-                      progress, via: Route | None = None) -> list[FitResult]:
+                      progress, via: Route | None = None, uncertainty: str = "sandwich") -> list[FitResult]:
     """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
 
     Pass 0 weights by the floor alone (least squares in the detector's units); each later pass weights by
@@ -344,13 +383,15 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout), noise, f), f)
+        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout, uncertainty), noise,
+                                     f), f)
         if r.adequate is False:
             # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
             # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
             # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone).
             # Built without sigma, so that its covariance scales by its residuals' own variance.
-            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid), layout)
+            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid), layout,
+                                uncertainty)
             if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
                 f = floor_weighted[i].fitted[:len(x)]
                 sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
@@ -358,8 +399,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
                                    dataclasses.replace(first[i], applied=False), f)
                 note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
                         f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
-                        "fit, which reproduces the measured signal, is reported; its uncertainties treat the misfit "
-                        "as noise")
+                        "fit, which reproduces the measured signal, is reported")
                 r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f)
         results.append(r)
     return results

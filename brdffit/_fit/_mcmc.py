@@ -65,13 +65,17 @@ def de_moves():
     return emcee.moves.DEMove()
 
 
-def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, data, geom, fixed):
+def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, temper, data, geom,
+                    fixed):
     """Log posterior (up to a constant) for a batch of walkers.
 
     ``marginal``: kd and ks are integrated out analytically (flat priors within their bounds): for fixed
     nonlinear parameters the likelihood is Gaussian in them, so the marginal is the projected chi^2 (at the
     bounded optimum) and the volume factor -1/2 log det of their normal matrix (Laplace, exact when no
-    bound is active)."""
+    bound is active).
+
+    ``temper``: the likelihood's power is 1/temper (1: the plain posterior; above 1 when the model does not
+    describe the data: see :func:`tempering`)."""
     prior = dict(zip(names, priors))
     lows = jnp.array([p.space_bounds[0] for p in priors])
     highs = jnp.array([p.space_bounds[1] for p in priors])
@@ -92,25 +96,53 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
             ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
         else:
             ll = -0.5 * chi2
+        ll = ll / temper
         return jnp.where(inside & jnp.isfinite(ll), ll, -jnp.inf)
 
     return jax.vmap(one)(walkers)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
-def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, *leaves):
+def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, temper, *leaves):
     """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
     emcee's many calls cheaper to dispatch than passing the pytrees."""
     data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
-    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, data, geom, fixed)
+    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, temper, data, geom, fixed)
 
 
-def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool):
+def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool,
+                      temper: float = 1.0):
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
     leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
     leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
     static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
-    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, *leaves))
+    temper = jnp.asarray(temper, dtype=leaves[0].dtype)
+    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, temper, *leaves))
+
+
+def tempering(lsq: FitResult, sampled) -> tuple[float, dict]:
+    """The likelihood's temperature and what the JSON says of it (docs/conventions.md §5b).
+
+    When the least-squares fit states robust errors (the model does not describe the data), the likelihood is
+    raised to the power 1/tau, tau the mean over the sampled parameters of (stated / textbook variance): the
+    magnitude adjustment of Ribatet, Cooley & Davison (2012, Statistica Sinica 22, 813-845; Pauli, Racugno &
+    Ventura 2011), with the robust covariance's diagonal for its eigenvalues. Near the optimum the posterior
+    then has the robust width on average over those parameters. When the model describes the data, tau = 1:
+    the posterior is the plain one."""
+    u = lsq.uncertainty
+    if u is None or not u.applied:
+        return 1.0, {"kind": "none", "tau": 1.0, "reason": "the least-squares errors are the textbook ones"
+                     + ("" if u is None else f" ({u.reason})")}
+    ratios = {}
+    for k in sampled:
+        e, t = lsq.estimates.get(k), u.textbook.get(k)
+        if e is not None and e.stderr is not None and t and math.isfinite(e.stderr) and math.isfinite(t):
+            ratios[k] = (e.stderr / t) ** 2
+    tau = max(1.0, float(np.mean(list(ratios.values())))) if ratios else 1.0
+    return tau, {"kind": "tempered likelihood (magnitude adjustment, Ribatet et al. 2012)", "tau": tau,
+                 "variance_ratios": ratios,
+                 "reason": f"{u.reason}; the likelihood is raised to 1/{tau:.4g} so that the posterior's width "
+                           "matches the robust errors on average over the sampled parameters"}
 
 
 def _describe_moves(moves) -> str:
@@ -293,7 +325,8 @@ def fit_mcmc(
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
                                                              channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
-    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal)
+    temper, adjustment = tempering(lsq, sampled)
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, temper)
     ndim = len(names)
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     n_sampled = ndim
@@ -317,7 +350,7 @@ def fit_mcmc(
     acceptance = float(np.mean(sampler.acceptance_fraction))
     summary = _summary(chain, natural, names, prior, tau, acceptance)
     if marginal:
-        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, natural, infer_noise, rng)
+        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, natural, infer_noise, rng, temper)
         summary.update(_linear_summary(extra_names, extra_draws, acceptance))
         natural = np.concatenate([natural, extra_draws], axis=-1)
         names = names + extra_names
@@ -356,14 +389,15 @@ def fit_mcmc(
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
         warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,
         components=m.components_form, fixed=lsq.fixed, metadata=lsq.metadata,
-        posterior=Posterior(summary, diagnostics, {k: summary[k]["prior"] for k in names}, flat, tuple(names), chain, lsq),
+        posterior=Posterior(summary, diagnostics, {k: summary[k]["prior"] for k in names}, flat, tuple(names), chain, lsq,
+                            adjustment),
     )
     if throw and not result.converged:
         raise FitError(message)
     return result
 
 
-def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng) -> tuple[list[str], np.ndarray]:
+def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, temper=1.0) -> tuple[list[str], np.ndarray]:
     """kd, ks for each posterior draw of the nonlinear parameters: from their conditional Gaussian
     N(beta_hat, G^-1) per channel (G the weighted normal matrix), kept inside their bounds by rejection
     (a draw still outside after 32 tries takes the bounded optimum)."""
@@ -377,7 +411,7 @@ def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng) -> tuple[
     betas, grams = _conditional_linear(spec, tuple(keys), data, data.geometry, fixed, cols)
     betas, grams = np.asarray(betas), np.asarray(grams)  # (draws, C, k), (draws, C, k, k)
     cov = np.linalg.inv(grams + 1e-13 * np.trace(grams, axis1=-2, axis2=-1)[..., None, None] * np.eye(len(linear)))
-    cov *= (scale**2)[:, None, None, None]
+    cov *= (temper * scale**2)[:, None, None, None]
     chol = np.linalg.cholesky(0.5 * (cov + np.swapaxes(cov, -1, -2)))
     out = betas.copy()
     pending = np.ones(betas.shape[:2], bool)

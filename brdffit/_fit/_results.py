@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .._data._channels import Channels, base_name
+from .._models._parameters import lobe_base
 
 
 class FitError(RuntimeError):
@@ -78,10 +79,11 @@ class Posterior:
     sample_names: tuple[str, ...]
     chain: np.ndarray  # (draws, walkers, sampled parameters) in sampling space
     start: FitResult
+    adjustment: Mapping[str, Any] = dataclasses.field(default_factory=dict)  # the likelihood's, under misfit
 
     def to_json(self) -> dict[str, Any]:
         return {"posterior": dict(self.summary), "diagnostics": self.diagnostics.to_json(), "lsq": self.start.to_json(),
-                "priors": dict(self.priors)}
+                "priors": dict(self.priors), "likelihood_adjustment": dict(self.adjustment)}
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -124,6 +126,7 @@ class FitResult:
     continuation: str = ""  # the solver that finished the fit ('GaussNewton', or LM after a GN failure)
     posterior: Posterior | None = None  # MCMC only
     energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
+    uncertainty: Any = None  # brdffit._fit._uncertainty.Uncertainty: how the stated errors were made
 
     @property
     def params(self) -> dict[str, float]:
@@ -191,6 +194,8 @@ class FitResult:
                     "fixed": dict(self.fixed), "metadata": dict(self.metadata)})
         if self.energy is not None:
             out["energy"] = self.energy.to_json()
+        if self.uncertainty is not None:
+            out["uncertainty"] = self.uncertainty.to_json()
         if self.posterior is not None:
             out.update(self.posterior.to_json())
         return out
@@ -213,6 +218,11 @@ class FitResult:
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
         if self.noise is not None:
             lines.append(f"  {self.noise.describe()}")
+        if self.posterior is not None and self.posterior.adjustment.get("tau", 1.0) > 1.0:
+            lines.append(f"  posterior: {self.posterior.adjustment['reason']}")
+        if self.uncertainty is not None:
+            keys = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
+            lines.append(f"  {self.uncertainty.describe(keys)}")
         if self.energy is not None and self.energy.plausible:
             lines.append(f"  {self.energy.verdict()}")
         lines += [f"  note: {w}" for w in self.warnings]

@@ -1,0 +1,337 @@
+"""Error bars that hold when the model is wrong: a cluster-robust sandwich covariance (docs/conventions.md §5b).
+
+On a real surface the model's misfit is shared by neighbouring directions, so the textbook covariance
+``(J^T J)^-1 s^2``, which counts every residual as independent noise, is far too small. The sandwich
+``A (sum_g s_g s_g^T) A`` with ``A = (J^T J)^-1`` and ``s_g = J_g^T r_g`` the score of cluster ``g`` does not
+need the residuals to be independent within a cluster, nor the model to be right (Huber 1967; White 1980;
+Liang & Zeger 1986). The clusters are the incidence directions: every sample of one incidence shares its
+misfit. Over a few unequal clusters the plain (CR1) sandwich is biased low and misses one influential
+cluster, so brdffit uses the jackknife-type CR3 form (Bell & McCaffrey 2002; MacKinnon & White 1985):
+
+    V = (G - 1) / G * sum_g d_g d_g^T,     d_g = (J^T J - J_g^T J_g)^-1 J_g^T r_g,
+
+where ``d_g`` is the Gauss-Newton step that deleting cluster ``g`` makes from the optimum (the linearised
+delete-one-cluster jackknife; for one sample a cluster it is HC3), and t-quantiles with G - 1 degrees of
+freedom. Everything is k x k per cluster: a 44 609-sample fit of 64 parameters costs milliseconds.
+
+References:
+    Huber, P. J. (1967). The behavior of maximum likelihood estimates under nonstandard conditions. Proc. Fifth
+    Berkeley Symp. 1, 221-233.  White, H. (1980). Econometrica 48, 817-838.  Liang, K.-Y. & Zeger, S. L. (1986).
+    Biometrika 73, 13-22.  Bell, R. M. & McCaffrey, D. F. (2002). Survey Methodology 28, 169-181.
+    MacKinnon, J. G. & White, H. (1985). J. Econometrics 29, 305-325.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from .._data._measurements import ANGLE_TOLERANCE, Measurements
+
+METHODS = ("sandwich", "jackknife", "bootstrap", "model")
+SECTOR_DEG = 30.0  # one incidence: the outgoing azimuth (phi_o - phi_i) in sectors of this many degrees
+MIN_CLUSTERS = 4  # fewer incidence directions than this: split each by azimuth sector, then by ranges of theta_o
+_Z975 = 1.959963984540054
+_Z95 = 1.6448536269514722
+
+
+def _t_two_sided(t: float, dof: int) -> float:
+    """P(|T| < t) for Student's t with an integer number of degrees of freedom (Abramowitz & Stegun 26.7.3-4)."""
+    theta = math.atan(t / math.sqrt(dof))
+    c2, s = math.cos(theta) ** 2, math.sin(theta)
+    if dof % 2 == 0:
+        term, total = 1.0, 1.0
+        for j in range(1, dof // 2):
+            term *= c2 * (2 * j - 1) / (2 * j)
+            total += term
+        return s * total
+    if dof == 1:
+        return 2 * theta / math.pi
+    term, total = math.cos(theta), math.cos(theta)
+    for j in range(1, (dof - 1) // 2):
+        term *= c2 * (2 * j) / (2 * j + 1)
+        total += term
+    return 2 / math.pi * (theta + s * total)
+
+
+def t_quantile_975(dof: float) -> float:
+    """Student t 97.5 % quantile: the exact CDF inverted by bisection up to 200 degrees of freedom, the
+    Cornish-Fisher expansion beyond (error < 1e-6 there); the normal one for infinite dof."""
+    if not dof > 0:
+        return math.inf
+    if not math.isfinite(dof) or dof > 200:
+        z, v = _Z975, float(dof)
+        return z + (z**3 + z) / (4 * v) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * v**2) + (
+            3 * z**7 + 19 * z**5 + 17 * z**3 - 15 * z) / (384 * v**3)
+    return _t_exact(int(round(dof)))
+
+
+@functools.lru_cache(maxsize=512)
+def _t_exact(dof: int) -> float:
+    lo, hi = _Z975, 13.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _t_two_sided(mid, dof) < 0.95 else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def chance_inflation(dof: int) -> float:
+    """The variance ratio robust/textbook that a correct model exceeds with 5 % chance: the 95 % quantile of
+    chi^2_dof / dof (Wilson-Hilferty), the spread of a variance estimated from dof + 1 clusters."""
+    if dof <= 0:
+        return math.inf
+    a = 2.0 / (9.0 * dof)
+    return (1.0 - a + _Z95 * math.sqrt(a)) ** 3
+
+
+@dataclasses.dataclass(frozen=True)
+class Clusters:
+    """Samples grouped by what shares a misfit: ``order`` sorts the samples by cluster, ``starts`` is where each
+    cluster begins in that order (np.add.reduceat's convention); ``by`` says in words how they were formed."""
+
+    order: np.ndarray
+    starts: np.ndarray
+    by: str
+
+    @property
+    def count(self) -> int:
+        return int(self.starts.size)
+
+    def labels(self, n: int) -> np.ndarray:
+        """Each sample's cluster index (0 .. count - 1)."""
+        out = np.empty(n, dtype=np.int64)
+        sizes = np.diff(np.append(self.starts, n))
+        out[self.order] = np.repeat(np.arange(self.count), sizes)
+        return out
+
+
+def _runs(key: np.ndarray, tol: float) -> np.ndarray:
+    """Group labels of the values of ``key``, values within ``tol`` of the previous sorted one joined."""
+    order = np.argsort(key, kind="stable")
+    labels = np.empty(key.size, dtype=np.int64)
+    labels[order] = np.concatenate([[0], np.cumsum(np.diff(key[order]) > tol)]) if key.size else []
+    return labels
+
+
+def clusters_of(m: Measurements) -> Clusters:
+    """The incidence directions (theta_i, phi_i within ANGLE_TOLERANCE; every channel of one incidence together).
+    Fewer than MIN_CLUSTERS: each incidence split into SECTOR_DEG sectors of outgoing azimuth phi_o - phi_i
+    (a one-incidence hemisphere: contiguous sectors); still fewer (in-plane data at one or two incidences):
+    each of those split into contiguous ranges of the signed outgoing angle, to MIN_CLUSTERS * 2 in all."""
+    n = len(m)
+    phi_i = np.where(m.theta_i > ANGLE_TOLERANCE, np.mod(m.phi_i, 360.0), 0.0)
+    incidence = _runs(m.theta_i, ANGLE_TOLERANCE) * 4096 + _runs(phi_i, ANGLE_TOLERANCE)
+    key, by = incidence, "incidence direction"
+    if np.unique(key).size < MIN_CLUSTERS:
+        sector = np.floor(np.mod(m.phi_o - m.phi_i + 1e-9, 360.0) / SECTOR_DEG).astype(np.int64)
+        key, by = key * 64 + sector, f"incidence direction and {SECTOR_DEG:g}-degree sector of outgoing azimuth"
+    groups = np.unique(key, return_inverse=True)[1]
+    if groups.max(initial=-1) + 1 < MIN_CLUSTERS and n >= 2 * MIN_CLUSTERS:
+        per = -(-2 * MIN_CLUSTERS // (groups.max() + 1))
+        signed = m.signed_theta_o
+        sub = np.zeros(n, dtype=np.int64)
+        for g in range(groups.max() + 1):
+            idx = np.flatnonzero(groups == g)
+            rank = np.empty(idx.size, dtype=np.int64)
+            rank[np.argsort(signed[idx], kind="stable")] = np.arange(idx.size)
+            sub[idx] = rank * per // max(idx.size, 1)
+        groups = np.unique(groups * 4096 + sub, return_inverse=True)[1]
+        by += ", each in contiguous ranges of theta_o"
+    order = np.argsort(groups, kind="stable")
+    starts = np.flatnonzero(np.diff(groups[order], prepend=-1)) if n else np.zeros(0, dtype=np.int64)
+    return Clusters(order, starts, by)
+
+
+def _cluster_sums(jac: np.ndarray, r: np.ndarray, cl: Clusters) -> tuple[np.ndarray, np.ndarray]:
+    """Each cluster's score J_g^T r_g (G, k) and information J_g^T J_g (G, k, k)."""
+    j, rr = jac[cl.order], r[cl.order]
+    scores = np.add.reduceat(j * rr[:, None], cl.starts, axis=0)
+    k = jac.shape[1]
+    if j.shape[0] * k * k <= 4_000_000:
+        info = np.add.reduceat(j[:, :, None] * j[:, None, :], cl.starts, axis=0)
+    else:  # a large fit of many parameters: cluster by cluster (few clusters there)
+        ends = np.append(cl.starts[1:], j.shape[0])
+        info = np.stack([j[a:b].T @ j[a:b] for a, b in zip(cl.starts, ends)])
+    return scores, info
+
+
+def cr3_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarray) -> np.ndarray:
+    """The CR3 cluster-robust covariance of the parameters (docstring of this module). ``determined``: the
+    parameters the data determine (finite textbook variance); the others get infinite variance. A cluster
+    without which some parameter would not be determined gives that parameter infinite variance too."""
+    k = jac.shape[1]
+    out = np.full((k, k), np.inf)
+    idx = np.flatnonzero(determined)
+    g = cl.count
+    if idx.size == 0 or g < 2:
+        return out
+    scores, info = _cluster_sums(jac[:, idx], r, cl)
+    total = info.sum(axis=0)
+    left = total[None] - info  # the information without cluster g
+    scale = np.sqrt(np.maximum(np.diagonal(total), 1e-300))
+    lnorm = left / np.outer(scale, scale)  # equilibrated, so that a tolerance on its eigenvalues is meaningful
+    w, v = np.linalg.eigh(lnorm)
+    lost = w < 1e-10 * np.max(np.abs(w), axis=-1, keepdims=True)
+    inv_w = np.where(lost, 0.0, 1.0 / np.where(lost, 1.0, w))
+    steps = np.einsum("gij,gj,gkj,gk->gi", v, inv_w, v, scores / scale) / scale
+    cov = (g - 1) / g * np.einsum("gi,gj->ij", steps, steps)
+    # a direction that one cluster alone determines: the delete-one-cluster jackknife has no finite answer
+    blind = np.zeros(idx.size, dtype=bool)
+    for c in np.flatnonzero(lost.any(axis=-1)):
+        blind |= (np.abs(v[c][:, lost[c]]) > 1e-6).any(axis=1)
+    cov[blind, :] = np.inf
+    cov[:, blind] = np.inf
+    out[np.ix_(idx, idx)] = cov
+    return out
+
+
+def cr2_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarray) -> np.ndarray:
+    """The CR2 (Bell & McCaffrey 2002) covariance: residuals adjusted by (I - H_gg)^-1/2, which makes the sandwich
+    unbiased when the model is right and the noise independent (CR3's (I - H_gg)^-1 overshoots then, the more so
+    the fewer the clusters). brdffit tests with it whether the clusters scatter more than the noise allows.
+    With J_g = U S W^T, H_gg = U M U^T (M = S W^T A W S), so the adjustment needs only each cluster's thin SVD:
+    J_g^T (I - H_gg)^-1/2 r_g = J_g^T r_g + W S ((I - M)^-1/2 - I) U^T r_g; clusters of one size are batched."""
+    k = jac.shape[1]
+    out = np.full((k, k), np.inf)
+    idx = np.flatnonzero(determined)
+    if idx.size == 0 or cl.count < 2:
+        return out
+    j, rr = jac[cl.order][:, idx], r[cl.order]
+    a = np.linalg.pinv(j.T @ j, hermitian=True)
+    sizes = np.diff(np.append(cl.starts, j.shape[0]))
+    scores = np.zeros((cl.count, idx.size))
+    for size in np.unique(sizes):
+        which = np.flatnonzero(sizes == size)
+        rows = cl.starts[which][:, None] + np.arange(size)[None, :]
+        jg, rg = j[rows], rr[rows]  # (c, size, k), (c, size)
+        u, sv, wt = np.linalg.svd(jg, full_matrices=False)
+        ws = np.swapaxes(wt, -1, -2) * sv[:, None, :]  # W S: (c, k, q)
+        m = np.einsum("cki,kl,clj->cij", ws, a, ws)
+        mu, ev = np.linalg.eigh(0.5 * (m + np.swapaxes(m, -1, -2)))
+        adjust = 1.0 / np.sqrt(np.maximum(1.0 - mu, 1e-12)) - 1.0
+        ur = np.einsum("csq,cs->cq", u, rg)
+        corr = np.einsum("cqi,ci,cpi,cp->cq", ev, adjust, ev, ur)
+        scores[which] = np.einsum("csk,cs->ck", jg, rg) + np.einsum("ckq,cq->ck", ws, corr)
+    meat = scores.T @ scores
+    out[np.ix_(idx, idx)] = a @ meat @ a
+    return out
+
+
+@dataclasses.dataclass(frozen=True)
+class Uncertainty:
+    """How the stated errors were made: ``method`` ('sandwich', 'jackknife', 'bootstrap' or 'model'), the
+    clusters, the textbook (model-based, Jacobian) and the robust standard errors per parameter, their ratio,
+    whether the robust ones are the stated ones (``applied``) and why, in words."""
+
+    method: str
+    clusters: int
+    cluster_by: str
+    textbook: Mapping[str, float | None]
+    robust: Mapping[str, float | None]
+    applied: bool = False
+    reason: str = ""
+    dof: int = 0
+    seconds: float | None = None  # the resampling's refits
+    failed: int = 0  # refits that did not converge (excluded)
+    textbook_t: float = _Z975  # the textbook interval's quantile (t with n - k dof without sigma)
+    unbiased: Mapping[str, float | None] = dataclasses.field(default_factory=dict)  # CR2 stderr: the test's
+
+    @property
+    def inflation(self) -> dict[str, float | None]:
+        """robust / textbook standard error per parameter (None where either is undefined)."""
+        out = {}
+        for k, t in self.textbook.items():
+            rob = self.robust.get(k)
+            out[k] = None if (t is None or rob is None or not t > 0 or not math.isfinite(rob)) else rob / t
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        from ._results import _num
+
+        return {"method": self.method, "clusters": self.clusters, "cluster_by": self.cluster_by, "dof": self.dof,
+                "applied": self.applied, "reason": self.reason,
+                "inflation": {k: _num(v) for k, v in self.inflation.items()},
+                "textbook_stderr": {k: _num(v) for k, v in self.textbook.items()},
+                "robust_stderr": {k: _num(v) for k, v in self.robust.items()},
+                "cr2_stderr": {k: _num(v) for k, v in self.unbiased.items()},
+                "seconds": _num(self.seconds), "failed_refits": self.failed}
+
+    def describe(self, keys: tuple[str, ...] = ()) -> str:
+        """One sentence for the summary: which error bars are stated, and how much the misfit inflated them."""
+        if self.method == "model":
+            return "error bars: the textbook (Jacobian) ones, which assume the model describes the data"
+        what = {"sandwich": "cluster-robust (CR3 sandwich)", "jackknife": "delete-one-cluster jackknife",
+                "bootstrap": "cluster bootstrap"}[self.method]
+        head = f"error bars: {what} over {self.clusters} clusters ({self.cluster_by}), t with {self.dof} dof"
+        if self.seconds is not None:
+            head += f", {self.seconds:.3g} s of refits"
+        if self.failed:
+            head += f" ({self.failed} refits did not converge and were left out)"
+        infl = {k: v for k, v in self.inflation.items() if v is not None and (not keys or k in keys)}
+        big = sorted(infl.items(), key=lambda kv: -kv[1])[:4]
+        ratio = ", ".join(f"{k} x{v:.3g}" for k, v in big)
+        if self.applied:
+            return f"{head}: the misfit inflated the textbook errors ({ratio}); {self.reason}"
+        return f"{head}: {self.reason}" + (f" (robust/textbook: {ratio})" if ratio else "")
+
+
+def stated(value: float, text_se: float | None, text_t: float, rob_se: float | None, dof: int,
+           bounds: tuple[float, float]) -> tuple[float | None, tuple[float, float] | None]:
+    """The stated (stderr, ci95) when the robust errors apply: never below the textbook ones, the half-width the
+    larger of the textbook's and the robust one's with t at ``dof``, clipped to the parameter's bounds."""
+    if text_se is None:
+        return None, None
+    if rob_se is None or not math.isfinite(rob_se):
+        return None, None
+    se = max(text_se, rob_se)
+    half = max(text_t * text_se, t_quantile_975(dof) * rob_se)
+    return se, (max(value - half, bounds[0]), min(value + half, bounds[1]))
+
+
+def decide(u: Uncertainty, adequate: bool | None) -> Uncertainty:
+    """Whether the robust errors are the stated ones. They are, unless the model describes the data *and* no
+    parameter's robust variance exceeds the textbook one by more than chance allows with these few clusters
+    (a correct model's robust variance over G clusters scatters like chi^2_{G-1}/(G-1) about the textbook one;
+    stating it then would widen honest error bars by noise)."""
+    if u.method == "model":
+        return dataclasses.replace(u, applied=False, reason="the textbook errors are stated (uncertainty='model')")
+    if u.clusters < 2:
+        return dataclasses.replace(u, applied=False, reason=f"{u.clusters} cluster: no robust estimate; the textbook "
+                                   "errors are stated and assume the model describes the data")
+    tested = u.unbiased or u.robust
+    ratios = [(tested[k] / t) ** 2 for k, t in u.textbook.items()
+              if t is not None and t > 0 and tested.get(k) is not None and math.isfinite(tested[k])]
+    worst = max(ratios, default=1.0)
+    if any(v is None for k, v in tested.items() if u.textbook.get(k) is not None):
+        worst = math.inf
+    bound = chance_inflation(u.dof)
+    if adequate is True and worst <= bound:
+        return dataclasses.replace(u, applied=False, reason=(
+            f"the model describes the data and the robust variances are within the chance spread of {u.clusters} "
+            f"clusters (ratio at most {worst:.3g} <= {bound:.3g}): the textbook errors are stated"))
+    why = ("the model does not describe the data" if adequate is False else
+           "the fit was not judged" if adequate is None else
+           f"the clusters scatter more than the noise allows (variance ratio {worst:.3g} > {bound:.3g})")
+    return dataclasses.replace(u, applied=True, reason=f"{why}, so the robust errors are stated")
+
+
+def apply(estimates: Mapping[str, Any], u: Uncertainty, bounds: Mapping[str, tuple[float, float]]):
+    """The estimates with the stated errors of ``u`` (unchanged when ``u`` is not applied)."""
+    if not u.applied:
+        return dict(estimates)
+    out = {}
+    for k, e in estimates.items():
+        if e.fixed or e.stderr is None:
+            out[k] = e
+            continue
+        se, ci = stated(e.value, e.stderr, u.textbook_t, u.robust.get(k), u.dof, bounds[k])
+        note = e.note
+        if se is None and note is None:
+            note = f"{k} is undetermined once the misfit is counted: one cluster alone determines it"
+        out[k] = dataclasses.replace(e, stderr=se, ci95=ci, note=note)
+    return out
