@@ -75,7 +75,7 @@ def _cmd_fit(args) -> int:
     fixed = _parse_fix(args.fix)
     if args.export and len(args.files) != 1:
         raise ValueError("--export takes one file's fit; give one measurement file")
-    ms = [load(f) for f in args.files]
+    ms = [load(f, columns=args.columns) for f in args.files]
     if args.channel is not None:
         ms = [m.of_channel(args.channel) for m in ms]
     per_channel = tuple(x.strip() for x in args.per_channel.split(",") if x.strip())
@@ -127,7 +127,7 @@ def _cmd_compare(args) -> int:
     from ._data._io import load
 
     _enable_compilation_cache()
-    m = load(args.file)
+    m = load(args.file, columns=args.columns)
     comparison = compare(m, [x for x in args.models.split(",") if x.strip()], residual=args.residual)
     print(comparison.summary())
     if args.json:
@@ -145,10 +145,19 @@ def _cmd_select(args) -> int:
 
     _enable_compilation_cache()
     presets = tuple(x.strip() for x in args.presets.split(",") if x.strip())
-    selection = select(load(args.file), tolerance=args.tolerance, max_theta=args.max_theta, presets=presets)
+    selection = select(load(args.file, columns=args.columns), tolerance=args.tolerance, max_theta=args.max_theta, presets=presets)
     print(selection.summary())
     if args.json:
         _write_json(args.json, selection.to_json())
+    return 0
+
+
+def _cmd_convert(args) -> int:
+    from ._data._io import load, save
+
+    m = load(args.input, columns=args.columns)
+    path = save(m, args.output)
+    print(f"wrote {len(m)} samples ({', '.join(m.channels) or 'one channel'}) from {args.input} to {path}")
     return 0
 
 
@@ -210,7 +219,8 @@ def build_parser() -> argparse.ArgumentParser:
     fitp = sub.add_parser("fit", help="fit a model to one or more measurement files",
                           epilog="example: brdffit fit data_synthetic/mgo_blinn_in-plane.csv --model blinn "
                                  "--json out/fit.json --report out/fit")
-    fitp.add_argument("files", nargs="+", help="measurement files (.csv, .astm, .binary); several are fitted as one batch")
+    fitp.add_argument("files", nargs="+", help="measurement files (CSV, ASTM, MERL, pbrt-v2, pgII, Zemax BSDF, RGL tensor, "
+                      "ALTA); several are fitted as one batch")
     fitp.add_argument("--model", required=True, help="a preset (phong, blinn-phong, torrance-sparrow, blinn, cook-torrance, "
                       "ggx, ggx-conductor) or '+'-joined components (docs/conventions.md section 3)")
     fitp.add_argument("--method", default="lsq", choices=["lsq", "mcmc"])
@@ -233,6 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--report", help="write a report folder here")
     fitp.add_argument("--export", help="renderer export: a .xml path writes a Mitsuba 3 BSDF, any other a plain JSON")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
+    _columns_option(fitp)
     fitp.set_defaults(func=_cmd_fit)
 
     comp = sub.add_parser("compare", help="fit several models to one file and compare them",
@@ -244,6 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--residual", choices=RESIDUAL_KINDS, default=None)
     comp.add_argument("--json")
     comp.add_argument("--report")
+    _columns_option(comp)
     comp.set_defaults(func=_cmd_compare)
 
     sel = sub.add_parser("select", help="choose the cheapest model that is accurate enough for a scene",
@@ -257,7 +269,15 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the families considered, each with its component subsets (default the source page's four; "
                           "add ggx for a renderer's GGX-Smith)")
     sel.add_argument("--json")
+    _columns_option(sel)
     sel.set_defaults(func=_cmd_select)
+
+    conv = sub.add_parser("convert", help="write any file brdffit reads as brdffit's CSV (metadata as # lines)",
+                          epilog="example: brdffit convert ../shared/realdata/zemax_radiant_imaging_sphere.bsdf out/zemax.csv")
+    conv.add_argument("input")
+    conv.add_argument("output", help="the output path: .csv (everything), .astm or .binary")
+    _columns_option(conv)
+    conv.set_defaults(func=_cmd_convert)
 
     bench = sub.add_parser("bench", help="measure speed against accuracy, brdffit against scipy, lmfit and NumPy",
                            epilog="example: brdffit bench --json out/bench.json --plot out/pareto")
@@ -268,6 +288,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--plot", help="write the Pareto plot (time vs parameter error) here (PNG and SVG)")
     bench.set_defaults(func=_cmd_bench)
     return parser
+
+
+def _columns_option(p) -> None:
+    p.add_argument("--columns", metavar="NAME=COLUMN[*FACTOR],...",
+                   help="a CSV whose columns are named otherwise: map brdffit's names to the file's, e.g. "
+                        "theta_i=thetai,phi_i=phi,theta_o=thetar,phi_o=phir,brdf=f_r11,channel=lambda*1000 (a negative "
+                        "polar angle means phi + 180 degrees; other columns are ignored)")
 
 
 def _run_inline_on_cpu() -> None:

@@ -98,3 +98,38 @@ def test_select_and_compare_run_on_a_spectral_file(garnet):
     # candidates without a lobe (lambert) take kd per channel and no ks
     r = brdffit.fit(part, "lambert")
     assert set(r.params) == {"kd[450]", "kd[650]"}
+
+
+def _split_half():
+    import split_half  # bench/split_half.py: the check the README's table comes from
+
+    return split_half
+
+
+@pytest.mark.parametrize("path", [GARNET, KRYLON, PGII], ids=lambda p: p.name)
+def test_the_two_halves_of_a_real_file_agree_within_the_stated_error_bars(path):
+    # alternate incidences (one incidence: alternate 30-degree sectors of phi_o - phi_i), each half fitted by the
+    # default path; with the textbook errors the halves were 13-81 stated standard errors apart
+    res = _split_half().check(str(path), "blinn", "sandwich")
+    for k in ("c3", "n"):
+        row = res["params"][k]
+        assert row["z"] is not None and row["z"] <= 3, (k, row)
+    c3 = res["params"]["c3"]
+    assert c3["half_width_rel"] <= 0.5, c3  # the full file's interval still says something
+    assert c3["inflation"] > 3  # and the misfit did inflate it: the model does not describe these surfaces
+    assert res["adequate"] is False
+
+
+def test_mcmc_posterior_under_misfit_is_as_wide_as_the_robust_interval(garnet):
+    # six of the 31 wavelengths (the whole file takes minutes: docs/performance.md); the same misfit
+    keep = np.isin(garnet.channel, ["400", "460", "520", "580", "640", "700"])
+    m = garnet.select(keep)
+    r = brdffit.fit(m, "blinn", method="mcmc")
+    lsq = r.posterior.start
+    width = lambda ci: ci[1] - ci[0]  # noqa: E731
+    assert r.converged, r.message
+    assert r.posterior.adjustment["stretch"]["c3"] > 10 and "curvature" in r.posterior.adjustment["kind"]
+    for k in ("c3", "n"):
+        assert width(r.ci95[k]) >= 0.5 * width(lsq.ci95[k]), k
+    # widened about the likelihood's own optimum: the posterior stays where the data put it
+    assert abs(r.params["c3"] - lsq.params["c3"]) < 0.5 * width(lsq.ci95["c3"])

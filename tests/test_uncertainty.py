@@ -248,5 +248,5 @@ def test_mcmc_is_untempered_when_the_model_describes_the_data():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a short chain: only the likelihood's temperature is checked
         r = brdffit.fit(m, "blinn", method="mcmc", max_steps=3000, tau_factor=20)
-    assert r.posterior.adjustment["tau"] == 1.0
+    assert r.posterior.adjustment.get("stretch") is None
     assert r.posterior.to_json()["likelihood_adjustment"]["kind"] == "none"

@@ -8,7 +8,8 @@ same whichever residual was minimised:
    with a specular lobe, Lambert alone (the best kd/pi per channel, weighted).
 2. **Structure beyond the noise.** The normalised residuals z = (y - f)/sigma are grouped, in equal-count
    bins, by the angle between the viewing and the mirror direction (within MIRROR_REGION degrees) and, at
-   grazing (theta_i or theta_o >= GRAZING degrees), by the steeper of the two. In each bin sum(z)/sqrt(count) is N(0, 1) if
+   grazing (theta_i or theta_o >= GRAZING degrees), by the steeper of the two, and, towards the source (a
+   retro-reflector's lobe), by the angle from the light's direction. In each bin sum(z)/sqrt(count) is N(0, 1) if
    the model is right; one beyond the Bonferroni bound at family level FAMILY_ALPHA means a systematic misfit.
 3. **Spectral plausibility.** In a fit of several channels, kd or ks at a bound in every channel.
 """
@@ -75,6 +76,16 @@ def _mirror_angle(m: Measurements) -> np.ndarray:
     return np.degrees(np.arctan2(cross, ci * co + si * so * cd))
 
 
+def _source_angle(m: Measurements) -> np.ndarray:
+    """Degrees between the viewing direction and the light's (Vincenty's form, as for the mirror angle)."""
+    ti, to = np.radians(m.theta_i), np.radians(m.theta_o)
+    dphi = np.radians(m.phi_o - m.phi_i)
+    si, ci, so, co = np.sin(ti), np.cos(ti), np.sin(to), np.cos(to)
+    cd = np.cos(dphi)
+    cross = np.hypot(so * np.sin(dphi), si * co - ci * so * cd)
+    return np.degrees(np.arctan2(cross, ci * co + si * so * cd))
+
+
 def _at_bound(value: float, p: Parameter) -> bool:
     tol = 1e-6 * max(abs(value), 1.0)
     return value <= p.lower + tol or (math.isfinite(p.upper) and value >= p.upper - tol)
@@ -113,7 +124,11 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
     lobe_stats, lobe_at = _bin_stats(z[near], psi[near], 20)
     steepest = np.maximum(m.theta_i, m.theta_o)
     graze_stats, graze_at = _bin_stats(z[graze], steepest[graze], 8)
-    n_tests = max(lobe_stats.size + graze_stats.size, 1)
+    # towards the source, clearly nearer it than the mirror direction: where a retro-reflector's lobe is
+    source = _source_angle(m)
+    retro = (source <= MIRROR_REGION) & (psi >= 2.0 * source + 10.0)
+    retro_stats, retro_at = _bin_stats(z[retro], source[retro], 8)
+    n_tests = max(lobe_stats.size + graze_stats.size + retro_stats.size, 1)
     bound = NormalDist().inv_cdf(1 - FAMILY_ALPHA / (2 * n_tests))
     if lobe_stats.size and np.max(np.abs(lobe_stats)) > bound:
         j = int(np.argmax(np.abs(lobe_stats)))
@@ -121,6 +136,12 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
         problems.append(f"structured residuals around the mirror direction: near {lobe_at[j]:.3g} degrees from it the "
                         f"data lie {side} the model by {abs(lobe_stats[j]):.3g} standard errors (bound {bound:.2f}); "
                         f"{TRY_SECOND_LOBE} (a clear coat over a base), or another distribution")
+    if retro_stats.size and np.max(retro_stats) > bound:
+        j = int(np.argmax(retro_stats))
+        problems.append(f"a lobe back towards the source (retro-reflection): near {retro_at[j]:.3g} degrees from the light's "
+                        f"direction the data lie above the model by {retro_stats[j]:.3g} standard errors (bound "
+                        f"{bound:.2f}); the data's lobe is not where the model puts it (around the mirror direction), "
+                        "and no diffuse + specular model has one there")
     if graze_stats.size and np.max(np.abs(graze_stats)) > bound:
         j = int(np.argmax(np.abs(graze_stats)))
         side = "above" if graze_stats[j] > 0 else "below"

@@ -45,8 +45,10 @@ from ._priors import Prior, priors_for
 from ._problem import pack
 from ._residuals import NOISE_MODEL, check_kind, default_kind
 from ._results import Diagnostics, FitError, FitResult, ParameterEstimate, Posterior
+from ._uncertainty import posterior_stretch
 
 CHECK_EVERY = 250
+LINEAR_DRAW_BLOCK = 128  # posterior draws whose kd, ks are drawn in one vmapped call
 
 
 def de_moves():
@@ -65,8 +67,8 @@ def de_moves():
     return emcee.moves.DEMove()
 
 
-def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, temper, data, geom,
-                    fixed):
+def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, centre, stretch,
+                    data, geom, fixed):
     """Log posterior (up to a constant) for a batch of walkers.
 
     ``marginal``: kd and ks are integrated out analytically (flat priors within their bounds): for fixed
@@ -74,8 +76,9 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
     bounded optimum) and the volume factor -1/2 log det of their normal matrix (Laplace, exact when no
     bound is active).
 
-    ``temper``: the likelihood's power is 1/temper (1: the plain posterior; above 1 when the model does not
-    describe the data: see :func:`tempering`)."""
+    ``centre``, ``stretch`` (sampling space, one per parameter): the likelihood is evaluated at
+    centre + (u - centre) / stretch, which widens the posterior by ``stretch`` about the least-squares optimum
+    (the curvature adjustment, brdffit._fit._uncertainty.posterior_stretch; 1: the plain posterior)."""
     prior = dict(zip(names, priors))
     lows = jnp.array([p.space_bounds[0] for p in priors])
     highs = jnp.array([p.space_bounds[1] for p in priors])
@@ -84,6 +87,7 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
     def one(u):
         inside = jnp.all((u >= lows) & (u <= highs))
         safe = jnp.where(inside, u, 0.5 * (lows + highs))
+        safe = jnp.where(stretch == 1.0, safe, centre + (safe - centre) / stretch)
         params = {**fixed, **{k: prior[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
         if marginal:
             r = project_natural(spec, data, geom, fixed, params)[1]
@@ -96,53 +100,31 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
             ll = -0.5 * chi2 / (s * s) - n * jnp.log(s)
         else:
             ll = -0.5 * chi2
-        ll = ll / temper
         return jnp.where(inside & jnp.isfinite(ll), ll, -jnp.inf)
 
     return jax.vmap(one)(walkers)
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
-def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, temper, *leaves):
+def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, centre, stretch, *leaves):
     """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
     emcee's many calls cheaper to dispatch than passing the pytrees."""
     data, geom, fixed = jax.tree_util.tree_unflatten(treedef, leaves)
-    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, temper, data, geom, fixed)
+    return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, centre, stretch, data, geom, fixed)
 
 
 def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool,
-                      temper: float = 1.0):
+                      centre=None, stretch=None):
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
     leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed))
     leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
     static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
-    temper = jnp.asarray(temper, dtype=leaves[0].dtype)
-    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, temper, *leaves))
+    ones = np.ones(len(names))
+    centre = jnp.asarray(ones if centre is None else centre, dtype=leaves[0].dtype)
+    stretch = jnp.asarray(ones if stretch is None else stretch, dtype=leaves[0].dtype)
+    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, centre, stretch, *leaves))
 
 
-def tempering(lsq: FitResult, sampled) -> tuple[float, dict]:
-    """The likelihood's temperature and what the JSON says of it (docs/conventions.md §5b).
-
-    When the least-squares fit states robust errors (the model does not describe the data), the likelihood is
-    raised to the power 1/tau, tau the mean over the sampled parameters of (stated / textbook variance): the
-    magnitude adjustment of Ribatet, Cooley & Davison (2012, Statistica Sinica 22, 813-845; Pauli, Racugno &
-    Ventura 2011), with the robust covariance's diagonal for its eigenvalues. Near the optimum the posterior
-    then has the robust width on average over those parameters. When the model describes the data, tau = 1:
-    the posterior is the plain one."""
-    u = lsq.uncertainty
-    if u is None or not u.applied:
-        return 1.0, {"kind": "none", "tau": 1.0, "reason": "the least-squares errors are the textbook ones"
-                     + ("" if u is None else f" ({u.reason})")}
-    ratios = {}
-    for k in sampled:
-        e, t = lsq.estimates.get(k), u.textbook.get(k)
-        if e is not None and e.stderr is not None and t and math.isfinite(e.stderr) and math.isfinite(t):
-            ratios[k] = (e.stderr / t) ** 2
-    tau = max(1.0, float(np.mean(list(ratios.values())))) if ratios else 1.0
-    return tau, {"kind": "tempered likelihood (magnitude adjustment, Ribatet et al. 2012)", "tau": tau,
-                 "variance_ratios": ratios,
-                 "reason": f"{u.reason}; the likelihood is raised to 1/{tau:.4g} so that the posterior's width "
-                           "matches the robust errors on average over the sampled parameters"}
 
 
 def _describe_moves(moves) -> str:
@@ -172,7 +154,8 @@ def _backend(path: str | None, resume: bool, n_walkers: int, ndim: int):
     return backend, 0
 
 
-def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
+def _ball_centre(lsq: FitResult, names, priors) -> tuple[np.ndarray, np.ndarray]:
+    """The least-squares optimum in sampling space (kept off the bounds) and a tenth of its standard errors."""
     centre, spread = [], []
     for k in names:
         lo, hi = priors[k].space_bounds
@@ -187,7 +170,11 @@ def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
         width = hi - lo
         centre.append(min(max(c, lo + 1e-3 * width), hi - 1e-3 * width))
         spread.append(min(max(s, 1e-8 * width), 1e-2 * width))
-    centre, spread = np.array(centre), np.array(spread)
+    return np.array(centre), np.array(spread)
+
+
+def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
+    centre, spread = _ball_centre(lsq, names, priors)
     ball = centre + spread * rng.standard_normal((n_walkers, len(names)))
     lo = np.array([priors[k].space_bounds[0] for k in names])
     hi = np.array([priors[k].space_bounds[1] for k in names])
@@ -303,10 +290,16 @@ def fit_mcmc(
     kind = check_kind(residual) if residual is not None else default_kind(measurements.sigma is not None)
     lsq = lsq or fit_many([measurements], m, residual=kind, fixed=fixed, cosine_weight=cosine_weight,
                           per_channel=per_channel)[0]
+    anchor = lsq  # the likelihood's own optimum, about which a misfit widens the posterior
     if kind == NOISE_MODEL:
         # the likelihood's sigma is the noise model the least-squares fit estimated (plugged in, not sampled)
         measurements = measurements.replace(sigma=noise_sigma(measurements, lsq))
         kind = "absolute"
+        if lsq.uncertainty is not None and lsq.uncertainty.applied:
+            # under misfit the weighted optimum differs from the reported fit (the floor-weighted fallback) by many
+            # textbook errors, and the adjustment would multiply that offset: widen about the likelihood's optimum
+            anchor = fit_many([measurements], m, residual="absolute", fixed=fixed, cosine_weight=cosine_weight,
+                              per_channel=per_channel)[0]
     spec = _make_spec(m, kind, measurements.quantity, fixed, {}, 0, 0.0, channels=channels_of([measurements], per_channel))
     infer_noise = not (kind == "absolute" and measurements.sigma is not None)
     # several channels: kd and ks (one pair per channel) are integrated out, so a 31-channel file samples
@@ -325,8 +318,10 @@ def fit_mcmc(
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
                                                              channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
-    temper, adjustment = tempering(lsq, sampled)
-    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, temper)
+    widen, adjustment = posterior_stretch(anchor, spec.free_names)
+    stretch = np.array([widen.get(k, 1.0) for k in names])
+    centre = _ball_centre(anchor, names, prior)[0]
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, centre, stretch)
     ndim = len(names)
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     n_sampled = ndim
@@ -338,7 +333,7 @@ def fit_mcmc(
     sampler = emcee.EnsembleSampler(n_walkers, ndim, log_prob, vectorize=True, backend=backend,
                                     parameter_names=None, moves=moves)
     sampler.random_state = np.random.RandomState(seed).get_state()  # emcee's public seed for its moves
-    state = None if done else _initial_ball(lsq, names, prior, n_walkers, rng)
+    state = None if done else _initial_ball(anchor, names, prior, n_walkers, rng)
     converged, tau = _run(sampler, state if state is not None else sampler.get_last_sample(), done, max_steps,
                           tau_factor, progress)
     n_steps = sampler.iteration
@@ -350,7 +345,10 @@ def fit_mcmc(
     acceptance = float(np.mean(sampler.acceptance_fraction))
     summary = _summary(chain, natural, names, prior, tau, acceptance)
     if marginal:
-        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, natural, infer_noise, rng, temper)
+        # kd, ks conditional on where the likelihood was evaluated, their spread widened as theirs
+        at = np.where(stretch == 1.0, chain, centre + (chain - centre) / stretch)
+        where = np.stack([np.asarray(prior[k].to_natural(at[..., i])) for i, k in enumerate(names)], axis=-1)
+        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, where, infer_noise, rng, widen)
         summary.update(_linear_summary(extra_names, extra_draws, acceptance))
         natural = np.concatenate([natural, extra_draws], axis=-1)
         names = names + extra_names
@@ -397,10 +395,11 @@ def fit_mcmc(
     return result
 
 
-def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, temper=1.0) -> tuple[list[str], np.ndarray]:
+def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, widen=None) -> tuple[list[str], np.ndarray]:
     """kd, ks for each posterior draw of the nonlinear parameters: from their conditional Gaussian
     N(beta_hat, G^-1) per channel (G the weighted normal matrix), kept inside their bounds by rejection
-    (a draw still outside after 32 tries takes the bounded optimum)."""
+    (a draw still outside after 32 tries takes the bounded optimum). ``widen``: name -> factor on a
+    parameter's spread about its conditional optimum (the curvature adjustment; 1 when absent)."""
     linear = [n for n, _, _ in spec.linear]
     lower = np.array([lo for _, lo, _ in spec.linear])
     upper = np.array([hi for _, _, hi in spec.linear])
@@ -408,21 +407,28 @@ def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, temper=1.
     keys = [k for k in names if k != "noise"]
     cols = jnp.asarray(flat[:, [names.index(k) for k in keys]])
     scale = flat[:, names.index("noise")] if infer_noise else np.ones(len(flat))
-    betas, grams = _conditional_linear(spec, tuple(keys), data, data.geometry, fixed, cols)
-    betas, grams = np.asarray(betas), np.asarray(grams)  # (draws, C, k), (draws, C, k, k)
+    # in blocks of draws: each draw's projection holds the whole data set (a 44 609-sample file, 6000 draws at once:
+    # 45 GB); every block but the last has one shape, so one compilation
+    n_draws = cols.shape[0]
+    padded = jnp.concatenate([cols, jnp.repeat(cols[-1:], -n_draws % LINEAR_DRAW_BLOCK, axis=0)])
+    parts = [_conditional_linear(spec, tuple(keys), data, data.geometry, fixed, padded[i:i + LINEAR_DRAW_BLOCK])
+             for i in range(0, padded.shape[0], LINEAR_DRAW_BLOCK)]
+    betas = np.concatenate([np.asarray(b) for b, _ in parts])[:n_draws]  # (draws, C, k)
+    grams = np.concatenate([np.asarray(g) for _, g in parts])[:n_draws]  # (draws, C, k, k)
     cov = np.linalg.inv(grams + 1e-13 * np.trace(grams, axis1=-2, axis2=-1)[..., None, None] * np.eye(len(linear)))
-    cov *= (temper * scale**2)[:, None, None, None]
+    cov *= (scale**2)[:, None, None, None]
     chol = np.linalg.cholesky(0.5 * (cov + np.swapaxes(cov, -1, -2)))
     out = betas.copy()
     pending = np.ones(betas.shape[:2], bool)
+    labels = spec.channels.labels
+    factor = np.array([[(widen or {}).get(f"{n}[{c}]", 1.0) for n in linear] for c in labels])  # (C, k)
     for _ in range(32):
-        trial = betas + np.einsum("dcij,dcj->dci", chol, rng.standard_normal(betas.shape))
+        trial = betas + factor * np.einsum("dcij,dcj->dci", chol, rng.standard_normal(betas.shape))
         ok = pending & np.all((trial >= lower) & (trial <= upper), axis=-1)
         out[ok] = trial[ok]
         pending &= ~ok
         if not pending.any():
             break
-    labels = spec.channels.labels
     extra_names = [f"{n}[{c}]" for n in linear for c in labels]
     draws = np.stack([out[:, j, i] for i in range(len(linear)) for j in range(len(labels))], axis=-1)
     return extra_names, draws.reshape(natural.shape[:-1] + (len(extra_names),))

@@ -218,8 +218,10 @@ class FitResult:
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
         if self.noise is not None:
             lines.append(f"  {self.noise.describe()}")
-        if self.posterior is not None and self.posterior.adjustment.get("tau", 1.0) > 1.0:
-            lines.append(f"  posterior: {self.posterior.adjustment['reason']}")
+        if self.posterior is not None and self.posterior.adjustment.get("stretch"):
+            widest = sorted(self.posterior.adjustment["stretch"].items(), key=lambda kv: -kv[1])[:4]
+            lines.append(f"  posterior widened to the robust errors ({', '.join(f'{k} x{v:.3g}' for k, v in widest)}): "
+                         f"{self.posterior.adjustment['reason']}")
         if self.uncertainty is not None:
             keys = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
             lines.append(f"  {self.uncertainty.describe(keys)}")

@@ -335,3 +335,27 @@ def apply(estimates: Mapping[str, Any], u: Uncertainty, bounds: Mapping[str, tup
             note = f"{k} is undetermined once the misfit is counted: one cluster alone determines it"
         out[k] = dataclasses.replace(e, stderr=se, ci95=ci, note=note)
     return out
+
+
+def posterior_stretch(lsq, names) -> tuple[dict[str, float], dict[str, Any]]:
+    """How much wider than the likelihood's the posterior of each parameter must be, and what the JSON says.
+
+    When the least-squares fit states robust errors (the model does not describe the data), MCMC evaluates the
+    likelihood at theta_hat + (theta - theta_hat) / s in sampling space, s = the stated 95 % half-width over the
+    textbook one (1.96 textbook errors): the curvature adjustment of Ribatet, Cooley & Davison (2012, Statistica
+    Sinica 22, 813-845; Pauli, Racugno & Ventura 2011, Statistica Sinica 21, 149-164) with a diagonal
+    adjustment matrix, so that each parameter's posterior interval has the robust width near the optimum while
+    keeping the likelihood's correlations and shape. When the model describes the data, s = 1: the plain posterior."""
+    u = lsq.uncertainty
+    if u is None or not u.applied:
+        return {}, {"kind": "none", "reason": "the least-squares errors are the textbook ones"
+                    + ("" if u is None else f" ({u.reason})")}
+    stretch = {}
+    for k in names:
+        t, rob = u.textbook.get(k), u.robust.get(k)
+        if t is None or rob is None or not (t > 0 and math.isfinite(t) and math.isfinite(rob)):
+            continue
+        stretch[k] = max(1.0, max(u.textbook_t * t, t_quantile_975(u.dof) * rob) / (_Z975 * t))
+    return stretch, {"kind": "curvature adjustment (Ribatet et al. 2012), diagonal", "stretch": stretch,
+                     "reason": f"{u.reason}; the likelihood is evaluated at theta_hat + (theta - theta_hat) / s per "
+                               "parameter, so that the posterior intervals have the robust width"}

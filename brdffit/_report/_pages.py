@@ -104,6 +104,34 @@ def _corner_names(names: list[str], n_sampled: int) -> list[str]:
     return first + picks
 
 
+def _uncertainty_section(page, m, result) -> None:
+    """What the stated error bars are, how much the misfit inflated them, and how far the answer moves with the
+    model's form (brdffit._analysis._spread)."""
+    from .._analysis._spread import model_form_spread
+
+    u = result.uncertainty
+    page.heading("How sure: the error bars")
+    page.text(u.describe()[0].upper() + u.describe()[1:] + ".")
+    rows = [["parameter", "textbook stderr", "robust stderr", "robust / textbook", "stated stderr"]]
+    infl = u.inflation
+    for k, t in u.textbook.items():
+        rows.append([k, _fmt(t), _fmt(u.robust.get(k)), "—" if infl.get(k) is None else f"{infl[k]:.3g}",
+                     _fmt(result.estimates[k].stderr)])
+    page.table(rows)
+    if result.method != "lsq":
+        return
+    spread = model_form_spread(m, result)
+    if not spread.keys:
+        return
+    page.heading("How far the answer moves with the model's form")
+    page.text("The same data refitted with other residuals and with the shadowing or Fresnel term swapped: the part "
+              "of the uncertainty that no likelihood captures. " + spread.describe(result)[0].upper()
+              + spread.describe(result)[1:] + ".")
+    page.table([["variant", *spread.keys, "unexplained", "converged"]] + [
+        [name, *[_fmt(p.get(k)) for k in spread.keys], f"{100 * unexplained:.3g} %", "yes" if ok else "no"]
+        for name, ok, p, unexplained in spread.rows])
+
+
 def write_fit_report(m, result, folder) -> Path:
     """One folder per fit: report.md, report.html (figures embedded), fit.json and figures/."""
     from . import _plots
@@ -126,6 +154,8 @@ def write_fit_report(m, result, folder) -> Path:
         page.table([["key", "value"]] + [[k, str(v)] for k, v in m.metadata.items()])
     page.heading("Parameters")
     page.table(_params_table(result))
+    if result.uncertainty is not None:
+        _uncertainty_section(page, m, result)
     page.text(f"RMSE {result.rmse:.4g} ({result.quantity}), relative {result.rmse_rel:.4g}; "
               f"AIC {result.aic:.6g}, BIC {result.bic:.6g}; {result.n_samples} samples.")
     for w in result.warnings:
