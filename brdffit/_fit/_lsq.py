@@ -33,7 +33,16 @@ from ._results import FitError, FitResult, ParameterEstimate
 from ._solve import AGREE_RTOL, REFINE_STEPS, RESULT_NAMES, Solution, _start_grid
 from ._transforms import Transform
 from ._uncertainty import METHODS as UNCERTAINTY_METHODS
-from ._uncertainty import Uncertainty, apply, clusters_of, cr2_covariance, cr3_covariance, decide, t_quantile_975
+from ._uncertainty import (
+    Uncertainty,
+    apply,
+    clusters_of,
+    cr2_covariance,
+    cr3_steps,
+    decide,
+    jackknife_covariance,
+    t_quantile_975,
+)
 
 MAX_STEPS = 200
 _RESULT_MESSAGES = {
@@ -180,11 +189,20 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         cl = clusters_of(m)
         determined = np.isfinite(np.diag(cov)) if cov.size else np.zeros(0, bool)
         se_of = lambda c: {k: (math.sqrt(c[i, i]) if math.isfinite(c[i, i]) else None) for i, k in enumerate(names)}
-        robust_se = se_of(cr3_covariance(jac, r, cl, determined))
+        steps = leverage = None
+        step_names, blind = (), ()
+        if determined.any() and cl.count >= 2:
+            steps, leverage, idx, blind_mask = cr3_steps(jac, r, cl, determined)
+            step_names = tuple(names[i] for i in idx)
+            blind = tuple(nm for nm, b in zip(step_names, blind_mask) if b)
+            robust_se = se_of(jackknife_covariance(steps, idx, blind_mask, len(names)))
+        else:
+            robust_se = dict.fromkeys(names)
         unbiased_se = se_of(cr2_covariance(jac, r, cl, determined))
     unc = Uncertainty("model" if cl is None else "sandwich", 0 if cl is None else cl.count,
                       "" if cl is None else cl.by, textbook, robust_se, dof=0 if cl is None else cl.count - 1,
-                      textbook_t=t, unbiased={} if cl is None else unbiased_se)
+                      textbook_t=t, unbiased={} if cl is None else unbiased_se,
+                      **({} if cl is None else dict(steps=steps, leverage=leverage, step_names=step_names, blind=blind)))
     if has_sigma and dof > 0 and rss / dof > CHI2_DOF_WARNING:
         notes.append(f"chi^2/dof = {rss / dof:.3g}: the model does not describe the data within their sigma "
                      "(a missing component, outliers, or sigma underestimated); the stated uncertainties are too small")
@@ -327,13 +345,17 @@ def fit_many(
         results = [_result(spec, x, raw, fixed, len(grid), layout, method) for x, raw in zip(ms, raws)]
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     results = [settle(r, layout) for r in results]
-    if uncertainty in ("jackknife", "bootstrap"):
-        from ._resample import resample
-
-        refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
+    refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
                                   cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
                                   chunk_size=chunk_size, dtype=dtype, per_channel=per_channel, family=family,
                                   uncertainty="model")
+    if uncertainty == "sandwich":
+        from ._resample import refit_influential
+
+        results = refit_influential(ms, results, refit, layout)
+    elif uncertainty in ("jackknife", "bootstrap"):
+        from ._resample import resample
+
         results = resample(ms, results, refit, uncertainty, n_boot, seed, layout)
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]

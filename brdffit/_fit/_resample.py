@@ -24,7 +24,7 @@ import numpy as np
 
 from .._data._measurements import Measurements
 from ._results import FitResult
-from ._uncertainty import Uncertainty, apply, clusters_of
+from ._uncertainty import Uncertainty, apply, clusters_of, jackknife_covariance
 
 REFIT_BATCH_ELEMENTS = 20_000_000  # samples x parameters of one chunk of refits (the Jacobians' memory, ~160 MB)
 
@@ -91,4 +91,61 @@ def resample(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Ca
         u = Uncertainty(method, g, cl.by, base.textbook if base else {}, robust, applied=True, reason=reason,
                         dof=g - 1, seconds=seconds, failed=failed, textbook_t=base.textbook_t if base else 1.96)
         out.append(r.replace(uncertainty=u, estimates=apply(r.estimates, u, bounds)))
+    return out
+
+
+LEVERAGE_REFIT = 0.5  # a cluster holding more than this share of the information in some direction is refitted
+
+
+def refit_influential(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Callable[..., list[FitResult]],
+                      layout) -> list[FitResult]:
+    """The sandwich with exact delete-one refits for its influential clusters (one batch for every problem).
+
+    CR3's step for cluster g is one Gauss-Newton step from the optimum; when g holds most of the information in
+    some direction (leverage near 1: one grazing incidence that alone shows the Fresnel rise, say) the model's
+    curvature makes that step overshoot: on an RGL satin film CR3 gave c3 +- 0.025 where the exact jackknife
+    gives +- 0.010. Those clusters' steps are replaced by the refits' own change; the others stay linearised."""
+    jobs, where = [], []
+    for i, (m, r) in enumerate(zip(ms, results)):
+        u = r.uncertainty
+        if u is None or u.method != "sandwich" or u.steps is None or not (r.converged and u.applied):
+            continue
+        heavy = np.flatnonzero(u.leverage > LEVERAGE_REFIT)
+        if heavy.size:
+            cl = clusters_of(m)
+            members = np.split(cl.order, cl.starts[1:])
+            for g in heavy:
+                jobs.append(m.select(np.sort(np.concatenate(members[:g] + members[g + 1:]))))
+                where.append((i, int(g)))
+    if not jobs:
+        return list(results)
+    t0 = time.perf_counter()
+    k = max(r.n_params for r in results)
+    fits = refit(jobs, chunk_size=max(1, min(256, REFIT_BATCH_ELEMENTS // max(1, max(len(x) for x in jobs) * k))))
+    seconds = time.perf_counter() - t0
+    bounds = {k: (tr.lower, tr.upper) for k, tr in layout.transforms.items()}
+    out = list(results)
+    for i in sorted({i for i, _ in where}):
+        r, u = out[i], out[i].uncertainty
+        steps, done, failed = u.steps.copy(), 0, 0
+        for (j, g), f in zip(where, fits):
+            if j != i:
+                continue
+            if f.converged and all(math.isfinite(f.params[nm]) for nm in u.step_names):
+                steps[g] = [f.params[nm] - r.params[nm] for nm in u.step_names]
+                done += 1
+            else:
+                failed += 1
+        names = [k for k, e in r.estimates.items() if not e.fixed]
+        idx = np.array([names.index(nm) for nm in u.step_names], dtype=np.int64)
+        blind = () if failed == 0 else u.blind  # the clusters that alone determined a parameter were refitted
+        cov = jackknife_covariance(steps, idx, np.array([nm in blind for nm in u.step_names]), len(names))
+        robust = {nm: (math.sqrt(cov[j, j]) if math.isfinite(cov[j, j]) else None) for j, nm in enumerate(names)}
+        new = dataclasses.replace(u, robust=robust, steps=steps, blind=blind, refitted=done, failed=failed,
+                                  seconds=seconds)
+        base = {k: e if e.fixed else dataclasses.replace(
+            e, stderr=u.textbook.get(k, e.stderr),
+            note=None if (e.note or "").startswith(f"{k} is undetermined once the misfit") else e.note)
+            for k, e in r.estimates.items()}
+        out[i] = r.replace(uncertainty=new, estimates=apply(base, new, bounds))
     return out

@@ -160,34 +160,53 @@ def _cluster_sums(jac: np.ndarray, r: np.ndarray, cl: Clusters) -> tuple[np.ndar
     return scores, info
 
 
+def cr3_steps(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarray):
+    """Each cluster's delete-one Gauss-Newton step d_g (G, m) over the m determined parameters ``idx``, its leverage
+    (the largest share of the information in any direction that cluster g carries: the step's linearisation is
+    good when it is small), and the parameters some cluster alone determines (``blind``)."""
+    idx = np.flatnonzero(determined)
+    scores, info = _cluster_sums(jac[:, idx], r, cl)
+    total = info.sum(axis=0)
+    scale = np.sqrt(np.maximum(np.diagonal(total), 1e-300))
+    tnorm, bnorm = total / np.outer(scale, scale), info / np.outer(scale, scale)  # equilibrated
+    lnorm = tnorm[None] - bnorm  # the information without cluster g
+    w, v = np.linalg.eigh(lnorm)
+    lost = w < 1e-10 * np.max(np.abs(w), axis=-1, keepdims=True)
+    inv_w = np.where(lost, 0.0, 1.0 / np.where(lost, 1.0, w))
+    steps = np.einsum("gij,gj,gkj,gk->gi", v, inv_w, v, scores / scale) / scale
+    try:
+        li = np.linalg.inv(np.linalg.cholesky(tnorm))
+        leverage = np.linalg.eigvalsh(li @ bnorm @ li.T)[:, -1]
+    except np.linalg.LinAlgError:
+        leverage = np.ones(cl.count)
+    blind = np.zeros(idx.size, dtype=bool)
+    for c in np.flatnonzero(lost.any(axis=-1)):
+        blind |= (np.abs(v[c][:, lost[c]]) > 1e-6).any(axis=1)
+    return steps, leverage, idx, blind
+
+
+def jackknife_covariance(steps: np.ndarray, idx: np.ndarray, blind: np.ndarray, k: int) -> np.ndarray:
+    """(G - 1)/G sum_g d_g d_g^T on the parameters ``idx`` (of k), infinite where ``blind`` or undetermined."""
+    out = np.full((k, k), np.inf)
+    g = steps.shape[0]
+    if idx.size == 0 or g < 2:
+        return out
+    cov = (g - 1) / g * np.einsum("gi,gj->ij", steps, steps)
+    cov[blind, :] = np.inf
+    cov[:, blind] = np.inf
+    out[np.ix_(idx, idx)] = cov
+    return out
+
+
 def cr3_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarray) -> np.ndarray:
     """The CR3 cluster-robust covariance of the parameters (docstring of this module). ``determined``: the
     parameters the data determine (finite textbook variance); the others get infinite variance. A cluster
     without which some parameter would not be determined gives that parameter infinite variance too."""
     k = jac.shape[1]
-    out = np.full((k, k), np.inf)
-    idx = np.flatnonzero(determined)
-    g = cl.count
-    if idx.size == 0 or g < 2:
-        return out
-    scores, info = _cluster_sums(jac[:, idx], r, cl)
-    total = info.sum(axis=0)
-    left = total[None] - info  # the information without cluster g
-    scale = np.sqrt(np.maximum(np.diagonal(total), 1e-300))
-    lnorm = left / np.outer(scale, scale)  # equilibrated, so that a tolerance on its eigenvalues is meaningful
-    w, v = np.linalg.eigh(lnorm)
-    lost = w < 1e-10 * np.max(np.abs(w), axis=-1, keepdims=True)
-    inv_w = np.where(lost, 0.0, 1.0 / np.where(lost, 1.0, w))
-    steps = np.einsum("gij,gj,gkj,gk->gi", v, inv_w, v, scores / scale) / scale
-    cov = (g - 1) / g * np.einsum("gi,gj->ij", steps, steps)
-    # a direction that one cluster alone determines: the delete-one-cluster jackknife has no finite answer
-    blind = np.zeros(idx.size, dtype=bool)
-    for c in np.flatnonzero(lost.any(axis=-1)):
-        blind |= (np.abs(v[c][:, lost[c]]) > 1e-6).any(axis=1)
-    cov[blind, :] = np.inf
-    cov[:, blind] = np.inf
-    out[np.ix_(idx, idx)] = cov
-    return out
+    if not determined.any() or cl.count < 2:
+        return np.full((k, k), np.inf)
+    steps, _, idx, blind = cr3_steps(jac, r, cl, determined)
+    return jackknife_covariance(steps, idx, blind, k)
 
 
 def cr2_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarray) -> np.ndarray:
@@ -222,7 +241,7 @@ def cr2_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.
     return out
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, eq=False)
 class Uncertainty:
     """How the stated errors were made: ``method`` ('sandwich', 'jackknife', 'bootstrap' or 'model'), the
     clusters, the textbook (model-based, Jacobian) and the robust standard errors per parameter, their ratio,
@@ -240,6 +259,13 @@ class Uncertainty:
     failed: int = 0  # refits that did not converge (excluded)
     textbook_t: float = _Z975  # the textbook interval's quantile (t with n - k dof without sigma)
     unbiased: Mapping[str, float | None] = dataclasses.field(default_factory=dict)  # CR2 stderr: the test's
+    # the sandwich's delete-one-cluster steps (clusters x step_names), their leverage, the parameters some cluster
+    # alone determines, and which clusters' steps are exact refits (brdffit._fit._resample.refit_influential)
+    steps: np.ndarray | None = None
+    leverage: np.ndarray | None = None
+    step_names: tuple[str, ...] = ()
+    blind: tuple[str, ...] = ()
+    refitted: int = 0
 
     @property
     def inflation(self) -> dict[str, float | None]:
@@ -259,7 +285,7 @@ class Uncertainty:
                 "textbook_stderr": {k: _num(v) for k, v in self.textbook.items()},
                 "robust_stderr": {k: _num(v) for k, v in self.robust.items()},
                 "cr2_stderr": {k: _num(v) for k, v in self.unbiased.items()},
-                "seconds": _num(self.seconds), "failed_refits": self.failed}
+                "seconds": _num(self.seconds), "failed_refits": self.failed, "exact_refits": self.refitted}
 
     def describe(self, keys: tuple[str, ...] = ()) -> str:
         """One sentence for the summary: which error bars are stated, and how much the misfit inflated them."""
@@ -268,6 +294,8 @@ class Uncertainty:
         what = {"sandwich": "cluster-robust (CR3 sandwich)", "jackknife": "delete-one-cluster jackknife",
                 "bootstrap": "cluster bootstrap"}[self.method]
         head = f"error bars: {what} over {self.clusters} clusters ({self.cluster_by}), t with {self.dof} dof"
+        if self.refitted:
+            head += f"; {self.refitted} influential cluster{'s' if self.refitted > 1 else ''} refitted exactly"
         if self.seconds is not None:
             head += f", {self.seconds:.3g} s of refits"
         if self.failed:
