@@ -175,7 +175,7 @@ def compare(measurements: Measurements, models: Sequence[str], *, residual: str 
     shared = families(mods)
     for mod in mods:
         r = (fits or {}).get(mod.components_form) or fit(measurements, mod, residual=residual,
-                                                         family=shared.get(mod.components_form))
+                                                         family=shared.get(mod.components_form), exact_refits=False)
         results.append(r)
         costs[r.model] = evaluation_cost_ns(mod.components_form)
         by_inc[r.model] = residuals_by_incidence(measurements, r)

@@ -118,7 +118,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     def fitted(form: str) -> FitResult:
         if form not in fits:  # the chosen one's energy, below
-            fits[form] = fit(scene, form, residual=residual, check_energy=False, family=shared.get(form))
+            fits[form] = fit(scene, form, residual=residual, check_energy=False, family=shared.get(form),
+                             exact_refits=False)
         return fits[form]
 
     best = min((fitted(make_model(p).components_form) for p in presets), key=lambda r: r.unexplained if r.converged else math.inf)

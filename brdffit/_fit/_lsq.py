@@ -292,6 +292,7 @@ def fit_many(
     uncertainty: str = "sandwich",
     n_boot: int = 200,
     seed: int = 0,
+    exact_refits: bool | None = None,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -313,6 +314,9 @@ def fit_many(
     textbook one; 'jackknife' (delete one cluster) or 'bootstrap' (``n_boot`` resamples of the clusters, ``seed``),
     the refits of every problem run as one more batch; 'model', the textbook (Jacobian) errors alone. The
     textbook and robust errors and their ratio are in ``result.uncertainty`` whichever is stated.
+    ``exact_refits``: refit the sandwich's influential clusters exactly, by the same default path (default: for
+    a fit of one problem; a batch of many, and compare and select, which rank candidates by their residuals,
+    state the linearised CR3 and say so).
 
     ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
     compiled program, which every member shares: fitting several members (``select`` does) compiles once,
@@ -346,10 +350,10 @@ def fit_many(
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
-                                  cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
-                                  chunk_size=chunk_size, dtype=dtype, per_channel=per_channel, family=family,
-                                  uncertainty="model")
-    if uncertainty == "sandwich":
+                              cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
+                              chunk_size=chunk_size, dtype=dtype, per_channel=per_channel, family=family,
+                              uncertainty="model")
+    if uncertainty == "sandwich" and (len(ms) == 1 if exact_refits is None else exact_refits):
         from ._resample import refit_influential
 
         results = refit_influential(ms, results, refit, layout)
@@ -444,8 +448,10 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
 def _float32_check(r: FitResult) -> FitResult:
     """A float32 fit says when single precision limits it (stderr below float32 resolution)."""
     eps = float(np.finfo(np.float32).eps)
-    weak = [k for k, e in r.estimates.items() if not e.fixed and e.stderr is not None
-            and e.stderr < 30 * eps * abs(e.value)]
+    # the data's own resolution: the textbook error (a robust one, inflated by the misfit, would hide it)
+    textbook = r.uncertainty.textbook if r.uncertainty is not None else {}
+    weak = [k for k, e in r.estimates.items() if not e.fixed and textbook.get(k, e.stderr) is not None
+            and textbook.get(k, e.stderr) < 30 * eps * abs(e.value)]
     if not weak:
         return r
     msg = (f"float32: the statistical uncertainty of {', '.join(weak)} is below ~30 float32 ulps; "

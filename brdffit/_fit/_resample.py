@@ -24,7 +24,7 @@ import numpy as np
 
 from .._data._measurements import Measurements
 from ._results import FitResult
-from ._uncertainty import Uncertainty, apply, clusters_of, jackknife_covariance
+from ._uncertainty import LEVERAGE_REFIT, Uncertainty, apply, clusters_of, jackknife_covariance
 
 REFIT_BATCH_ELEMENTS = 20_000_000  # samples x parameters of one chunk of refits (the Jacobians' memory, ~160 MB)
 
@@ -93,8 +93,6 @@ def resample(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Ca
         out.append(r.replace(uncertainty=u, estimates=apply(r.estimates, u, bounds)))
     return out
 
-
-LEVERAGE_REFIT = 0.5  # a cluster holding more than this share of the information in some direction is refitted
 
 
 def refit_influential(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Callable[..., list[FitResult]],

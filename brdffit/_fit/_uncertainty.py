@@ -35,6 +35,7 @@ from .._data._measurements import ANGLE_TOLERANCE, Measurements
 
 METHODS = ("sandwich", "jackknife", "bootstrap", "model")
 SECTOR_DEG = 30.0  # one incidence: the outgoing azimuth (phi_o - phi_i) in sectors of this many degrees
+LEVERAGE_REFIT = 0.5  # a cluster holding more than this share of the information in some direction: refitted
 MIN_CLUSTERS = 4  # fewer incidence directions than this: split each by azimuth sector, then by ranges of theta_o
 _Z975 = 1.959963984540054
 _Z95 = 1.6448536269514722
@@ -296,6 +297,10 @@ class Uncertainty:
         head = f"error bars: {what} over {self.clusters} clusters ({self.cluster_by}), t with {self.dof} dof"
         if self.refitted:
             head += f"; {self.refitted} influential cluster{'s' if self.refitted > 1 else ''} refitted exactly"
+        elif self.method == "sandwich" and self.applied and self.leverage is not None:
+            heavy = int(np.sum(self.leverage > LEVERAGE_REFIT))
+            if heavy:
+                head += f"; {heavy} influential cluster{'s' if heavy > 1 else ''} linearised, not refitted"
         if self.seconds is not None:
             head += f", {self.seconds:.3g} s of refits"
         if self.failed:
