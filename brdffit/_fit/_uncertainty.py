@@ -35,7 +35,8 @@ from .._data._measurements import ANGLE_TOLERANCE, Measurements
 
 METHODS = ("sandwich", "jackknife", "bootstrap", "model")
 SECTOR_DEG = 30.0  # one incidence: the outgoing azimuth (phi_o - phi_i) in sectors of this many degrees
-LEVERAGE_REFIT = 0.5  # a cluster holding more than this share of the information in some direction: refitted
+LEVERAGE_REFIT = 0.8  # a cluster holding more than this share of the information in some direction: refitted
+# (its one-step linearisation amplifies the step 5x or more; the real files' grazing incidences hold 0.94-0.96)
 MIN_CLUSTERS = 4  # fewer incidence directions than this: split each by azimuth sector, then by ranges of theta_o
 _Z975 = 1.959963984540054
 _Z95 = 1.6448536269514722
