@@ -318,7 +318,7 @@ def fit_mcmc(
     data = jax.tree_util.tree_map(lambda x: x[0], pack([measurements], kind, spec.quantity, cosine_weight,
                                                              channels=spec.channels))
     fixed_j = {k: jnp.asarray(v) for k, v in fixed.items()}
-    widen, adjustment = posterior_stretch(anchor, spec.free_names)
+    widen, adjustment = posterior_stretch(lsq, spec.free_names, anchor)
     stretch = np.array([widen.get(k, 1.0) for k in names])
     centre = _ball_centre(anchor, names, prior)[0]
     log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, centre, stretch)

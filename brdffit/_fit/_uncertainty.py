@@ -371,7 +371,7 @@ def apply(estimates: Mapping[str, Any], u: Uncertainty, bounds: Mapping[str, tup
     return out
 
 
-def posterior_stretch(lsq, names) -> tuple[dict[str, float], dict[str, Any]]:
+def posterior_stretch(lsq, names, anchor=None) -> tuple[dict[str, float], dict[str, Any]]:
     """How much wider than the likelihood's the posterior of each parameter must be, and what the JSON says.
 
     When the least-squares fit states robust errors (the model does not describe the data), MCMC evaluates the
@@ -379,17 +379,21 @@ def posterior_stretch(lsq, names) -> tuple[dict[str, float], dict[str, Any]]:
     textbook one (1.96 textbook errors): the curvature adjustment of Ribatet, Cooley & Davison (2012, Statistica
     Sinica 22, 813-845; Pauli, Racugno & Ventura 2011, Statistica Sinica 21, 149-164) with a diagonal
     adjustment matrix, so that each parameter's posterior interval has the robust width near the optimum while
-    keeping the likelihood's correlations and shape. When the model describes the data, s = 1: the plain posterior."""
+    keeping the likelihood's correlations and shape. When the model describes the data, s = 1: the plain posterior.
+    ``anchor``: the least-squares fit of the MCMC's own likelihood, whose textbook errors are the likelihood's width
+    (default ``lsq``); the target is ``lsq``'s stated interval."""
     u = lsq.uncertainty
     if u is None or not u.applied:
         return {}, {"kind": "none", "reason": "the least-squares errors are the textbook ones"
                     + ("" if u is None else f" ({u.reason})")}
+    own = (anchor or lsq).uncertainty
     stretch = {}
     for k in names:
-        t, rob = u.textbook.get(k), u.robust.get(k)
-        if t is None or rob is None or not (t > 0 and math.isfinite(t) and math.isfinite(rob)):
+        t, rob, width = u.textbook.get(k), u.robust.get(k), None if own is None else own.textbook.get(k)
+        if t is None or rob is None or width is None or not (
+                t > 0 and width > 0 and math.isfinite(t) and math.isfinite(rob) and math.isfinite(width)):
             continue
-        stretch[k] = max(1.0, max(u.textbook_t * t, t_quantile_975(u.dof) * rob) / (_Z975 * t))
+        stretch[k] = max(1.0, max(u.textbook_t * t, t_quantile_975(u.dof) * rob) / (_Z975 * width))
     return stretch, {"kind": "curvature adjustment (Ribatet et al. 2012), diagonal", "stretch": stretch,
                      "reason": f"{u.reason}; the likelihood is evaluated at theta_hat + (theta - theta_hat) / s per "
                                "parameter, so that the posterior intervals have the robust width"}

@@ -120,6 +120,10 @@ def _uncertainty_section(page, m, result) -> None:
     page.table(rows)
     if result.method != "lsq":
         return
+    if result.adequate is not False:
+        page.text("The model describes the data, so no refit with another residual or model form is shown: the "
+                  "stated errors are the whole uncertainty.")
+        return
     spread = model_form_spread(m, result)
     if not spread.keys:
         return
