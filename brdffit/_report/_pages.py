@@ -108,10 +108,13 @@ def _uncertainty_section(page, m, result) -> None:
     """What the stated error bars are, how much the misfit inflated them, and how far the answer moves with the
     model's form (brdffit._analysis._spread)."""
     from .._analysis._spread import model_form_spread
+    from .._data._channels import base_name
+    from .._models._parameters import lobe_base
 
     u = result.uncertainty
     page.heading("How sure: the error bars")
-    page.text(u.describe()[0].upper() + u.describe()[1:] + ".")
+    said = u.describe(tuple(k for k in result.estimates if lobe_base(base_name(k)) not in ("kd", "ks")))
+    page.text(said[0].upper() + said[1:] + ".")
     rows = [["parameter", "textbook stderr", "robust stderr", "robust / textbook", "stated stderr"]]
     infl = u.inflation
     for k, t in u.textbook.items():
