@@ -84,7 +84,7 @@ def _cmd_fit(args) -> int:
         from ._fit._mcmc import fit_mcmc
 
         if args.uncertainty != "sandwich":
-            raise ValueError("--uncertainty applies to --method lsq; an MCMC posterior is tempered by the sandwich "
+            raise ValueError("--uncertainty applies to --method lsq; an MCMC posterior is widened to the sandwich "
                              "when the model does not describe the data")
 
         results = [fit_mcmc(m, args.model, seed=args.seed, resume=args.resume,
