@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._data._measurements import MeasurementError, Measurements
-from ._csv import decode_text
+from ._csv import decode_text, finite_float
 
 PARAMS_IN = ("ISOTROPIC_TL_TV_PROJ_DPHI",)
 PARAMS_OUT = ("INV_STERADIAN", "INV_STERADIAN_COSINE_FACTOR")
@@ -52,15 +52,7 @@ def read_alta(path: str | Path) -> Measurements:
         cells = line.split()
         if len(cells) != width:
             raise MeasurementError(f"{source}: line {lineno}: {len(cells)} values; #DIM says {width} a row")
-        try:
-            row = [float(c) for c in cells]
-        except ValueError:
-            col = next(i for i, c in enumerate(cells, start=1) if not _is_number(c))
-            raise MeasurementError(f"{source}: line {lineno}, column {col}: {cells[col - 1]!r} is not a number") from None
-        if not all(math.isfinite(x) for x in row):
-            col = next(i for i, x in enumerate(row, start=1) if not math.isfinite(x))
-            raise MeasurementError(f"{source}: line {lineno}, column {col}: {cells[col - 1]!r} is not finite")
-        rows.append(row)
+        rows.append([finite_float(c, f"{source}: line {lineno}, column {col}") for col, c in enumerate(cells, 1)])
     if width is None:
         _width(header, source)
         raise MeasurementError(f"{source}: an ALTA header but no data rows")
@@ -92,14 +84,6 @@ def read_alta(path: str | Path) -> Measurements:
                      metadata=metadata, source=source)
     m.check_warnings()
     return m
-
-
-def _is_number(c: str) -> bool:
-    try:
-        float(c)
-        return True
-    except ValueError:
-        return False
 
 
 def _width(header: dict[str, tuple[int, str]], source: str) -> int:

@@ -34,6 +34,17 @@ def decode_text(data: bytes, source: str) -> str:
     return text[1:] if text.startswith("\ufeff") else text
 
 
+def finite_float(cell: str, where: str) -> float:
+    """``cell`` as a finite number, or a MeasurementError '<where>: '<cell>' is not a number' (or 'not finite')."""
+    try:
+        x = float(cell)
+    except ValueError:
+        raise MeasurementError(f"{where}: {cell!r} is not a number") from None
+    if not math.isfinite(x):
+        raise MeasurementError(f"{where}: {cell!r} is not finite")
+    return x
+
+
 def _split(line: str, lineno: int, source: str) -> list[str]:
     try:
         return [c.strip() for c in next(csv.reader([line], strict=True))]

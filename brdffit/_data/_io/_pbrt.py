@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._data._measurements import MeasurementError, Measurements
-from ._csv import decode_text
+from ._csv import decode_text, finite_float
 
 _TOKEN = re.compile(r"\S+")
 
@@ -25,13 +25,7 @@ def _numbers(text: str, source: str) -> tuple[np.ndarray, np.ndarray]:
     for lineno, raw in enumerate(text.split("\n"), start=1):
         line = raw.split("#", 1)[0]
         for tok in _TOKEN.findall(line):
-            try:
-                x = float(tok)
-            except ValueError:
-                raise MeasurementError(f"{source}: line {lineno}: {tok!r} is not a number") from None
-            if not math.isfinite(x):
-                raise MeasurementError(f"{source}: line {lineno}: {tok!r} is not finite")
-            values.append(x)
+            values.append(finite_float(tok, f"{source}: line {lineno}"))
             lines.append(lineno)
     return np.array(values), np.array(lines, dtype=np.int64)
 

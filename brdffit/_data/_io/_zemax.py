@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._data._measurements import MeasurementError, Measurements
-from ._csv import decode_text
+from ._csv import decode_text, finite_float
 
 KEYWORDS = ("Source", "Symmetry", "SpectralContent", "ScatterType", "SampleRotation", "AngleOfIncidence",
             "ScatterAzimuth", "ScatterRadial", "DataBegin")
@@ -63,15 +63,7 @@ class _Lines:
         cells = line.split()
         if len(cells) != count:
             raise MeasurementError(f"{self.source}: line {lineno}: {len(cells)} values for {what}, expected {count}")
-        out = []
-        for col, c in enumerate(cells, start=1):
-            try:
-                x = float(c)
-            except ValueError:
-                raise MeasurementError(f"{self.source}: line {lineno}, column {col} ({what}): {c!r} is not a number") from None
-            if not math.isfinite(x):
-                raise MeasurementError(f"{self.source}: line {lineno}, column {col} ({what}): {c!r} is not finite")
-            out.append(x)
+        out = [finite_float(c, f"{self.source}: line {lineno}, column {col} ({what})") for col, c in enumerate(cells, 1)]
         return lineno, np.array(out)
 
 
