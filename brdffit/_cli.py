@@ -43,6 +43,15 @@ def _enable_compilation_cache() -> None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
 
 
+def _scene_of(args):
+    """The scene of ``--scene FILE.json`` or ``--max-theta DEG`` (None: the whole measured hemisphere)."""
+    from ._data._scene import Scene
+
+    if args.scene:
+        return Scene.read(args.scene)
+    return None if args.max_theta is None else Scene.within(args.max_theta)
+
+
 def _parse_fix(items: list[str]) -> dict[str, float]:
     fixed = {}
     for item in items or []:
@@ -68,16 +77,21 @@ def _write_json(path: str, payload) -> None:
 
 def _cmd_fit(args) -> int:
     from ._data._io import load
-    from ._fit._api import fit, with_energy
+    from ._fit._api import fit, with_energy, with_visual
     from ._fit._lsq import fit_many
 
     _enable_compilation_cache()
     fixed = _parse_fix(args.fix)
     if args.export and len(args.files) != 1:
         raise ValueError("--export takes one file's fit; give one measurement file")
+    scene = _scene_of(args)
     ms = [load(f, columns=args.columns) for f in args.files]
     if args.channel is not None:
         ms = [m.of_channel(args.channel) for m in ms]
+    if scene is not None:
+        from ._fit._api import in_scene
+
+        ms = [in_scene(m, scene) for m in ms]
     per_channel = tuple(x.strip() for x in args.per_channel.split(",") if x.strip())
     options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight, per_channel=per_channel)
     if args.method == "mcmc":
@@ -91,7 +105,8 @@ def _cmd_fit(args) -> int:
                             checkpoint=(f"{args.report}/chain_{i}.h5" if args.report else None),
                             progress=not args.quiet, **options) for i, m in enumerate(ms)]
     elif len(ms) == 1:
-        results = [fit(ms[0], args.model, uncertainty=args.uncertainty, n_boot=args.n_boot, seed=args.seed, **options)]
+        results = [fit(ms[0], args.model, uncertainty=args.uncertainty, n_boot=args.n_boot, seed=args.seed,
+                       scene=scene, **options)]
     else:
         from tqdm import tqdm
 
@@ -99,6 +114,7 @@ def _cmd_fit(args) -> int:
             results = fit_many(ms, args.model, progress=bar.update, uncertainty=args.uncertainty, n_boot=args.n_boot,
                                seed=args.seed, **options)
     results = [r if r.energy is not None else with_energy(r) for r in results]  # every fit's albedo over theta_i
+    results = [r if r.visual is not None else with_visual(m, r, scene) for m, r in zip(ms, results)]  # and its look
     for r in results:
         print(f"{r.source}:\n{r.summary()}")
     payload = results[0].to_json() if len(results) == 1 else {"fits": [r.to_json() for r in results]}
@@ -128,7 +144,8 @@ def _cmd_compare(args) -> int:
 
     _enable_compilation_cache()
     m = load(args.file, columns=args.columns)
-    comparison = compare(m, [x for x in args.models.split(",") if x.strip()], residual=args.residual)
+    comparison = compare(m, [x for x in args.models.split(",") if x.strip()], residual=args.residual,
+                         scene=_scene_of(args))
     print(comparison.summary())
     if args.json:
         _write_json(args.json, comparison.to_json())
@@ -145,7 +162,8 @@ def _cmd_select(args) -> int:
 
     _enable_compilation_cache()
     presets = tuple(x.strip() for x in args.presets.split(",") if x.strip())
-    selection = select(load(args.file, columns=args.columns), tolerance=args.tolerance, max_theta=args.max_theta, presets=presets)
+    selection = select(load(args.file, columns=args.columns), tolerance=args.tolerance, scene=_scene_of(args),
+                       criterion=args.criterion, presets=presets)
     print(selection.summary())
     if args.json:
         _write_json(args.json, selection.to_json())
@@ -243,6 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--report", help="write a report folder here")
     fitp.add_argument("--export", help="renderer export: a .xml path writes a Mitsuba 3 BSDF, any other a plain JSON")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
+    _scene_options(fitp)
     _columns_option(fitp)
     fitp.set_defaults(func=_cmd_fit)
 
@@ -255,6 +274,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--residual", choices=RESIDUAL_KINDS, default=None)
     comp.add_argument("--json")
     comp.add_argument("--report")
+    _scene_options(comp)
     _columns_option(comp)
     comp.set_defaults(func=_cmd_compare)
 
@@ -262,9 +282,14 @@ def build_parser() -> argparse.ArgumentParser:
                          epilog="example: brdffit select data_synthetic/aluminium_blinn_in-plane.csv --tolerance 0.01 "
                                 "--max-theta 60")
     sel.add_argument("file")
+    sel.add_argument("--criterion", choices=["visual", "statistical"], default="visual",
+                     help="visual (default): the cheapest whose misfit is not visible (p95 delta E ITP within one JND or "
+                          "the noise floor); statistical: the cheapest whose unexplained fraction is within --tolerance "
+                          "of the best candidate's")
     sel.add_argument("--tolerance", type=float, default=0.01,
-                     help="allowed relative RMSE above the best candidate's (default 0.01)")
-    sel.add_argument("--max-theta", type=float, default=None, help="the scene's largest theta_i and theta_o (degrees)")
+                     help="for --criterion statistical: the unexplained fraction allowed above the best candidate's "
+                          "(default 0.01)")
+    _scene_options(sel)
     sel.add_argument("--presets", default="phong,blinn-phong,torrance-sparrow,blinn", metavar="NAMES",
                      help="the families considered, each with its component subsets (default the source page's four; "
                           "add ggx for a renderer's GGX-Smith)")
@@ -288,6 +313,15 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--plot", help="write the Pareto plot (time vs parameter error) here (PNG and SVG)")
     bench.set_defaults(func=_cmd_bench)
     return parser
+
+
+def _scene_options(p) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--max-theta", type=float, default=None, metavar="DEG",
+                   help="the scene: theta_i and theta_o within DEG degrees; only those directions are fitted and judged")
+    g.add_argument("--scene", metavar="FILE.json",
+                   help='the scene: {"regions": [{"theta_i": [lo, hi], "theta_o": [lo, hi], "weight": w}, ...]} '
+                        "(docs/conventions.md section 5c); only its directions are fitted, its weights judge the look")
 
 
 def _columns_option(p) -> None:

@@ -49,12 +49,13 @@ def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=pri
     say(comparison.summary())
     links.append(("MgO: Phong vs Torrance-Sparrow vs Blinn", write_comparison_report(mgo, comparison, out / "compare_mgo")))
     al = load(data_dir / "aluminium_blinn_in-plane.csv")
-    selection = select(al, tolerance=0.005)
+    selection = select(al)
     say(selection.summary())
     write_atomic(out / "select_aluminium.json", __import__("json").dumps(selection.to_json(), indent=2))
     items = "".join(f'<li><a href="{html.escape(str(p.relative_to(out)))}">{html.escape(t)}</a></li>' for t, p in links)
     index = write_atomic(out / "index.html", "<!doctype html><meta charset='utf-8'><title>brdffit demo</title>"
-                         f"<h1>brdffit demo</h1><ul>{items}</ul><p>Selected for aluminium (tolerance 0.005): "
+                         f"<h1>brdffit demo</h1><ul>{items}</ul><p>Selected for aluminium "
+                         "(the cheapest whose misfit is not visible): "
                          f"<code>{html.escape(selection.selected)}</code></p>")
     say(f"all reports: {index}")
     return index

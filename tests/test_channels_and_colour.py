@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import brdffit
-from brdffit._analysis._colour import colour_kind, encode_srgb, fit_colours, hex_colour, to_linear_srgb, to_xyz
+from brdffit._analysis._colour import fit_colours
+from brdffit._data._colour import colour_kind, encode_srgb, hex_colour, to_linear_srgb, to_xyz
 from brdffit._data._synth import CHANNEL_TINTS
 from brdffit._fit._priors import priors_for
 from brdffit._models._energy import directional_albedo

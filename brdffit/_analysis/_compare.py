@@ -11,13 +11,13 @@ from collections.abc import Sequence
 import numpy as np
 
 from .._data._measurements import ANGLE_TOLERANCE, Measurements
-from .._fit._api import fit
-from .._fit._results import FitResult
+from .._data._scene import Scene
+from .._fit._api import fit, in_scene
+from .._fit._results import FitResult, evaluate_brdf
 from .._models._energy import IMPLAUSIBLE
 from .._models._family import families
-from .._models._model import Model
 from .._models._model import model as make_model
-from .._programs import kept, program
+from .._programs import kept
 from .._terms._geometry import Geometry
 
 STRONG_CORRELATION = 0.95
@@ -30,11 +30,6 @@ def _timing_geometry(n: int) -> Geometry:
     ti, to = rng.uniform(0, 85, n), rng.uniform(0, 85, n)
     pi, po = rng.uniform(-180, 180, n), rng.uniform(-180, 180, n)
     return Geometry.from_degrees(ti, pi, to, po)
-
-
-@program(lambda mod, params, geom: 0)
-def _brdf(mod: Model, params, geom):
-    return mod.brdf(params, geom)
 
 
 @functools.cache
@@ -54,13 +49,36 @@ def _measure_cost_ns(components: str, n: int, repeats: int) -> float:
     m = make_model(components)
     geom = _timing_geometry(n)
     params = {k: np.asarray(v, dtype=float) for k, v in m.defaults.items()}
-    _brdf(m, params, geom).block_until_ready()
+    evaluate_brdf(m, params, geom).block_until_ready()
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        _brdf(m, params, geom).block_until_ready()
+        evaluate_brdf(m, params, geom).block_until_ready()
         times.append(time.perf_counter() - t0)
     return min(times) / n * 1e9
+
+
+TRANSCENDENTAL_FLOPS = 20  # an exp, log, pow or sqrt counted as this many flops (~10-40 on x86 in libm/XLA)
+
+
+@functools.cache
+def evaluation_cost_flops(components: str, n: int = 1024) -> float:
+    """Operations per sample of the model's BRDF, from XLA's cost analysis of its compiled evaluation: flops,
+    plus :data:`TRANSCENDENTAL_FLOPS` per transcendental, plus one for the store. Deterministic, unlike a timing:
+    ``select`` ranks by it, so that the same file always gives the same choice. Kept with brdffit's programs."""
+    return kept(f"evaluation_cost_flops({components!r}, n={n}, transcendental={TRANSCENDENTAL_FLOPS})",
+                lambda: _count_flops(components, n))
+
+
+def _count_flops(components: str, n: int) -> float:
+    import jax
+
+    m = make_model(components)
+    params = {k: np.asarray(v, dtype=float) for k, v in m.defaults.items()}
+    cost = jax.jit(m.brdf).lower(params, _timing_geometry(n)).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    ops = float(cost.get("flops", 0.0)) + TRANSCENDENTAL_FLOPS * float(cost.get("transcendentals", 0.0))
+    return ops / n + 1.0  # and one for writing the value, so that a constant (lambert) costs 1
 
 
 MAX_INCIDENCE_GROUPS = 12  # more distinct incidence angles than this (scattered data) are binned by 10 degrees
@@ -129,22 +147,32 @@ class Comparison:
     by_incidence: dict[str, dict]
     source: str
 
+    scene: dict | None = None
+
     def row(self, r: FitResult) -> dict:
         return {"model": r.model, "components": (r.components or r.model), "converged": r.converged,
                 "rmse": r.rmse, "rmse_rel": r.rmse_rel, "chi2_dof": r.chi2_dof, "aic": r.aic, "bic": r.bic,
-                "n_params": r.n_params, "cost_ns_per_sample": self.costs[r.model], "params": r.params,
+                "n_params": r.n_params, "cost_ns_per_sample": self.costs[r.model],
+                "cost_flops_per_sample": evaluation_cost_flops(r.components or r.model), "params": r.params,
+                "adequate": r.adequate, "visual": None if r.visual is None else r.visual.to_json(),
                 "residuals_by_incidence": self.by_incidence[r.model], "identifiability": identifiability(r),
                 "message": r.message}
 
     def to_json(self) -> dict:
         best = min(self.results, key=lambda r: r.aic)
-        return {"source": self.source, "models": [self.row(r) for r in self.results], "best_aic": best.model}
+        return {"source": self.source, "models": [self.row(r) for r in self.results], "best_aic": best.model,
+                "scene": self.scene}
 
     def table_rows(self) -> list[list[str]]:
-        rows = [["model", "rmse", "rmse_rel", "chi2/dof", "AIC", "BIC", "params", "ns/sample", "converged"]]
+        rows = [["model", "rmse", "rmse_rel", "chi2/dof", "AIC", "BIC", "params", "ns/sample", "statistically",
+                 "p95 ΔE_ITP", "visually", "converged"]]
         for r in self.results:
+            v = r.visual
             rows.append([r.model, f"{r.rmse:.4g}", f"{r.rmse_rel:.4g}", "—" if r.chi2_dof is None else f"{r.chi2_dof:.3g}",
                          f"{r.aic:.6g}", f"{r.bic:.6g}", str(r.n_params), f"{self.costs[r.model]:.3g}",
+                         {True: "adequate", False: "not adequate", None: "—"}[r.adequate],
+                         "—" if v is None else f"{v.delta_e['p95']:.3g}",
+                         "—" if v is None else ("not visible" if v.adequate else "visible"),
                          "yes" if r.converged else "NO"])
         return rows
 
@@ -165,18 +193,21 @@ class Comparison:
 
 
 def compare(measurements: Measurements, models: Sequence[str], *, residual: str | None = None,
-            fits: dict[str, FitResult] | None = None) -> Comparison:
-    """Fit every model (least squares) to the same data and collect the comparison. The one-lobe models share
+            fits: dict[str, FitResult] | None = None, scene: Scene | None = None) -> Comparison:
+    """Fit every model (least squares) to the same data and collect the comparison, with both verdicts of each
+    (``scene``: only the directions it shows, its weights in the visual verdict). The one-lobe models share
     one compiled program (brdffit._models._family)."""
     if not models:
         raise ValueError("give at least one model to compare")
+    if scene is not None:
+        measurements = in_scene(measurements, scene)
     results, costs, by_inc = [], {}, {}
     mods = [make_model(spec) for spec in models]
     shared = families(mods)
     for mod in mods:
-        r = (fits or {}).get(mod.components_form) or fit(measurements, mod, residual=residual,
+        r = (fits or {}).get(mod.components_form) or fit(measurements, mod, residual=residual, scene=scene,
                                                          family=shared.get(mod.components_form), exact_refits=False)
         results.append(r)
         costs[r.model] = evaluation_cost_ns(mod.components_form)
         by_inc[r.model] = residuals_by_incidence(measurements, r)
-    return Comparison(tuple(results), costs, by_inc, measurements.source)
+    return Comparison(tuple(results), costs, by_inc, measurements.source, None if scene is None else scene.to_json())

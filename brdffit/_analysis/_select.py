@@ -1,10 +1,12 @@
-"""Choose the cheapest model a scene requires: among the presets, their component subsets, and
-their Schlick variants, the cheapest (by measured evaluation cost, then parameter count) whose
-error within the scene's angular domain is at most the best candidate's plus a tolerance.
+"""Choose the cheapest model a scene requires: among the presets, their component subsets, and their Schlick
+variants, the cheapest (by operation count, then parameter count) that is good enough within the scene's
+angular domain.
 
-The error is the unexplained fraction rms(y - f) / rms(y) in the instrument's units (a constant noise
-floor there: BRDF x cos(theta_o)): unlike a relative RMSE it means the same with exact zeros, negative
-noise and eight decades of range, and it weighs the samples by the signal a renderer reproduces."""
+Good enough, by ``criterion``: 'visual' (the default), visually adequate — its misfit's p95 ΔE_ITP is within
+one JND or the measurement's own noise floor (brdffit._fit._visual); 'statistical', its unexplained fraction
+rms(y - f) / rms(y) in the instrument's units (a constant noise floor there: BRDF x cos(theta_o)) within a
+tolerance of the best candidate's. The cost is XLA's operation count of the candidate's BRDF
+(brdffit._analysis._compare.evaluation_cost_flops): the same file always gives the same selection and table."""
 
 from __future__ import annotations
 
@@ -13,19 +15,21 @@ import itertools
 import math
 
 from .._data._measurements import Measurements
+from .._data._scene import Scene
 from .._fit._adequacy import TRY_SECOND_LOBE
-from .._fit._api import fit, with_energy
+from .._fit._api import fit, in_scene, with_energy, with_visual
 from .._fit._results import FitResult
 from .._models._family import families
 from .._models._model import COMPONENTS, PRESETS, Distribution
 from .._models._model import model as make_model
-from ._compare import evaluation_cost_ns
+from ._compare import evaluation_cost_flops
 
-COST_RESOLUTION = 1.15  # measured costs within 15 % of each other count as equal (timing noise)
+CRITERIA = ("visual", "statistical")
 
 
 SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the source page's four: the default
 RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
+FALLBACK_PRESETS = ("ggx", "cook-torrance")  # tried by the visual criterion when no one-lobe candidate is adequate
 
 
 def candidates(presets: tuple[str, ...] = SELECT_PRESETS) -> list[str]:
@@ -58,101 +62,176 @@ def second_lobe(r: FitResult) -> str | None:
 @dataclasses.dataclass(frozen=True)
 class Selection:
     selected: str
+    criterion: str
     tolerance: float
-    max_theta: float | None
-    threshold: float
+    scene: Scene | None
+    threshold: float | None  # the statistical criterion's bar on the unexplained fraction
     best: FitResult
     rows: tuple[dict, ...]
     fits: dict
+    verdict: str  # the choice in words, and what it misses by when nothing is good enough
+
+    @property
+    def max_theta(self) -> float | None:
+        return None if self.scene is None else self.scene.max_theta_o
 
     def to_json(self) -> dict:
-        return {"selected": self.selected, "tolerance": self.tolerance, "max_theta": self.max_theta,
+        return {"selected": self.selected, "criterion": self.criterion, "verdict": self.verdict,
+                "tolerance": self.tolerance, "scene": None if self.scene is None else self.scene.to_json(),
                 "threshold_unexplained": self.threshold,
-                "best": {"model": self.best.model, "unexplained": self.best.unexplained, "rmse_rel": self.best.rmse_rel},
+                "best": {"model": self.best.model, "unexplained": self.best.unexplained, "rmse_rel": self.best.rmse_rel,
+                         "p95_delta_e": None if self.best.visual is None else self.best.visual.delta_e["p95"]},
+                "cost": "operations per sample of the BRDF (XLA cost analysis: flops + 20 per transcendental + 1)",
                 "candidates": list(self.rows)}
 
     def summary(self) -> str:
-        lines = [f"selected: {self.selected} (unexplained within {self.threshold:.4g} = best {self.best.unexplained:.4g} "
-                 f"[{self.best.model}] + tolerance {self.tolerance:g})"]
+        lines = [f"selected: {self.selected} ({self.criterion} criterion) — {self.verdict}"]
         for row in self.rows:
             if row["status"] != "not evaluated":
-                lines.append(f"  {row['model']:<45} {row['status']:<14} {row['reason']}")
+                lines.append(f"  {row['model']:<45} {row['status']:<18} {row['reason']}")
         return "\n".join(lines)
 
 
 def _cost_key(form: str, costs: dict[str, float]) -> tuple:
-    c = costs[form]
-    return (round(math.log(c) / math.log(COST_RESOLUTION)), len(make_model(form).param_names), form.count("+"), form)
+    return (round(costs[form], 3), len(make_model(form).param_names), form.count("+"), form)
+
+
+def _p95(r: FitResult) -> float:
+    return r.visual.delta_e["p95"] if r.converged and r.visual is not None else math.inf
+
+
+def _visually_adequate(r: FitResult) -> bool:
+    return bool(r.converged and r.visual is not None and r.visual.adequate)
 
 
 def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float | None = None, *,
-           residual: str | None = None, costs: dict[str, float] | None = None,
-           presets: tuple[str, ...] = SELECT_PRESETS, programs: str = "family") -> Selection:
-    """The cheapest candidate whose unexplained fraction is within ``tolerance`` of the best candidate's.
+           scene: Scene | None = None, criterion: str = "visual", residual: str | None = None,
+           costs: dict[str, float] | None = None, presets: tuple[str, ...] = SELECT_PRESETS,
+           programs: str = "family") -> Selection:
+    """The cheapest candidate that is good enough for the scene (``scene``, or ``max_theta``: theta_i and
+    theta_o within it; the whole measured hemisphere without either).
 
-    The presets are fitted first (the best of them sets the bar); when the best leaves structured
-    residuals around the mirror direction its two-lobe form is fitted too, and sets the bar if it is
-    better. The other candidates are then tried from the cheapest up, stopping at the first that meets
-    the bar, so no model richer than needed is fitted. ``costs`` (ns per sample by component form)
-    replaces the measured costs. ``presets`` are the families considered (the source page's four by
-    default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing, ~30 % more fits). ``programs``: 'family'
-    (default) fits the one-lobe candidates and lambert in one compiled program (:class:`brdffit.Family`), 'own'
-    compiles each candidate's own (3-8x faster per fit, ~5 s to compile each; README, "family").
+    ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
+    adequate, the two-lobe form of the best and the renderer presets (ggx, cook-torrance) are tried; when none of
+    those is either, no subset of them can be, and the one with the smallest p95 ΔE is returned with a sentence
+    saying what it misses by. Otherwise the candidates are tried from the cheapest up, stopping at the first
+    adequate one. ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance``
+    of the best candidate's (the presets, and the best's two-lobe form when it leaves structured residuals
+    around the mirror direction, set the bar).
+
+    ``costs`` (operations per sample by component form) replaces the counted ones. ``presets`` are the families
+    considered (the source page's four by default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing).
+    ``programs``: 'family' (default) fits the one-lobe candidates and lambert in one compiled program
+    (:class:`brdffit.Family`), 'own' compiles each candidate's own (faster per fit, ~5 s to compile each).
     """
     if programs not in ("family", "own"):
         raise ValueError(f"programs must be 'family' or 'own', not {programs!r}")
+    if criterion not in CRITERIA:
+        raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, not {criterion!r}")
     if not tolerance >= 0:
         raise ValueError(f"tolerance must be >= 0, not {tolerance}")
-    scene = measurements if max_theta is None else measurements.within(max_theta)
-    if len(scene) < 8:
-        raise ValueError(f"{measurements.source}: only {len(scene)} samples have theta_i and theta_o <= {max_theta}; "
-                         "need at least 8")
+    if scene is not None and max_theta is not None:
+        raise ValueError("give a scene or max_theta, not both")
+    if max_theta is not None:
+        scene = Scene.within(max_theta)
+    data = measurements if scene is None else in_scene(measurements, scene)
     unknown = [p for p in presets if p not in PRESETS]
     if unknown or not presets:
         raise ValueError(f"select: unknown preset(s) {', '.join(unknown) or '(none given)'}; choose from {', '.join(PRESETS)}")
     forms = candidates(tuple(presets))
-    costs = dict(costs) if costs else {f: evaluation_cost_ns(f) for f in forms}
+    costs = dict(costs) if costs else {}
+    for f in forms:
+        costs.setdefault(f, evaluation_cost_flops(f))
     fits: dict[str, FitResult] = {}
     # one compiled program for the candidates, their components switched at run time (brdffit._models._family)
     shared = families([make_model(f) for f in forms]) if programs == "family" else {}
 
+    reference_floor = None  # every candidate is judged against the best preset's noise floor, not its own
+    judged: set[str] = set()
+
     def fitted(form: str) -> FitResult:
         if form not in fits:  # the chosen one's energy, below
-            fits[form] = fit(scene, form, residual=residual, check_energy=False, family=shared.get(form),
-                             exact_refits=False)
+            fits[form] = fit(data, form, residual=residual, check_energy=False, family=shared.get(form),
+                             exact_refits=False, scene=scene)
+        if reference_floor is not None and form not in judged:
+            fits[form] = with_visual(data, fits[form], scene, floor=reference_floor)
+            judged.add(form)
         return fits[form]
 
-    best = min((fitted(make_model(p).components_form) for p in presets), key=lambda r: r.unexplained if r.converged else math.inf)
-    two = second_lobe(best)
-    if two is not None:  # one lobe leaves structured residuals around the mirror direction: try two
-        forms.append(two)
-        costs.setdefault(two, evaluation_cost_ns(two))
-        if fitted(two).converged and fitted(two).unexplained < best.unexplained:
-            best = fitted(two)
-    threshold = best.unexplained + tolerance
+    def add(form: str) -> None:
+        if form not in forms:
+            forms.append(form)
+            costs.setdefault(form, evaluation_cost_flops(form))
+
+    preset_forms = [make_model(p).components_form for p in presets]
+    best = min((fitted(f) for f in preset_forms), key=lambda r: r.unexplained if r.converged else math.inf)
+    reference_floor = None if best.visual is None else best.visual.noise_floor
+    threshold = None
+    selected, verdict = None, ""
+    if criterion == "statistical":
+        two = second_lobe(best)
+        if two is not None:  # one lobe leaves structured residuals around the mirror direction: try two
+            add(two)
+            if fitted(two).converged and fitted(two).unexplained < best.unexplained:
+                best = fitted(two)
+        threshold = best.unexplained + tolerance
+        good = lambda r: r.converged and r.unexplained <= threshold  # noqa: E731
+    else:
+        good = _visually_adequate
+        if not any(good(fitted(f)) for f in preset_forms):
+            lowest = min((fitted(f) for f in preset_forms), key=_p95)
+            extra = [two for two in (second_lobe(lowest) or _two_lobe(lowest),) if two] + [
+                make_model(p).components_form for p in FALLBACK_PRESETS]
+            for form in extra:
+                add(form)
+            if not any(good(fitted(f)) for f in extra):
+                tried = [f for f in forms if f in fits]
+                selected = min(tried, key=lambda f: (_p95(fits[f]), _cost_key(f, costs)))
+                r = fits[selected]
+                verdict = ("no candidate is visually adequate on this scene: the closest, " + selected +
+                           (f", misses by p95 ΔE_ITP {r.visual.delta_e['p95']:.3g} > {r.visual.threshold:.3g} "
+                            f"({r.visual.where})" if r.visual is not None else " has no visual verdict") +
+                           "; a richer model (a measured BRDF, or more lobes) is needed to hide the misfit")
+        best = min((r for r in fits.values()), key=_p95)
     order = sorted(forms, key=lambda f: _cost_key(f, costs))
-    selected = None
-    for form in order:
-        r = fitted(form)
-        if r.converged and r.unexplained <= threshold:
-            selected = form
-            break
-    rows = []
-    sel_cost = costs[selected]
-    for form in order:
-        r = fits.get(form)
-        row = {"model": form, "cost_ns_per_sample": costs[form], "n_params": len(make_model(form).param_names),
-               "unexplained": None if r is None else r.unexplained, "rmse_rel": None if r is None else r.rmse_rel,
-               "converged": None if r is None else r.converged}
-        if form == selected:
-            row.update(status="selected", reason=f"unexplained {r.unexplained:.4g} <= {threshold:.4g}, the cheapest that is")
-        elif r is not None and (not r.converged or r.unexplained > threshold):
-            why = f"did not converge ({r.message})" if not r.converged else f"unexplained {r.unexplained:.4g} > {threshold:.4g}"
-            row.update(status="too inaccurate", reason=why)
-        else:
-            extra = f"unexplained {r.unexplained:.4g}; " if r is not None else ""
-            row.update(status="not needed" if r is not None else "not evaluated",
-                       reason=f"{extra}{costs[form] / sel_cost:.2g}x the cost of {selected}, which is within tolerance")
-        rows.append(row)
+    if selected is None:
+        selected = next((f for f in order if good(fitted(f))), None)
+        if selected is None:  # the statistical bar is met by its best at least; only a failed fit leaves none
+            selected = best.components or best.model
+        r = fits[selected]
+        verdict = (f"visually adequate: p95 ΔE_ITP {r.visual.delta_e['p95']:.3g} <= {r.visual.threshold:.3g}, "
+                   "the cheapest that is" if criterion == "visual" else
+                   f"unexplained {r.unexplained:.4g} <= {threshold:.4g} (best {best.unexplained:.4g} [{best.model}] + "
+                   f"tolerance {tolerance:g}), the cheapest that is")
+    rows = [_row(form, fits.get(form), form == selected, good, costs, selected, criterion, threshold) for form in order]
     fits[selected] = with_energy(fits[selected])
-    return Selection(selected, tolerance, max_theta, threshold, best, tuple(rows), fits)
+    return Selection(selected, criterion, tolerance, scene, threshold, best, tuple(rows), fits, verdict)
+
+
+def _two_lobe(r: FitResult) -> str | None:
+    m = make_model(r.components or r.model)
+    if len(m.lobes) != 1:
+        return None
+    return m.components_form + "+" + "+".join(c.name for c in m.lobes[0].components)
+
+
+def _row(form, r, chosen, good, costs, selected, criterion, threshold) -> dict:
+    row = {"model": form, "cost_flops_per_sample": costs[form], "n_params": len(make_model(form).param_names),
+           "unexplained": None if r is None else r.unexplained, "rmse_rel": None if r is None else r.rmse_rel,
+           "converged": None if r is None else r.converged, "adequate": None if r is None else r.adequate,
+           "p95_delta_e": None if r is None or r.visual is None else r.visual.delta_e["p95"],
+           "visually_adequate": None if r is None or r.visual is None else r.visual.adequate}
+    measure = ("" if r is None else f"p95 ΔE_ITP {_p95(r):.3g}" if criterion == "visual"
+               else f"unexplained {r.unexplained:.4g}")
+    if chosen:
+        row.update(status="selected", reason=measure)
+    elif r is not None and not good(r):
+        why = f"did not converge ({r.message})" if not r.converged else (
+            f"{measure} > {r.visual.threshold:.3g}" if criterion == "visual" and r.visual is not None
+            else f"{measure} > {threshold:.4g}" if threshold is not None else measure)
+        row.update(status="not good enough", reason=why)
+    else:
+        ratio = f"{costs[form] / costs[selected]:.2g}x the operations of {selected}"
+        row.update(status="not needed" if r is not None else "not evaluated",
+                   reason=(f"{measure}; " if measure else "") + ratio)
+    return row

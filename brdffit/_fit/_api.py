@@ -5,12 +5,14 @@ from __future__ import annotations
 import math
 
 from .._data._measurements import Measurements
+from .._data._scene import Scene
 from .._models._energy import energy
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._lsq import fit_many
 from ._mcmc import fit_mcmc
 from ._results import FitResult
+from ._visual import visual_verdict
 
 METHODS = {"lsq": lambda m, model, **o: fit_many([m], model, **o)[0], "mcmc": fit_mcmc}
 
@@ -27,14 +29,35 @@ def fit(
     sigma, else the 'floor-proportional' noise model), fixed {name: value}, bounds {name: (lo, hi)},
     cosine_weight, max_steps, rtol, refine, dtype, per_channel, throw.
 
+    ``scene`` (a :class:`brdffit.Scene`): fit only the directions the scene shows, and judge the visual
+    verdict (``result.visual``, ΔE_ITP) with its weights; without it, over the whole measured hemisphere.
+
     ``check_energy`` (default True): the fitted model's directional albedo over theta_i
     (``result.energy``); a fit that reflects more than it receives anywhere says so in its warnings.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose 'lsq' or 'mcmc'")
     check = options.pop("check_energy", True)
+    scene = options.pop("scene", None)
+    if scene is not None:
+        measurements = in_scene(measurements, scene)
     r = METHODS[method](measurements, model, **options)
-    return with_energy(r) if check else r
+    r = with_energy(r) if check else r
+    return with_visual(measurements, r, scene)
+
+
+def in_scene(m: Measurements, scene: Scene) -> Measurements:
+    """The samples of ``m`` that ``scene`` shows; an error naming the file when there are fewer than 8."""
+    inside = scene.contains(m)
+    if int(inside.sum()) < 8:
+        raise ValueError(f"{m.source}: only {int(inside.sum())} samples lie in the scene ({scene.name}); need at least 8")
+    return m if inside.all() else m.select(inside)
+
+
+def with_visual(m: Measurements, r: FitResult, scene: Scene | None = None, floor: dict | None = None) -> FitResult:
+    """``r`` with its visual verdict on ``m`` within ``scene`` (brdffit._fit._visual; ``floor``: a noise floor to
+    judge it against, e.g. the best candidate's, instead of its own)."""
+    return r.replace(visual=visual_verdict(m, r, scene, floor=floor))
 
 
 def with_energy(r: FitResult) -> FitResult:

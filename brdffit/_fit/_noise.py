@@ -129,10 +129,11 @@ def log_likelihood_terms(sigma: np.ndarray) -> float:
     return float(np.sum(np.log(2 * math.pi * sigma * sigma)))
 
 
-def noise_sigma(m: Measurements, r) -> np.ndarray:
-    """The sigma of fit ``r``'s noise model at the samples of ``m``, in the units of ``m``'s values."""
+def noise_sigma(m: Measurements, r, f: np.ndarray | None = None) -> np.ndarray:
+    """The sigma of fit ``r``'s noise model at the samples of ``m``, in the units of ``m``'s values (``f``: the
+    fit's predictions there, when known)."""
     index = r.channel_index(m)
-    f, s = r.predict(m), floor_scale(m, r.quantity)
+    f, s = (r.predict(m) if f is None else f), floor_scale(m, r.quantity)
     if r.noise.applied:
         sigma = r.noise.sigma(f, s, index)
     else:  # the fit was weighted by the floor alone: its level per channel from the fit's own residuals
@@ -140,3 +141,38 @@ def noise_sigma(m: Measurements, r) -> np.ndarray:
         level = np.sqrt(np.bincount(index, z * z) / np.maximum(np.bincount(index), 1))
         sigma = level[index] * s
     return m.sigma_from(sigma, r.quantity)
+
+
+def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel:
+    """The noise of ``m`` estimated without any model, from differences between neighbouring samples.
+
+    Within each channel, each sample is compared with the mean of its two nearest neighbours in (theta_i, the
+    outgoing direction relative to the incidence's azimuth): for a smooth signal the pseudo-residual
+    e = y - (y1 + y2) / 2 has variance 1.5 sigma^2 (Gasser, Sroka & Jennen-Steinmetz 1986, Biometrika 73:
+    residual variance by differences). The floor and
+    proportional parts are then estimated from the e as from a fit's residuals. A lobe narrower than the
+    sampling adds its curvature to e, so on sparse near-mirror data this over-estimates the noise there."""
+    from scipy.spatial import cKDTree
+
+    y = m.values_of(quantity)
+    s = floor_scale(m, quantity)
+    labels = m.channels or ("all",)
+    index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)
+    e = np.zeros(len(m))
+    local = np.abs(y).astype(float)
+    usable = np.zeros(len(m), dtype=bool)
+    # isotropic: the BRDF depends on theta_i and the outgoing direction relative to the incidence's azimuth
+    t, p = np.radians(m.theta_o), np.radians(m.phi_o - m.phi_i)
+    points = np.stack([np.radians(m.theta_i), np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=1)
+    for c in range(len(labels)):
+        members = np.flatnonzero(index == c)
+        if members.size < 3:
+            continue
+        _, near = cKDTree(points[members]).query(points[members], k=3)
+        mean = 0.5 * (y[members[near[:, 1]]] + y[members[near[:, 2]]])
+        e[members] = (y[members] - mean) / math.sqrt(1.5)
+        local[members] = np.abs(mean)
+        usable[members] = True
+    pairs = [estimate_one(e[usable & (index == c)], local[usable & (index == c)], s[usable & (index == c)])
+             for c in range(len(labels))]
+    return NoiseModel(tuple(labels), tuple(q[0] for q in pairs), tuple(q[1] for q in pairs), applied=True)

@@ -13,6 +13,13 @@ import numpy as np
 
 from .._data._channels import Channels, base_name
 from .._models._parameters import lobe_base
+from .._programs import program
+
+
+@program(lambda mod, params, geom: 0)
+def evaluate_brdf(mod, params, geom):
+    """A model's BRDF, compiled once per model and shapes (and kept between processes: brdffit._programs)."""
+    return mod.brdf(params, geom)
 
 
 class FitError(RuntimeError):
@@ -127,6 +134,7 @@ class FitResult:
     posterior: Posterior | None = None  # MCMC only
     energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
     uncertainty: Any = None  # brdffit._fit._uncertainty.Uncertainty: how the stated errors were made
+    visual: Any = None  # brdffit._fit._visual.Visual: whether the misfit is visible (fit() computes it)
 
     @property
     def params(self) -> dict[str, float]:
@@ -164,7 +172,9 @@ class FitResult:
         from .._models._model import model
 
         mod = model(self.components or self.model)
-        return np.asarray(mod.evaluate(self.sample_params(m), m.geometry(), self.quantity))
+        params = {k: np.asarray(v, dtype=float) for k, v in self.sample_params(m).items()}
+        f = np.asarray(evaluate_brdf(mod, params, m.geometry()))
+        return f * m.cos_theta_i if self.quantity == "intensity" else f
 
     @property
     def n_params(self) -> int:
@@ -196,6 +206,8 @@ class FitResult:
             out["energy"] = self.energy.to_json()
         if self.uncertainty is not None:
             out["uncertainty"] = self.uncertainty.to_json()
+        if self.visual is not None:
+            out["visual"] = self.visual.to_json()
         if self.posterior is not None:
             out.update(self.posterior.to_json())
         return out
@@ -218,6 +230,11 @@ class FitResult:
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
         if self.noise is not None:
             lines.append(f"  {self.noise.describe()}")
+        if self.adequate is not None or self.visual is not None:
+            stat = {True: "the model describes the data", False: "the model does not describe the data",
+                    None: "not judged"}[self.adequate]
+            vis = "visually: not judged (no direction in the scene)" if self.visual is None else self.visual.describe()
+            lines.append(f"  verdict: statistically, {stat}; {vis}")
         if self.posterior is not None and self.posterior.adjustment.get("stretch"):
             widest = sorted(self.posterior.adjustment["stretch"].items(), key=lambda kv: -kv[1])[:4]
             lines.append(f"  posterior widened to the robust errors ({', '.join(f'{k} x{v:.3g}' for k, v in widest)}): "

@@ -25,7 +25,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from .._analysis._colour import colour_kind
+from .._data._colour import colour_kind
 from .._fit._results import FitResult
 from .._models._model import Beckmann, Distribution, FresnelConductor, Lobe, Model, Smith, TrowbridgeReitzAniso
 from .._models._model import model as make_model

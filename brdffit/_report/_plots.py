@@ -136,7 +136,7 @@ def _predict(model: Model, params: Mapping[str, float], geom: Geometry, quantity
 
 def channel_colours(labels: Sequence[str]) -> dict[str, object]:
     """A line colour per channel: its own colour for R, G, B and wavelengths, else matplotlib's cycle."""
-    from .._analysis._colour import colour_kind, encode_srgb, to_linear_srgb
+    from .._data._colour import colour_kind, encode_srgb, to_linear_srgb
 
     kind = colour_kind(labels)
     if kind is None:
@@ -335,7 +335,7 @@ def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float
 def sphere_rgb(r, light_angle_deg: float, size: int = 160) -> np.ndarray:
     """A sphere of a fit with R, G, B or spectral channels in display sRGB (H, W, 3): one image per channel,
     converted with colour-science (brdffit._colour), exposed so the brightest 0.5 % of the lit sphere clips."""
-    from .._analysis._colour import encode_srgb, to_linear_srgb, to_xyz
+    from .._data._colour import encode_srgb, to_linear_srgb, to_xyz
 
     mod = model(r.components or r.model)
     stack = np.stack([sphere_image(mod, r.channel_params(c), light_angle_deg, size) for c in r.channels], axis=-1)
@@ -348,7 +348,7 @@ def render_spheres(results, path, angles: Sequence[float] = (0.0, 80.0)) -> list
     """Spheres of each fitted material lit perpendicularly and tangentially (Blinn's metal vs ceramic figure).
 
     Fits with R, G, B or spectral channels are rendered in colour, the others in grey."""
-    from .._analysis._colour import colour_kind
+    from .._data._colour import colour_kind
 
     with plt.rc_context(STYLE):
         fig, axes = plt.subplots(len(angles), len(results), figsize=(2.4 * len(results), 2.4 * len(angles)),
@@ -404,8 +404,8 @@ def hemisphere_map(m, path, bins: int = 4) -> list[Path]:
 
 def channel_parameters(r, path) -> list[Path]:
     """Each per-channel parameter against its channel (wavelength when spectral), with 95 % intervals."""
-    from .._analysis._colour import colour_kind
     from .._data._channels import base_name, channel_of
+    from .._data._colour import colour_kind
 
     bases = list(dict.fromkeys(base_name(k) for k in r.params if channel_of(k) is not None))
     spectral = colour_kind(r.channels) == "spectral"

@@ -1,0 +1,294 @@
+"""The visual verdict: is a fit's misfit visible? ΔE_ITP between measured and fitted radiance.
+
+Radiance as a renderer shows it (docs/conventions.md section 5c): XYZ in cd/m² = 203 · π · cosθi · (the BRDF
+as XYZ), so that a white Lambertian surface lit at normal incidence is 203 cd/m², the reference white of
+ITU-R BT.2408. Spectral channels are integrated with the CIE 1931 2° observer under D65 (a perfect white has
+Y = 1), R, G, B channels are linear sRGB, and one channel (or channels that are not colours) is a grey of
+D65's chromaticity. The XYZ go to BT.2020 RGB, negative light (noise below zero) is clipped at 0, and then
+to ICtCp (BT.2100 PQ, absolute, 10 000 cd/m² peak). ΔE_ITP (ITU-R BT.2124) is 720 · |ΔI, ΔCt/2, ΔCp|: 1 is
+about one just-noticeable difference.
+
+Each measured direction (all channels together) is weighted by the solid angle it stands for within the
+scene: per incidence, a Fibonacci lattice over the outgoing hemisphere is shared out among the measured
+directions, each lattice point to its nearest, times the scene's weight there. The noise floor is the ΔE
+that the measurement's own noise makes: between the fit and copies of it with that noise added (σ from the
+file, or the noise model's estimate). The fit is visually adequate when its p95 ΔE is at most the larger of
+one JND and the noise floor's p95.
+
+References:
+    ITU-R BT.2124-0 (2019), Objective metric for the assessment of the potential visibility of colour
+        differences in television (ΔE_ITP).
+    ITU-R BT.2100-2 (2018) (PQ, ICtCp); ITU-R BT.2408-7 (2023) (203 cd/m² reference white).
+    Kavoosighafi, Hajisharif, Miandji, Unger (2025), Computer Graphics Forum: ΔE_ITP on rendered materials
+        tracks observers' judgements of BRDF differences best among the image metrics tested.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from .._data._colour import colour_kind, to_xyz
+from .._data._measurements import Measurements
+from .._data._scene import Scene
+
+JND = 1.0
+REFERENCE_WHITE = 203.0  # cd/m², ITU-R BT.2408
+PEAK = 10000.0  # cd/m², the PQ peak
+NOISE_COPIES = 16
+MIRROR_CONE = 10.0  # degrees from the mirror direction that count as "near the highlight"
+_D65_xy = (0.3127, 0.3290)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Visual:
+    """The visual verdict of one fit. ``delta_e`` and ``noise_floor`` hold weighted statistics of ΔE_ITP over
+    the measured directions; the per-direction arrays are kept for maps (not written to JSON)."""
+
+    delta_e: dict[str, float]
+    noise_floor: dict[str, Any] | None
+    adequate: bool
+    colour: str
+    scale: dict[str, Any]
+    domain: dict[str, Any]
+    where: str
+    n_directions: int
+    dropped: int
+    geometry: np.ndarray  # (D, 4): theta_i, phi_i, theta_o, phi_o in degrees
+    per_direction: np.ndarray  # (D,) ΔE_ITP
+    weight: np.ndarray  # (D,) solid-angle weights within the scene, summing to 1
+    jnd: float = JND
+
+    @property
+    def threshold(self) -> float:
+        floor = self.noise_floor["p95"] if self.noise_floor else 0.0
+        return max(self.jnd, floor)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"delta_e": dict(self.delta_e), "noise_floor": None if self.noise_floor is None else dict(self.noise_floor),
+                "jnd": self.jnd, "threshold": self.threshold, "adequate": self.adequate,
+                "weights": "solid angle within the scene's domain (nearest measured direction of a Fibonacci lattice "
+                           "per incidence, times the scene's weight)",
+                "colour": self.colour, "scale": dict(self.scale), "domain": dict(self.domain), "where": self.where,
+                "n_directions": self.n_directions, "dropped_directions": self.dropped,
+                "metric": "delta E ITP (ITU-R BT.2124), radiance = 203 cd/m2 * pi * cos(theta_i) * BRDF"}
+
+    def describe(self) -> str:
+        p95 = self.delta_e["p95"]
+        floor = "" if self.noise_floor is None else f", noise floor p95 {self.noise_floor['p95']:.2g}"
+        if self.adequate:
+            return f"visually: p95 ΔE_ITP {p95:.2g} <= {self.threshold:.2g}, the misfit is not visible{floor}"
+        return f"visually: p95 ΔE_ITP {p95:.2g} > {self.threshold:.2g}, the misfit is visible {self.where}{floor}"
+
+
+def directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:
+    """(each sample's direction index, the (D, 4) geometry of the distinct directions) - channels share them."""
+    key = np.round(np.stack([m.theta_i, m.phi_i, m.theta_o, m.phi_o], axis=1), 4)
+    geometry, index = np.unique(key, axis=0, return_inverse=True)
+    return index.reshape(-1), geometry
+
+
+def _matrix(values: np.ndarray, index: np.ndarray, channel: np.ndarray, n_dir: int, n_chan: int) -> np.ndarray:
+    out = np.full((n_dir, n_chan), np.nan)
+    out[index, channel] = values
+    return out
+
+
+def radiance_ictcp(brdf: np.ndarray, labels: tuple[str, ...], cos_theta_i: np.ndarray) -> np.ndarray:
+    """ICtCp (D, K, 3) of the radiance of BRDF values (D, C): K = 1 for colour channels, K = C greys otherwise."""
+    import colour
+
+    kind = colour_kind(labels) if len(labels) > 1 else None
+    if kind is not None:
+        xyz = to_xyz(brdf, labels)[:, None, :]
+    else:  # grey of D65's chromaticity, one per channel
+        x, y = _D65_xy
+        xyz = brdf[..., None] * np.array([x / y, 1.0, (1 - x - y) / y])
+    xyz = REFERENCE_WHITE * math.pi * cos_theta_i[:, None, None] * xyz
+    rgb = colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["ITU-R BT.2020"])
+    return colour.RGB_to_ICtCp(np.maximum(rgb, 0.0), L_p=PEAK)
+
+
+def delta_e_itp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """ΔE_ITP between ICtCp arrays (..., K, 3), the largest over K (the greys of non-colour channels)."""
+    import colour
+
+    return np.max(np.atleast_1d(colour.delta_E(a, b, method="ITP")).reshape(a.shape[:-1]), axis=-1)
+
+
+def _fibonacci_hemisphere(n: int) -> np.ndarray:
+    k = np.arange(n) + 0.5
+    z = 1.0 - k / n  # uniform in cos(theta) over the hemisphere: equal solid angle per point
+    r = np.sqrt(np.maximum(0.0, 1.0 - z * z))
+    phi = k * math.pi * (3.0 - math.sqrt(5.0))
+    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+
+
+def _outgoing(theta_o: np.ndarray, relative_phi: np.ndarray) -> np.ndarray:
+    t, p = np.radians(theta_o), np.radians(relative_phi)
+    return np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.sin(np.radians(90.0) - t)], axis=1)
+
+
+def incidence_keys(geometry: np.ndarray, max_groups: int = 12) -> np.ndarray:
+    """A group per incidence direction, or per 10-degree range of theta_i for scattered incidences."""
+    ti = np.round(geometry[:, 0], 2)
+    if np.unique(ti).size <= max_groups:
+        return np.unique(np.round(geometry[:, :2], 2), axis=0, return_inverse=True)[1].reshape(-1)
+    return np.floor(geometry[:, 0] / 10.0).astype(int)
+
+
+def solid_angle_weights(geometry: np.ndarray, scene: Scene) -> np.ndarray:
+    """Weights (D,) summing to 1: the solid angle each direction stands for within the scene, per incidence."""
+    from scipy.spatial import cKDTree
+
+    weight = np.zeros(len(geometry))
+    inside = scene.weight(geometry[:, 0], geometry[:, 2]) > 0
+    groups = incidence_keys(geometry)
+    for g in np.unique(groups[inside]):
+        members = np.flatnonzero(inside & (groups == g))
+        n_full = int(np.clip(8 * members.size, 2048, 1 << 17))
+        lattice = _fibonacci_hemisphere(n_full)
+        lattice_theta = np.degrees(np.arccos(np.clip(lattice[:, 2], -1.0, 1.0)))
+        reach = min(90.0, geometry[members, 2].max() + 2.0)
+        lattice, lattice_theta = lattice[lattice_theta <= reach], lattice_theta[lattice_theta <= reach]
+        pts = _outgoing(geometry[members, 2], geometry[members, 3] - geometry[members, 1])
+        nearest = cKDTree(pts).query(lattice)[1]
+        w = scene.weight(geometry[members[nearest], 0], lattice_theta) * (2 * math.pi / n_full)
+        weight[members] = np.bincount(nearest, w, minlength=members.size)
+    total = weight.sum()
+    return weight / total if total > 0 else weight
+
+
+def weighted_quantile(x: np.ndarray, w: np.ndarray, q: float) -> float:
+    """The smallest x whose cumulative weight reaches q (inverted CDF)."""
+    order = np.argsort(x)
+    cum = np.cumsum(w[order])
+    return float(x[order][min(int(np.searchsorted(cum, q * cum[-1] - 1e-12 * cum[-1])), x.size - 1)])
+
+
+def statistics(x: np.ndarray, w: np.ndarray) -> dict[str, float]:
+    keep = w > 0
+    x, w = x[keep], w[keep]
+    return {"mean": float(np.sum(w * x) / np.sum(w)), "p50": weighted_quantile(x, w, 0.5),
+            "p95": weighted_quantile(x, w, 0.95), "max": float(np.max(x))}
+
+
+def noise_floor(fitted: np.ndarray, fit_ictcp: np.ndarray, sigma: np.ndarray, labels, cos_theta_i: np.ndarray,
+                weight: np.ndarray, source: str, seed: int = 0) -> dict[str, Any]:
+    """ΔE between the fit and noisy copies of it: p50, and as p95 the largest of the copies' p95s (the p95 that the
+    noise alone reaches in one realisation; a fit to one noisy realisation scatters about its own p95 by a few
+    percent, so the pooled p95 would fail a correct model about half the time)."""
+    rng = np.random.default_rng(seed)
+    per_copy = [statistics(delta_e_itp(radiance_ictcp(fitted + sigma * rng.standard_normal(sigma.shape), labels,
+                                                      cos_theta_i), fit_ictcp), weight) for _ in range(NOISE_COPIES)]
+    return {"p50": float(np.median([c["p50"] for c in per_copy])), "p95": float(max(c["p95"] for c in per_copy)),
+            "p95_median": float(np.median([c["p95"] for c in per_copy])), "copies": NOISE_COPIES, "sigma": source}
+
+
+def _where(geometry: np.ndarray, de: np.ndarray, w: np.ndarray, threshold: float) -> str:
+    """Where the directions above the threshold lie, by the weight they carry: in words."""
+    above = (de > threshold) & (w > 0)
+    if not above.any():
+        return "nowhere above the threshold"
+    ti, pi, to, po = (np.radians(geometry[above, k]) for k in range(4))
+    dphi = po - pi
+    cos_mirror = np.cos(ti) * np.cos(to) - np.sin(ti) * np.sin(to) * np.cos(dphi)  # the mirror has phi + 180
+    off_mirror = np.degrees(np.arccos(np.clip(cos_mirror, -1.0, 1.0)))
+    share = {"near the mirror direction (the highlight)": off_mirror <= MIRROR_CONE,
+             "at grazing view (theta_o > 70 deg)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] > 70),
+             "at grazing incidence (theta_i > 70 deg)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] <= 70)
+             & (geometry[above, 0] > 70),
+             "away from the highlight (the diffuse part)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] <= 70)
+             & (geometry[above, 0] <= 70)}
+    weights = {k: float(np.sum(w[above][v])) for k, v in share.items()}
+    total = sum(weights.values())
+    ranked = sorted(weights.items(), key=lambda kv: -kv[1])
+    words = [f"{k} ({100 * v / total:.0f} %)" for k, v in ranked if v > 0.2 * total]
+    return "mostly " + " and ".join(words) if len(words) == 1 else ", ".join(words)
+
+
+def scale_of(m: Measurements, r) -> dict[str, Any]:
+    """The factor that brings the file's values to BRDF in 1/sr, and why."""
+    units = str(m.metadata.get("units", "")) if m.metadata else ""
+    albedo = r.energy.maximum[0] if getattr(r, "energy", None) is not None else None
+    if "uncalibrated" in units or (albedo is not None and albedo > 1.5):
+        factor = 1.0 / albedo if albedo and albedo > 0 else 1.0
+        why = (f"the file's values are in uncalibrated units ({units or 'the fit reflects ' + format(albedo, '.3g')}"
+               f"{' times what it receives' if not units else ''}): scaled by {factor:.3g} so that the fitted albedo "
+               "is at most 1" if albedo else "the file's values are in uncalibrated units; taken as 1/sr")
+        return {"calibrated": False, "factor": factor, "why": why}
+    return {"calibrated": True, "factor": 1.0, "why": "the values are taken as BRDF in 1/sr"}
+
+
+def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0, noise=None,
+                   floor: dict | None = None) -> Visual | None:
+    """The visual verdict of fit ``r`` on ``m`` within ``scene`` (the whole hemisphere by default), with the noise
+    floor of :func:`noise_sigma_of` (``noise``: a NoiseModel to use instead of ``r``'s own, e.g. the best
+    candidate's; ``floor``: a noise floor already judged, e.g. the best candidate's, so that every candidate meets
+    the same bar). None when no direction lies in the scene or the fit has no finite parameters."""
+    if not all(math.isfinite(v) for v in r.params.values()):
+        return None
+    scene = scene or Scene.everything()
+    prediction = np.asarray(r.predict(m))
+    labels = tuple(r.channels) if r.channels else ("",)
+    chan = r.channel_index(m)
+    index, geometry = directions(m)
+    n_dir, n_chan = len(geometry), len(labels)
+    scale = scale_of(m, r)
+    cos_i = m.cos_theta_i
+    to_brdf = 1.0 if m.quantity == "brdf" else 1.0 / cos_i
+    measured = _matrix(m.value * to_brdf * scale["factor"], index, chan, n_dir, n_chan)
+    fitted_values = prediction * (1.0 if r.quantity == "brdf" else 1.0 / cos_i) * scale["factor"]
+    fitted = _matrix(fitted_values, index, chan, n_dir, n_chan)
+    complete = np.all(np.isfinite(measured), axis=1) & np.all(np.isfinite(fitted), axis=1)
+    geometry_c = geometry[complete]
+    w = np.zeros(n_dir)
+    w[complete] = solid_angle_weights(geometry_c, scene)
+    if not np.any(w > 0):
+        return None
+    cos_dir = np.zeros(n_dir)
+    cos_dir[index] = cos_i
+    keep = w > 0
+    cos_k = cos_dir[keep]
+    fit_ictcp = radiance_ictcp(fitted[keep], labels, cos_k)
+    de = np.zeros(n_dir)
+    de[keep] = delta_e_itp(radiance_ictcp(measured[keep], labels, cos_k), fit_ictcp)
+    if floor is None:
+        sigma, sigma_source = noise_sigma_of(m, r, prediction, noise)
+        floor = noise_floor(fitted[keep], fit_ictcp, _matrix(np.asarray(sigma) * to_brdf * scale["factor"], index,
+                                                                chan, n_dir, n_chan)[keep], labels, cos_k, w[keep],
+                            sigma_source, seed)
+    stats = statistics(de[keep], w[keep])
+    threshold = max(JND, floor["p95"])
+    kind = colour_kind(labels) if len(labels) > 1 else None
+    colour = {"spectral": f"spectral ({n_chan} channels; CIE 1931 2 deg observer, D65)",
+              "rgb": "linear sRGB (D65)"}.get(kind, "grey (D65 chromaticity)" if n_chan == 1 else
+                                             f"each of {n_chan} channels as a grey; the largest ΔE")
+    domain = scene.to_json()
+    return Visual(stats, floor, bool(stats["p95"] <= threshold), colour, scale, domain,
+                  _where(geometry, de, w, threshold), int(keep.sum()), int((~complete).sum()), geometry, de, w)
+
+
+def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.ndarray, str]:
+    """The noise at fit ``r``'s predictions ``f`` on ``m``, in ``m``'s units, and where it comes from.
+
+    The file's sigma when it has one. Otherwise two estimates that each can only err upwards, and the smaller
+    of them at each sample: a model-free one from neighbouring samples (brdffit._fit._noise.neighbour_noise;
+    too high where the samples are sparse for the lobe's curvature) and a noise model from a fit's residuals
+    (``noise``, else ``r``'s own; too high where that model misses the data, as it counts the misfit as noise)."""
+    if m.sigma is not None:
+        return m.sigma, "the file's sigma"
+    from ._noise import floor_scale, neighbour_noise
+
+    s = floor_scale(m, r.quantity)
+    index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)
+    sigma = neighbour_noise(m, r.quantity).sigma(f, s, index)
+    source = "the smaller of two estimates at each sample: neighbouring samples' differences"
+    noise = noise if noise is not None else r.noise
+    if noise is not None:
+        sigma = np.minimum(sigma, noise.sigma(f, s, r.channel_index(m)))
+        source += " and the noise model of " + ("the best candidate's fit" if noise is not r.noise else "this fit")
+    return m.sigma_from(sigma, r.quantity), source

@@ -1,0 +1,180 @@
+"""The visual verdict (ΔE_ITP), its weights and noise floor, scenes, and the visual select."""
+
+import json
+import math
+import re
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit._data._scene import Scene, SceneError
+from brdffit._fit._visual import JND, solid_angle_weights, visual_verdict, weighted_quantile
+
+TWO_LOBES = "lambert+trowbridge-reitz+smith+fresnel+trowbridge-reitz+smith+fresnel"
+
+
+def _no_sigma(m):
+    return m.replace(sigma=None)
+
+
+def test_the_reference_white_is_203_nits_and_one_jnd_is_about_one():
+    import colour
+
+    from brdffit._fit._visual import delta_e_itp, radiance_ictcp
+
+    white = radiance_ictcp(np.array([[1 / math.pi]]), ("",), np.array([1.0]))
+    xyz = colour.ICtCp_to_XYZ(white[0, 0])
+    assert xyz[1] == pytest.approx(203.0, rel=1e-6)
+    # ITU-R BT.2124: a 1 % luminance step at 203 cd/m² is well below one JND; a 10 % step above it
+    one = delta_e_itp(radiance_ictcp(np.array([[1.01 / math.pi]]), ("",), np.array([1.0])), white)[0]
+    ten = delta_e_itp(radiance_ictcp(np.array([[1.10 / math.pi]]), ("",), np.array([1.0])), white)[0]
+    assert 0.2 < one < JND < ten
+
+
+def test_weights_are_solid_angle_not_sample_density():
+    # directions four times denser below 30 degrees than above: the weights give each region its solid angle
+    rng = np.random.default_rng(0)
+    cos_t = np.concatenate([rng.uniform(0, 1, 2000), rng.uniform(math.cos(math.radians(30)), 1, 4 * 268)])
+    theta_o = np.degrees(np.arccos(cos_t))
+    phi_o = rng.uniform(0, 360, theta_o.size)
+    geometry = np.stack([np.full_like(theta_o, 20.0), np.zeros_like(theta_o), theta_o, phi_o], axis=1)
+    w = solid_angle_weights(geometry, Scene.everything())
+    assert w.sum() == pytest.approx(1.0)
+    cap = 1 - math.cos(math.radians(30))  # the solid-angle fraction of the cap theta_o < 30
+    assert w[theta_o < 30].sum() == pytest.approx(cap, rel=0.1)
+    assert (theta_o < 30).mean() > 2 * cap  # what equal weights per sample would have given
+    # a scene that shows only theta_o < 40 gives the rest no weight
+    w40 = solid_angle_weights(geometry, Scene.from_json({"regions": [{"theta_i": [0, 90], "theta_o": [0, 40]}]}))
+    assert w40[theta_o > 41].sum() == 0 and w40.sum() == pytest.approx(1.0)
+
+
+def test_weighted_quantile():
+    x = np.array([1.0, 2.0, 3.0, 4.0])
+    assert weighted_quantile(x, np.ones(4), 0.5) == 2.0
+    assert weighted_quantile(x, np.array([0.0, 0.0, 0.0, 1.0]), 0.5) == 4.0
+    assert weighted_quantile(x, np.array([1.0, 1.0, 1.0, 97.0]), 0.03) == 3.0
+    assert weighted_quantile(x, np.array([1.0, 1.0, 1.0, 97.0]), 0.05) == 4.0
+
+
+@pytest.mark.slow
+def test_a_correct_model_on_pure_noise_is_at_the_noise_floor_and_visually_adequate():
+    m = _no_sigma(brdffit.synthesize("mgo", model="ggx", pattern="hemisphere", samples=2000, noise=0.003,
+                                     channels="rgb", seed=11))
+    r = brdffit.fit(m, "ggx")
+    v = r.visual
+    assert v.adequate and v.colour.startswith("linear sRGB")
+    # the misfit of the right model is the noise: its p95 is within 30 % of the floor's
+    assert v.delta_e["p95"] == pytest.approx(v.noise_floor["p95_median"], rel=0.3)
+    j = r.to_json()["visual"]
+    assert set(j["delta_e"]) == {"mean", "p50", "p95", "max"} and j["jnd"] == 1.0 and j["adequate"] is True
+    assert j["noise_floor"]["p95"] >= j["noise_floor"]["p95_median"] and j["scale"]["calibrated"]
+    assert "visually: p95" in r.summary() and "statistically, the model describes the data" in r.summary()
+
+
+@pytest.mark.slow
+def test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_independently():
+    import colour
+
+    m = _no_sigma(brdffit.synthesize("mgo", model=TWO_LOBES, pattern="hemisphere", samples=3000, seed=3, noise=0.003,
+                                     channels="rgb", params={"c3": 0.05, "ks": 0.3, "n": 1.5, "c3_2": 0.4, "ks_2": 1.0,
+                                                             "n_2": 2.0, "kd": 0.4}))
+    r = brdffit.fit(m, "ggx")
+    v = r.visual
+    assert not v.adequate and v.delta_e["p95"] > 2 * v.threshold
+    assert "visible" in v.describe()
+    # independently: colour-science from the fitted parameters, each direction weighted alike (stratified samples)
+    f = r.predict(m)
+    dirs = {}
+    for k in range(len(m)):
+        key = (m.theta_i[k], m.phi_i[k], m.theta_o[k], m.phi_o[k])
+        dirs.setdefault(key, {})[m.channel[k]] = (m.value[k], f[k])
+    de = []
+    space = colour.RGB_COLOURSPACES["sRGB"]
+    for (ti, _, _, _), ch in dirs.items():
+        meas = np.array([ch[c][0] for c in "RGB"])
+        fit = np.array([ch[c][1] for c in "RGB"])
+        scale = 203 * math.pi * math.cos(math.radians(ti))
+        a = colour.XYZ_to_ICtCp(np.maximum(colour.RGB_to_XYZ(meas, space), 0) * scale)
+        b = colour.XYZ_to_ICtCp(colour.RGB_to_XYZ(fit, space) * scale)
+        de.append(colour.delta_E(a, b, method="ITP"))
+    assert v.delta_e["p95"] == pytest.approx(np.percentile(de, 95), rel=0.2)
+
+
+@pytest.mark.slow
+def test_a_spectral_file_is_judged_in_colour_and_an_uncalibrated_one_says_its_scale():
+    m = _no_sigma(brdffit.synthesize("mgo", model="blinn", pattern="in-plane", noise=0.01, channels="spectral", seed=2))
+    r = brdffit.fit(m, "blinn")
+    assert r.visual.colour.startswith("spectral (7 channels") and r.visual.adequate
+    raw = m.replace(value=m.value * 50.0, metadata={**m.metadata, "units": "detector current (uncalibrated)"})
+    r50 = brdffit.fit(raw, "blinn")
+    s = r50.visual.scale
+    assert s["calibrated"] is False and "uncalibrated" in s["why"]
+    assert s["factor"] == pytest.approx(1 / r50.energy.maximum[0])
+
+
+def test_scene_files_are_read_and_bad_ones_name_the_field(tmp_path):
+    good = tmp_path / "shot.json"
+    good.write_text(json.dumps({"name": "product shot", "regions": [
+        {"theta_i": [30, 60], "theta_o": [0, 40], "weight": 1.0}, {"theta_i": [0, 30], "theta_o": [0, 40], "weight": 0.25}]}))
+    s = Scene.read(good)
+    assert s.name == "product shot" and len(s.regions) == 2
+    assert list(s.weight([45, 10, 45, 70], [20, 20, 50, 20])) == [1.0, 0.25, 0.0, 0.0]
+    bad = {
+        '{"regions": []}': "non-empty list",
+        '{"regions": [{"theta_i": [60, 30], "theta_o": [0, 40]}]}': "regions[0].theta_i: expected [lo, hi]",
+        '{"regions": [{"theta_i": [0, 30], "theta_o": [0, 95]}]}': "regions[0].theta_o",
+        '{"regions": [{"theta_i": [0, 30], "theta_o": [0, 40], "weight": -1}]}': "regions[0].weight",
+        '{"regions": [{"theta_i": [0, 30], "theta_o": [0, 40], "wieght": 1}]}': "unknown key(s) wieght",
+        '{"regions": [{"theta_o": [0, 40]}]}': "'theta_i' is missing",
+        '{"region": []}': "unknown key(s) region",
+        '{"regions": [}': "line 1, column 14: not JSON",
+    }
+    for k, (text, message) in enumerate(bad.items()):
+        path = tmp_path / f"bad{k}.json"
+        path.write_text(text)
+        with pytest.raises(SceneError, match=re.escape(message)):
+            Scene.read(path)
+    with pytest.raises(SceneError, match="cannot read"):
+        Scene.read(tmp_path / "absent.json")
+
+
+def test_bad_scene_files_exit_2_in_one_line(tmp_path):
+    data = tmp_path / "m.csv"
+    brdffit.save(brdffit.synthesize("mgo", pattern="in-plane", seed=1), data)
+    scene = tmp_path / "scene.json"
+    scene.write_text('{"regions": [{"theta_i": [0, 30], "theta_o": [0, 140]}]}')
+    for command in (["fit", str(data), "--model", "blinn", "--scene", str(scene)],
+                    ["select", str(data), "--scene", str(scene)],
+                    ["compare", str(data), "--scene", str(scene)],
+                    ["fit", str(data), "--model", "blinn", "--max-theta", "120"]):
+        p = subprocess.run([sys.executable, "-m", "brdffit._cli", *command], capture_output=True, text=True)
+        assert p.returncode == 2, (command, p.stderr)
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("brdffit: error:"), p.stderr
+    p = subprocess.run([sys.executable, "-m", "brdffit._cli", "select", str(data), "--scene", str(scene),
+                        "--max-theta", "60"], capture_output=True, text=True)
+    assert p.returncode == 2 and "not allowed with argument" in p.stderr
+
+
+def test_the_cost_of_a_candidate_is_a_deterministic_operation_count():
+    from brdffit._analysis._compare import _count_flops, evaluation_cost_flops
+
+    full = "lambert+trowbridge-reitz+v-groove+fresnel"
+    assert _count_flops(full, 1024) == _count_flops(full, 1024) == evaluation_cost_flops(full)
+    assert evaluation_cost_flops("lambert") == pytest.approx(1.0, abs=0.01)
+    assert (evaluation_cost_flops("lambert") < evaluation_cost_flops("lambert+trowbridge-reitz")
+            < evaluation_cost_flops("lambert+trowbridge-reitz+v-groove") < evaluation_cost_flops(full))
+
+
+@pytest.mark.slow
+def test_a_scene_restricts_the_fit_and_the_verdict():
+    m = _no_sigma(brdffit.synthesize("mgo", model="blinn", pattern="hemisphere", samples=1500, noise=0.01, seed=4))
+    scene = Scene.within(50.0)
+    r = brdffit.fit(m, "blinn", scene=scene)
+    assert r.n_samples == int(((m.theta_i <= 50) & (m.theta_o <= 50)).sum())
+    assert r.visual.domain["regions"][0]["theta_o"] == [0.0, 50.0]
+    assert np.all(r.visual.geometry[r.visual.weight > 0][:, 2] <= 50)
+    assert visual_verdict(m, r, Scene.within(50.0)).delta_e == pytest.approx(r.visual.delta_e, rel=0.05)
