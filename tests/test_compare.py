@@ -12,8 +12,8 @@ from brdffit._analysis._select import RENDERER_PRESETS, candidates
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 
 DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
-# ns per sample as measured once on the development machine (brdffit._analysis._compare.evaluation_cost_ns);
-# fixed here so that selection tests do not depend on timing noise.
+# costs per sample (once measured ns; any numbers will do) fixed here, so that these selection tests do not depend
+# on the operation counts of brdffit._analysis._compare.evaluation_cost_flops.
 COSTS = {
     "lambert": 0.5, "blinn-phong-lobe": 4.3, "lambert+blinn-phong-lobe": 4.6, "phong-lobe": 4.9,
     "lambert+phong-lobe": 4.9, "trowbridge-reitz": 1.7, "lambert+trowbridge-reitz": 2.2,
@@ -92,26 +92,27 @@ def test_identifiability_in_words():
 
 
 def test_select_drops_fresnel_for_aluminium():
-    s = brdffit.select(brdffit.load(f"{DATA}/aluminium_blinn_in-plane.csv"), tolerance=0.005, costs=COSTS)
+    s = brdffit.select(brdffit.load(f"{DATA}/aluminium_blinn_in-plane.csv"), tolerance=0.005, costs=COSTS,
+                       criterion="statistical")
     assert "fresnel" not in s.selected and "schlick" not in s.selected
     assert "trowbridge-reitz" in s.selected
     j = s.to_json()
     assert j["selected"] == s.selected and len(j["candidates"]) == 29
     status = {row["model"]: row for row in j["candidates"]}
     assert status["lambert+trowbridge-reitz+v-groove+fresnel"]["status"] == "not needed"
-    assert status["lambert"]["status"] == "too inaccurate"
+    assert status["lambert"]["status"] == "not good enough"
 
 
 def test_select_keeps_fresnel_for_mgo_at_70_degrees():
     m = brdffit.load(f"{DATA}/mgo_blinn_in-plane.csv").at_incidence(70.0)
-    s = brdffit.select(m, tolerance=0.002, costs=COSTS)
+    s = brdffit.select(m, tolerance=0.002, costs=COSTS, criterion="statistical")
     assert "fresnel" in s.selected or "schlick" in s.selected
     assert s.selected.endswith("v-groove+fresnel") or s.selected.endswith("v-groove+schlick")
 
 
 def test_blinn_phong_data_do_not_select_a_facet_model():
     m = brdffit.synthesize("mgo", model="blinn-phong", pattern="in-plane", seed=9)
-    s = brdffit.select(m, tolerance=0.002, costs=COSTS)
+    s = brdffit.select(m, tolerance=0.002, costs=COSTS, criterion="statistical")
     assert "blinn-phong-lobe" in s.selected
     assert not any(x in s.selected for x in ("gaussian", "trowbridge-reitz"))
 

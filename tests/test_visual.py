@@ -79,11 +79,13 @@ def test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_indep
     import colour
 
     m = _no_sigma(brdffit.synthesize("mgo", model=TWO_LOBES, pattern="hemisphere", samples=3000, seed=3, noise=0.003,
-                                     channels="rgb", params={"c3": 0.05, "ks": 0.3, "n": 1.5, "c3_2": 0.4, "ks_2": 1.0,
-                                                             "n_2": 2.0, "kd": 0.4}))
+                                     channels="rgb", params={"c3": 0.05, "ks": 1.0, "n": 1.5, "c3_2": 0.4, "ks_2": 1.0,
+                                                             "n_2": 2.0, "kd": 0.05}))
     r = brdffit.fit(m, "ggx")
     v = r.visual
     assert not v.adequate and v.delta_e["p95"] > 2 * v.threshold
+    # scattered samples and a model that misses: no noise estimate to trust, judged against one JND (and says so)
+    assert v.threshold == JND and v.noise_floor["sigma"].startswith("not estimated")
     assert "visible" in v.describe()
     # independently: colour-science from the fitted parameters, each direction weighted alike (stratified samples)
     f = r.predict(m)

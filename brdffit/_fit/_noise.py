@@ -143,32 +143,39 @@ def noise_sigma(m: Measurements, r, f: np.ndarray | None = None) -> np.ndarray:
     return m.sigma_from(sigma, r.quantity)
 
 
-def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel:
-    """The noise of ``m`` estimated without any model, from differences between neighbouring samples.
+MIN_SCAN = 20  # samples per incidence and channel, at the median, for the neighbours to be close enough
 
-    Within each channel, each sample is compared with the mean of its two nearest neighbours in (theta_i, the
-    outgoing direction relative to the incidence's azimuth): for a smooth signal the pseudo-residual
-    e = y - (y1 + y2) / 2 has variance 1.5 sigma^2 (Gasser, Sroka & Jennen-Steinmetz 1986, Biometrika 73:
-    residual variance by differences). The floor and
+
+def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
+    """The noise of ``m`` estimated without any model, from differences between neighbouring samples; None when
+    the data are not scans (fewer than MIN_SCAN samples per incidence and channel at the median: scattered
+    incidences, whose nearest neighbours differ by the signal's own variation, not by the noise).
+
+    Within each incidence and channel, each sample is compared with the mean of its two nearest outgoing
+    directions: for a smooth signal the pseudo-residual e = y - (y1 + y2) / 2 has variance 1.5 sigma^2
+    (Gasser, Sroka & Jennen-Steinmetz 1986, Biometrika 73: residual variance by differences). The floor and
     proportional parts are then estimated from the e as from a fit's residuals. A lobe narrower than the
-    sampling adds its curvature to e, so on sparse near-mirror data this over-estimates the noise there."""
+    sampling adds its curvature to e, so on sparse near-mirror scans this over-estimates the noise there."""
     from scipy.spatial import cKDTree
 
     y = m.values_of(quantity)
     s = floor_scale(m, quantity)
     labels = m.channels or ("all",)
     index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)
+    key = np.round(np.stack([m.theta_i, m.phi_i], axis=1), 2)
+    incidence = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+    group = incidence * len(labels) + index
+    sizes = np.bincount(group)
+    if np.median(sizes[sizes > 0]) < MIN_SCAN:
+        return None
+    t, p = np.radians(m.theta_o), np.radians(m.phi_o - m.phi_i)
+    vectors = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=1)
     e = np.zeros(len(m))
     local = np.abs(y).astype(float)
     usable = np.zeros(len(m), dtype=bool)
-    # isotropic: the BRDF depends on theta_i and the outgoing direction relative to the incidence's azimuth
-    t, p = np.radians(m.theta_o), np.radians(m.phi_o - m.phi_i)
-    points = np.stack([np.radians(m.theta_i), np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=1)
-    for c in range(len(labels)):
-        members = np.flatnonzero(index == c)
-        if members.size < 3:
-            continue
-        _, near = cKDTree(points[members]).query(points[members], k=3)
+    for g in np.flatnonzero(sizes >= 3):
+        members = np.flatnonzero(group == g)
+        _, near = cKDTree(vectors[members]).query(vectors[members], k=3)
         mean = 0.5 * (y[members[near[:, 1]]] + y[members[near[:, 2]]])
         e[members] = (y[members] - mean) / math.sqrt(1.5)
         local[members] = np.abs(mean)

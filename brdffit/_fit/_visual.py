@@ -258,6 +258,9 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
     de[keep] = delta_e_itp(radiance_ictcp(measured[keep], labels, cos_k), fit_ictcp)
     if floor is None:
         sigma, sigma_source = noise_sigma_of(m, r, prediction, noise)
+    if floor is None and sigma is None:
+        floor = {"p50": 0.0, "p95": 0.0, "p95_median": 0.0, "copies": 0, "sigma": sigma_source}
+    elif floor is None:
         floor = noise_floor(fitted[keep], fit_ictcp, _matrix(np.asarray(sigma) * to_brdf * scale["factor"], index,
                                                                 chan, n_dir, n_chan)[keep], labels, cos_k, w[keep],
                             sigma_source, seed)
@@ -272,23 +275,33 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
                   _where(geometry, de, w, threshold), int(keep.sum()), int((~complete).sum()), geometry, de, w)
 
 
-def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.ndarray, str]:
-    """The noise at fit ``r``'s predictions ``f`` on ``m``, in ``m``'s units, and where it comes from.
+def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.ndarray | None, str]:
+    """The noise at fit ``r``'s predictions ``f`` on ``m``, in ``m``'s units, and where it comes from (None: no
+    estimate to trust, and the verdict is against one JND alone).
 
-    The file's sigma when it has one. Otherwise two estimates that each can only err upwards, and the smaller
-    of them at each sample: a model-free one from neighbouring samples (brdffit._fit._noise.neighbour_noise;
-    too high where the samples are sparse for the lobe's curvature) and a noise model from a fit's residuals
-    (``noise``, else ``r``'s own; too high where that model misses the data, as it counts the misfit as noise)."""
+    The file's sigma when it has one. Otherwise the estimates that can be trusted, the smaller of them at each
+    sample (each can only err upwards): a model-free one from neighbouring samples of a scan
+    (brdffit._fit._noise.neighbour_noise; high where the scan is coarse for the lobe's curvature), and the
+    noise model of a fit that describes the data (``noise``, else ``r``'s own). A fit that does not describe
+    the data counts its misfit as noise: its noise model would hide the misfit it should reveal."""
     if m.sigma is not None:
         return m.sigma, "the file's sigma"
     from ._noise import floor_scale, neighbour_noise
 
     s = floor_scale(m, r.quantity)
     index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)
-    sigma = neighbour_noise(m, r.quantity).sigma(f, s, index)
-    source = "the smaller of two estimates at each sample: neighbouring samples' differences"
-    noise = noise if noise is not None else r.noise
-    if noise is not None:
-        sigma = np.minimum(sigma, noise.sigma(f, s, r.channel_index(m)))
-        source += " and the noise model of " + ("the best candidate's fit" if noise is not r.noise else "this fit")
-    return m.sigma_from(sigma, r.quantity), source
+    sigma, sources = None, []
+    scan = neighbour_noise(m, r.quantity)
+    if scan is not None:
+        sigma = scan.sigma(f, s, index)
+        sources.append("neighbouring samples' differences")
+    own = noise if noise is not None else (r.noise if r.adequate else None)
+    if own is not None:
+        model_sigma = own.sigma(f, s, r.channel_index(m))
+        sigma = model_sigma if sigma is None else np.minimum(sigma, model_sigma)
+        sources.append("the noise model of " + ("this fit" if own is r.noise else "the best candidate's fit"))
+    if sigma is None:
+        return None, ("not estimated: the samples are not scans (too far apart to compare neighbours), and the fit "
+                      "does not describe the data (its residuals hold its misfit); judged against one JND")
+    return m.sigma_from(sigma, r.quantity), (" and ".join(sources) if len(sources) == 1 else
+                                             "the smaller at each sample of " + " and ".join(sources))
