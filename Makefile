@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test quick lint bench clean
+.PHONY: setup demo test test-heavy quick lint bench clean docs
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -18,7 +18,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -n 2 -q
+	$(PY) -m pytest -n 2 -q -m "not heavy"
+
+test-heavy: $(STAMP)
+	$(PY) -m pytest -n 2 -q -m heavy
 
 quick: $(STAMP)
 	$(PY) -m pytest -n 2 -q -m "not slow"

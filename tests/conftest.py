@@ -28,3 +28,36 @@ jax.config.update("jax_cpu_enable_async_dispatch", False)  # as the command line
 def pytest_unconfigure(config):
     if _OWN_CACHE and not hasattr(config, "workerinput"):  # the controller made it; workers inherited it
         shutil.rmtree(os.environ["JAX_COMPILATION_CACHE_DIR"], ignore_errors=True)
+
+
+# The longest tests (over ~40 s each on 2 cores: whole pipelines, real-file MCMC, multi-device batches) run in a
+# second pass (`make test-heavy`, run by CI after `make test`), so that the everyday suite stays under ten minutes.
+HEAVY = {
+    "test_lsq.py::test_sharded_batch_on_two_cpu_devices",
+    "test_lsq.py::test_fit_many_matches_single_fits_with_different_sizes",
+    "test_compare.py::test_one_lobe_on_coat_and_base_data_asks_for_a_second_and_two_lobes_separate_them",
+    "test_notebooks_and_demo.py::test_demo_writes_every_report",
+    "test_notebooks_and_demo.py::test_notebook_executes_in_quick_mode[03_speed_vs_accuracy.ipynb]",
+    "test_realdata.py::test_mcmc_posterior_under_misfit_is_as_wide_as_the_robust_interval",
+    "test_realdata.py::test_the_two_halves_of_a_real_file_agree_within_the_stated_error_bars[rgl_golden_paper_pgII.txt]",
+    "test_realdata.py::test_the_two_halves_of_a_real_file_agree_within_the_stated_error_bars[cornell_garnet_red.astm]",
+    "test_realdata.py::test_select_and_compare_run_on_a_spectral_file",
+    "test_realdata.py::test_default_fit_is_plausible_and_explains_the_signal[path0-red]",
+    "test_uncertainty.py::test_jackknife_and_bootstrap_refit_the_clusters_as_one_batch",
+    "test_uncertainty.py::test_robust_interval_covers_the_one_lobe_optimum_of_two_lobe_data",
+    "test_mcmc.py::test_integrating_kd_ks_out_gives_the_posterior_of_sampling_them",
+    "test_distributed.py::test_two_processes_fit_one_batch_and_agree_with_one_process",
+    "test_stability.py::test_batch_fallback_matches_single_fits",
+    "test_stability.py::test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma[1.0]",
+    "test_programs.py::test_a_warm_process_fits_without_tracing_the_solver",
+    "test_visual.py::test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_independently",
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    import pytest
+
+    for item in items:
+        if item.nodeid.split("/")[-1] in HEAVY:
+            item.add_marker(pytest.mark.heavy)
+            item.add_marker(pytest.mark.slow)

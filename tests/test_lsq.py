@@ -117,7 +117,7 @@ HARD, HARD_PARAMS = "glass", {"c3": 0.01, "kd": 1e-7, "ks": 10.0}  # eight decad
 
 def test_sharded_batch_on_two_cpu_devices(tmp_path):
     """Two CPU devices in one process: a full chunk of 256 problems of different sizes (128 a device: a plain jit
-    of the sharded batch deadlocked there, session 9) and the Levenberg-Marquardt second pass, sharded too, give
+    of the sharded batch once deadlocked there) and the Levenberg-Marquardt second pass, sharded too, give
     what one device gives."""
     script = tmp_path / "sharded.py"
     script.write_text(
