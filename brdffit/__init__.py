@@ -39,6 +39,11 @@ _EXPORTS = {
     "Measurements": "._data._measurements",
     "MeasurementWarning": "._data._measurements",
     "synthesize": "._data._synth",
+    "Region": "._data._scene",
+    "Scene": "._data._scene",
+    "SceneError": "._data._scene",
+    "Visual": "._fit._visual",
+    "visual_verdict": "._fit._visual",
     "fit": "._fit._api",
     "fit_many": "._fit._lsq",
     "de_moves": "._fit._mcmc",
@@ -81,6 +86,8 @@ _EXPORTS = {
     "g_v_groove": "._terms._v_groove",
 }
 
+__all__ = sorted(_EXPORTS)  # the public API; each name loads its module on first use
+
 
 def __getattr__(name: str):
     module = _EXPORTS.get(name)
@@ -109,6 +116,9 @@ if TYPE_CHECKING:
     from ._data._measurements import MeasurementError as MeasurementError
     from ._data._measurements import Measurements as Measurements
     from ._data._measurements import MeasurementWarning as MeasurementWarning
+    from ._data._scene import Region as Region
+    from ._data._scene import Scene as Scene
+    from ._data._scene import SceneError as SceneError
     from ._data._synth import synthesize as synthesize
     from ._fit._api import fit as fit
     from ._fit._lsq import fit_many as fit_many
@@ -121,6 +131,8 @@ if TYPE_CHECKING:
     from ._fit._results import FitResult as FitResult
     from ._fit._results import ParameterEstimate as ParameterEstimate
     from ._fit._results import Posterior as Posterior
+    from ._fit._visual import Visual as Visual
+    from ._fit._visual import visual_verdict as visual_verdict
     from ._models._family import Family as Family
     from ._models._family import families as families
     from ._models._family import family_of as family_of

@@ -209,8 +209,18 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("brdffit")
+    except metadata.PackageNotFoundError:
+        return "0+unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="brdffit", description="Fit reflectance models to goniometric measurements.")
+    parser.add_argument("--version", action="version", version=f"brdffit {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     demo = sub.add_parser("demo", help="the main job on the shipped data: fits, posteriors, comparison, reports",
                           epilog="example: brdffit demo --data data_synthetic --out out/demo")
@@ -341,6 +351,17 @@ def _run_inline_on_cpu() -> None:
     jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 
+def _interrupted(args, err: KeyboardInterrupt) -> str:
+    """The one line Ctrl-C prints: what was kept, and how to go on."""
+    if args.command == "fit" and getattr(args, "method", None) == "mcmc":
+        where = f"the chain is saved in {args.report}" if args.report else "the chain was not saved (give --report DIR)"
+        step = getattr(err, "step", None)
+        at = f" at step {step}" if step is not None else ""
+        return f"brdffit: interrupted{at}; {where}; resume with --resume" if args.report else \
+            f"brdffit: interrupted{at}; {where}"
+    return f"brdffit: interrupted; nothing was written by this {args.command}"
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # --help and argument errors answer before JAX is imported
     _run_inline_on_cpu()
@@ -349,6 +370,9 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:  # every input error of brdffit is a ValueError subclass
         print(f"brdffit: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt as err:  # Ctrl-C: one line, no traceback, the shell's 128 + SIGINT
+        print(f"\n{_interrupted(args, err)}", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -50,6 +50,7 @@ HEAVY = {
     "test_stability.py::test_batch_fallback_matches_single_fits",
     "test_stability.py::test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma[1.0]",
     "test_programs.py::test_a_warm_process_fits_without_tracing_the_solver",
+    "test_mcmc.py::test_ctrl_c_during_mcmc_exits_130_with_one_line_and_resume_finishes",
     "test_visual.py::test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_independently",
 }
 

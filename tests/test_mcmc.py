@@ -1,5 +1,6 @@
 """Posterior fits with emcee, tested statistically with fixed seeds."""
 
+import json
 import math
 import warnings
 from pathlib import Path
@@ -124,3 +125,32 @@ def test_integrating_kd_ks_out_gives_the_posterior_of_sampling_them():
         assert b["std"] == pytest.approx(a["std"], rel=0.15), k
     with pytest.raises(ValueError, match="several channels"):
         brdffit.fit_mcmc(m.of_channel("R"), "blinn", integrate_linear=True, max_steps=10)
+
+
+def test_ctrl_c_during_mcmc_exits_130_with_one_line_and_resume_finishes(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    data = tmp_path / "m.csv"
+    brdffit.save(brdffit.synthesize("mgo", pattern="hemisphere", samples=20000, seed=5), data)
+    report = tmp_path / "post"
+    command = [sys.executable, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--method", "mcmc",
+               "--report", str(report), "--quiet"]
+    p = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    chain = report / "chain_0.h5"
+    deadline = time.monotonic() + 240
+    while not chain.exists() and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.2)
+    time.sleep(0.3)  # a few steps into the chain
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("brdffit: interrupted at step ") and f"saved in {report}" in last and "--resume" in last
+    done = subprocess.run(command + ["--resume", "--json", str(tmp_path / "post.json")], capture_output=True, text=True)
+    assert done.returncode in (0, 1), done.stderr
+    post = json.loads((tmp_path / "post.json").read_text())
+    assert post["diagnostics"]["n_steps"] > int(last.split("step ")[1].split(";")[0])

@@ -181,8 +181,31 @@ def _initial_ball(lsq: FitResult, names, priors, n_walkers, rng):
     return np.clip(ball, lo + 1e-9 * (hi - lo), hi - 1e-9 * (hi - lo))
 
 
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C during sampling: ``step`` is how many steps the chain (and its checkpoint, if any) holds."""
+
+    def __init__(self, step: int):
+        super().__init__(f"interrupted at step {step}")
+        self.step = step
+
+
 def _run(sampler, state, done, max_steps, tau_factor, progress):
-    """Sample in blocks until N > tau_factor * tau and tau has settled, or max_steps."""
+    """Sample in blocks until N > tau_factor * tau and tau has settled, or max_steps. Ctrl-C (SIGINT, in the main
+    thread) ends the run between two steps, so that the checkpoint holds whole steps: :class:`Interrupted`."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return _sample(sampler, state, done, max_steps, tau_factor, progress, lambda: False)
+    asked = []
+    previous = signal.signal(signal.SIGINT, lambda *_: asked.append(True))
+    try:
+        return _sample(sampler, state, done, max_steps, tau_factor, progress, lambda: bool(asked))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _sample(sampler, state, done, max_steps, tau_factor, progress, stop):
     from tqdm import tqdm
 
     old_tau = np.inf
@@ -190,7 +213,10 @@ def _run(sampler, state, done, max_steps, tau_factor, progress):
     with tqdm(total=max_steps, initial=done, desc="mcmc", unit="step", disable=not progress, leave=False) as bar:
         while sampler.iteration < max_steps:
             block = min(CHECK_EVERY, max_steps - sampler.iteration)
-            state = sampler.run_mcmc(state, block, progress=False)
+            for step in sampler.sample(state, iterations=block, progress=False):
+                if stop():
+                    raise Interrupted(int(sampler.iteration))
+            state = step
             bar.update(block)
             tau = sampler.get_autocorr_time(tol=0)
             if np.all(np.isfinite(tau)) and np.all(sampler.iteration > tau_factor * tau) and np.all(
