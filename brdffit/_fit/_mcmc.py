@@ -213,10 +213,10 @@ def _sample(sampler, state, done, max_steps, tau_factor, progress, stop):
     with tqdm(total=max_steps, initial=done, desc="mcmc", unit="step", disable=not progress, leave=False) as bar:
         while sampler.iteration < max_steps:
             block = min(CHECK_EVERY, max_steps - sampler.iteration)
-            for step in sampler.sample(state, iterations=block, progress=False):
+            steps = sampler.sample(state, iterations=block, progress=False)
+            for state in steps:  # noqa: B007 - the last state continues the next block
                 if stop():
                     raise Interrupted(int(sampler.iteration))
-            state = step
             bar.update(block)
             tau = sampler.get_autocorr_time(tol=0)
             if np.all(np.isfinite(tau)) and np.all(sampler.iteration > tau_factor * tau) and np.all(
