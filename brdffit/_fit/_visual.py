@@ -78,10 +78,11 @@ class Visual:
 
     def describe(self) -> str:
         p95 = self.delta_e["p95"]
-        floor = "" if self.noise_floor is None else f", noise floor p95 {self.noise_floor['p95']:.2g}"
+        bar = (f"{self.threshold:.2g} (the noise floor's p95)" if self.threshold > self.jnd
+               else f"{self.threshold:.2g} (one JND)")
         if self.adequate:
-            return f"visually: p95 ΔE_ITP {p95:.2g} <= {self.threshold:.2g}, the misfit is not visible{floor}"
-        return f"visually: p95 ΔE_ITP {p95:.2g} > {self.threshold:.2g}, the misfit is visible {self.where}{floor}"
+            return f"visually: p95 ΔE_ITP {p95:.2g} <= {bar}, the misfit is not visible"
+        return f"visually: p95 ΔE_ITP {p95:.2g} > {bar}, the misfit is visible: {self.where}"
 
 
 def directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:

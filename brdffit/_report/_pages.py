@@ -152,8 +152,11 @@ def write_fit_report(m, result, folder) -> Path:
         verdict = ("The model describes the data within their noise." if result.adequate else
                    next((w for w in result.warnings if w.startswith("the model does not describe the data")),
                         "The model does not describe the data."))
-        page.text(f"Verdict: {verdict[0].upper() + verdict[1:]} Unexplained: {100 * result.unexplained:.3g} % of the "
-                  "signal (predicting zero: 100 %).")
+        page.text(f"Verdict, statistically: {verdict[0].upper() + verdict[1:]} Unexplained: "
+                  f"{100 * result.unexplained:.3g} % of the signal (predicting zero: 100 %).")
+    if result.visual is not None:
+        page.text(f"Verdict, visually: {result.visual.describe()[len('visually: '):]} (ΔE_ITP, ITU-R BT.2124; the "
+                  "section 'Does the misfit show' below).")
     if result.noise is not None:
         page.text(f"Noise model ({result.noise.to_json()['model']}): {result.noise.describe()}.")
     if m.metadata:
@@ -178,6 +181,8 @@ def write_fit_report(m, result, folder) -> Path:
     if len(m.in_plane()) < len(m):
         page.figure(_plots.residual_map(m, result, figs / "residual_map"), "relative residuals over (θi, θo)")
         page.figure(_plots.hemisphere_map(m, figs / "hemisphere"), "the data over the viewing hemisphere")
+    if result.visual is not None:
+        _visual_section(page, result.visual, figs)
     if result.channels:
         _channels_section(page, result, figs)
     page.heading("Rendered")
@@ -203,6 +208,29 @@ def write_fit_report(m, result, folder) -> Path:
         page.figure(_plots.trace_plot(result.posterior.chain, sampled, figs / "trace"), "walker traces (sampling space)")
     write_atomic(folder / "fit.json", result.to_json_text())
     return page.write()
+
+
+def _visual_section(page: Page, visual, figs: Path) -> None:
+    """Does the misfit show: the ΔE_ITP statistics, the noise floor, the scene, and where over the hemisphere."""
+    from ._visual_plots import delta_e_map
+
+    page.heading("Does the misfit show: the visual verdict")
+    d, f = visual.delta_e, visual.noise_floor
+    page.text(f"ΔE_ITP between the measured and the fitted radiance at each of {visual.n_directions} measured "
+              f"directions ({visual.colour}; a white Lambertian lit at normal incidence is 203 cd/m²), weighted by "
+              f"the solid angle each stands for in the scene ({visual.domain['name']}). 1 is about one "
+              "just-noticeable difference.")
+    page.table([["", "mean", "p50", "p95", "max"], ["fit against the data"] + [f"{d[k]:.3g}" for k in
+                                                                            ("mean", "p50", "p95", "max")],
+                ["noise floor"] + ["—", f"{f['p50']:.3g}", f"{f['p95']:.3g}", "—"]])
+    page.text(f"Noise floor: the ΔE that the measurement's own noise makes between the fit and noisy copies of it "
+              f"({f['sigma']}). The fit is visually adequate when its p95 is at most max(1, the floor's p95) = "
+              f"{visual.threshold:.3g}: {'it is' if visual.adequate else 'it is not'}"
+              + ("." if visual.adequate else f"; the misfit shows {visual.where}."))
+    if not visual.scale["calibrated"]:
+        page.text(f"Scale: {visual.scale['why']}.")
+    page.figure(delta_e_map(visual, figs / "delta_e"), "ΔE_ITP per measured direction over the outgoing hemisphere "
+                "(radius θo, angle φo − φi), per incidence; the colour bar's red line is the threshold")
 
 
 def _channels_section(page: Page, result, figs: Path) -> None:
