@@ -23,6 +23,11 @@ test: $(STAMP)
 test-heavy: $(STAMP)
 	$(PY) -m pytest -n 2 -q -m heavy
 
+docs: $(STAMP)
+	$(PY) -m pip install -q -e '.[docs]'
+	$(VENV)/bin/mkdocs build --strict --site-dir out/site
+	$(PY) -m pytest -q -p no:cacheprovider tests/test_docs.py
+
 quick: $(STAMP)
 	$(PY) -m pytest -n 2 -q -m "not slow"
 
