@@ -29,7 +29,7 @@ KEYS = ("c3", "n", "c2", "shininess", "m")
 
 def halves(m: brdffit.Measurements) -> tuple[brdffit.Measurements, brdffit.Measurements, str]:
     """The two halves: alternate incidences, or alternate 30-degree azimuth sectors for one incidence."""
-    groups = m.incidence_groups()
+    groups = m.incidence_groups
     if len(groups) >= 2:
         a = np.concatenate(groups[0::2])
         b = np.concatenate(groups[1::2])

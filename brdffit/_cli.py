@@ -162,11 +162,19 @@ def _cmd_select(args) -> int:
 
     _enable_compilation_cache()
     presets = tuple(x.strip() for x in args.presets.split(",") if x.strip())
-    selection = select(load(args.file, columns=args.columns), tolerance=args.tolerance, scene=_scene_of(args),
+    data = load(args.file, columns=args.columns)
+    selection = select(data, tolerance=args.tolerance, scene=_scene_of(args),
                        criterion=args.criterion, presets=presets)
     print(selection.summary())
     if args.json:
         _write_json(args.json, selection.to_json())
+    if args.report:
+        from ._analysis._compare import compare
+        from ._report._pages import write_comparison_report
+
+        evaluated = [row["model"] for row in selection.rows if row["status"] != "not evaluated"]
+        comparison = compare(data, evaluated, fits=selection.fits, scene=selection.scene)
+        print(f"report: {write_comparison_report(data, comparison, args.report)}")
     return 0
 
 
@@ -289,8 +297,8 @@ def build_parser() -> argparse.ArgumentParser:
     comp.set_defaults(func=_cmd_compare)
 
     sel = sub.add_parser("select", help="choose the cheapest model that is accurate enough for a scene",
-                         epilog="example: brdffit select data_synthetic/aluminium_blinn_in-plane.csv --tolerance 0.01 "
-                                "--max-theta 60")
+                         epilog="example: brdffit select data_synthetic/aluminium_blinn_in-plane.csv --max-theta 60 "
+                                "--report out/select")
     sel.add_argument("file")
     sel.add_argument("--criterion", choices=["visual", "statistical"], default="visual",
                      help="visual (default): the cheapest whose misfit is not visible (p95 delta E ITP within one JND or "
@@ -300,6 +308,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="for --criterion statistical: the unexplained fraction allowed above the best candidate's "
                           "(default 0.01)")
     _scene_options(sel)
+    sel.add_argument("--report", help="write a report folder here: every candidate fitted, over the data, with both "
+                                      "verdicts")
     sel.add_argument("--presets", default="phong,blinn-phong,torrance-sparrow,blinn", metavar="NAMES",
                      help="the families considered, each with its component subsets (default the source page's four; "
                           "add ggx for a renderer's GGX-Smith)")

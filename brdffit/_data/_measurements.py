@@ -213,7 +213,7 @@ class Measurements:
         fall within ANGLE_TOLERANCE of the plane are not a scan)."""
         plane = self.in_plane()
         out = []
-        for g in plane.incidence_groups():
+        for g in plane.incidence_groups:
             theta = plane.theta_i[g].mean()
             if g.size >= max(min_samples, min_fraction * len(self.at_incidence(theta))):
                 out.append(theta)
@@ -222,8 +222,9 @@ class Measurements:
     @property
     def incidence_angles(self) -> np.ndarray:
         """The distinct incidence angles, those within ANGLE_TOLERANCE of each other counted as one (their mean)."""
-        return np.array([self.theta_i[g].mean() for g in self.incidence_groups()])
+        return np.array([self.theta_i[g].mean() for g in self.incidence_groups])
 
+    @functools.cached_property
     def incidence_groups(self) -> list[np.ndarray]:
         """Sample indices by incidence angle, angles within ANGLE_TOLERANCE of the previous one joined, in order."""
         if not len(self):

@@ -65,6 +65,9 @@ POORLY_DETERMINED_AMPLITUDE = 0.5
 TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
 
 
+RELATIVE_RANGE = 1e4  # a relative RMSE means something for positive data within four decades (no exact zeros)
+
+
 def _triangular_factor(jac: np.ndarray) -> np.ndarray:
     """R of J = QR, up to the signs of its rows (which leave R's singular values and right vectors alone), by the
     tall-skinny QR (Demmel et al. 2012): the R of each block of rows, then the R of those Rs stacked. LAPACK's
@@ -242,7 +245,7 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     return FitResult(
         model=lay.model_name, method="lsq", converged=converged, message=message, estimates=estimates,
         n_samples=n, residual=lay.kind, rmse=rmse, rmse_rel=rmse_rel, unexplained=unexplained, cost=0.5 * rss,
-        aic=aic, bic=bic,
+        aic=aic, bic=bic, relative_meaningful=bool(np.all(y > 0) and y.max() <= RELATIVE_RANGE * y.min()),
         chi2_dof=(rss / dof if has_sigma and dof > 0 else None),
         correlation=corr, correlation_names=names, warnings=tuple(notes), quantity=lay.quantity,
         source=m.source, channels=lay.channels, components=lay.components,

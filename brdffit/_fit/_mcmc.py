@@ -408,7 +408,8 @@ def fit_mcmc(
                               infer_noise, n_sampled, marginal, _describe_moves(moves))
     result = FitResult(
         model=m.name, method="mcmc", converged=converged and lsq.converged, message=message, estimates=estimates,
-        n_samples=lsq.n_samples, residual=lsq.residual, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel, cost=lsq.cost, aic=lsq.aic,
+        n_samples=lsq.n_samples, residual=lsq.residual, rmse=lsq.rmse, rmse_rel=lsq.rmse_rel,
+        relative_meaningful=lsq.relative_meaningful, cost=lsq.cost, aic=lsq.aic,
         unexplained=lsq.unexplained, noise=lsq.noise, adequate=lsq.adequate,
         bic=lsq.bic, chi2_dof=lsq.chi2_dof, correlation=corr, correlation_names=tuple(names),
         warnings=tuple(notes), quantity=lsq.quantity, source=measurements.source, channels=lsq.channels,

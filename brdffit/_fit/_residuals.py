@@ -111,7 +111,7 @@ def solid_angle_weights(m: Measurements) -> np.ndarray:
     about 1/_CELLS_PER_SAMPLE samples a cell) shared among the samples in it.
     """
     w = np.ones(len(m))
-    for g in m.incidence_groups():
+    for g in m.incidence_groups:
         part = m.select(g)
         if len(part.in_plane()) == len(part):
             order = np.argsort(part.signed_theta_o)

@@ -134,6 +134,7 @@ class FitResult:
     posterior: Posterior | None = None  # MCMC only
     energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
     uncertainty: Any = None  # brdffit._fit._uncertainty.Uncertainty: how the stated errors were made
+    relative_meaningful: bool = True  # positive data within four decades: the relative RMSE is worth stating
     visual: Any = None  # brdffit._fit._visual.Visual: whether the misfit is visible (fit() computes it)
 
     @property
@@ -225,7 +226,8 @@ class FitResult:
             se = "n/a" if e.stderr is None else f"{e.stderr:.3g}"
             ci = "" if e.ci95 is None else f"  95% [{e.ci95[0]:.6g}, {e.ci95[1]:.6g}]"
             lines.append(f"  {k:>10} = {e.value:.6g} ± {se}{ci}")
-        lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), relative {self.rmse_rel:.4g}, "
+        relative = f"relative {self.rmse_rel:.4g}, " if self.relative_meaningful else ""
+        lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), {relative}"
                      f"unexplained {100 * self.unexplained:.3g} % of the signal; "
                      f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
         if self.noise is not None:

@@ -166,7 +166,8 @@ def write_fit_report(m, result, folder) -> Path:
     page.table(_params_table(result))
     if result.uncertainty is not None:
         _uncertainty_section(page, m, result)
-    page.text(f"RMSE {result.rmse:.4g} ({result.quantity}), relative {result.rmse_rel:.4g}; "
+    relative = f", relative {result.rmse_rel:.4g}" if result.relative_meaningful else ""
+    page.text(f"RMSE {result.rmse:.4g} ({result.quantity}){relative}; "
               f"AIC {result.aic:.6g}, BIC {result.bic:.6g}; {result.n_samples} samples.")
     for w in result.warnings:
         page.text(f"Note: {w}")
