@@ -42,6 +42,7 @@ plugins:
             members_order: source
             filters: ["!^_"]
             heading_level: 2
+            show_attribute_values: false
 nav:
   - Home: index.md
   - User guide:

@@ -296,7 +296,7 @@ def build_parser() -> argparse.ArgumentParser:
     _columns_option(comp)
     comp.set_defaults(func=_cmd_compare)
 
-    sel = sub.add_parser("select", help="choose the cheapest model that is accurate enough for a scene",
+    sel = sub.add_parser("select", help="choose the cheapest model whose misfit the scene would not show",
                          epilog="example: brdffit select data_synthetic/aluminium_blinn_in-plane.csv --max-theta 60 "
                                 "--report out/select")
     sel.add_argument("file")

@@ -8,19 +8,31 @@ from __future__ import annotations
 
 import os
 
+GROUPS = (("Data: reading, writing, synthesizing", "_data"), ("Fitting", "_fit"),
+          ("Comparing and selecting models", "_analysis"), ("Models", "_models"), ("Terms", "_terms"),
+          ("Reports and renderer export", "_report"))
+
 
 def _api() -> str:
+    import inspect
+
     import brdffit
 
     out = []
-    for name in brdffit.__all__:
-        module = brdffit._EXPORTS[name].lstrip(".")
-        out.append(f"::: brdffit.{module}.{name}\n")
+    for title, layer in GROUPS:
+        names = [n for n in brdffit.__all__ if brdffit._EXPORTS[n].lstrip(".").startswith(layer)]
+        # functions first, then classes, then constants: what a newcomer calls before what they read
+        names.sort(key=lambda n: (not inspect.isfunction(getattr(brdffit, n)), not inspect.isclass(getattr(brdffit, n))))
+        out.append(f"# {title}\n")
+        out += [f"::: brdffit.{brdffit._EXPORTS[n].lstrip('.')}.{n}\n" for n in names]
+    missing = set(brdffit.__all__) - {n for _, layer in GROUPS for n in brdffit.__all__
+                                      if brdffit._EXPORTS[n].lstrip(".").startswith(layer)}
+    assert not missing, f"public names in no group of docs/hooks.py: {sorted(missing)}"
     return "\n".join(out)
 
 
 def _cli() -> str:
-    os.environ["COLUMNS"] = "110"  # argparse wraps at the terminal's width: fixed, so the page does not vary
+    os.environ["COLUMNS"] = "84"  # argparse wraps at the terminal's width: fixed, so the page does not vary
     from brdffit._cli import build_parser
 
     parser = build_parser()

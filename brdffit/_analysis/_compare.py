@@ -142,6 +142,9 @@ def identifiability(r: FitResult) -> list[str]:
 
 @dataclasses.dataclass(frozen=True)
 class Comparison:
+    """Several models fitted to the same data: their fits, evaluation costs and residuals per incidence, with
+    ``summary()`` (the table and per-incidence residuals) and ``to_json()`` (docs/conventions.md section 5)."""
+
     results: tuple[FitResult, ...]
     costs: dict[str, float]
     by_incidence: dict[str, dict]

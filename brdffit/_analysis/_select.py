@@ -61,6 +61,9 @@ def second_lobe(r: FitResult) -> str | None:
 
 @dataclasses.dataclass(frozen=True)
 class Selection:
+    """What ``select`` chose and why: the selected component form, the criterion, the verdict in words, the
+    candidates' table (``rows``) and their fits; ``summary()`` and ``to_json()``."""
+
     selected: str
     criterion: str
     tolerance: float

@@ -30,6 +30,8 @@ class SceneError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Region:
+    """One range of incidence and of view angles (degrees from the normal) and its weight in a scene."""
+
     theta_i: tuple[float, float]
     theta_o: tuple[float, float]
     weight: float = 1.0
@@ -40,6 +42,9 @@ class Region:
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
+    """A scene's angular domain (module docstring): ``Scene.read(path)``, ``Scene.within(max_theta)``,
+    ``Scene.everything()``; ``weight(theta_i, theta_o)`` gives each direction pair's weight, 0 outside."""
+
     regions: tuple[Region, ...]
     name: str = "the whole hemisphere"
 

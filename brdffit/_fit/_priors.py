@@ -26,6 +26,9 @@ from .._terms._schlick import index_from_reflectance, normal_reflectance
 
 @dataclasses.dataclass(frozen=True)
 class Prior:
+    """An MCMC prior on one parameter: ``kind`` 'uniform' or 'log-uniform' between ``lower`` and ``upper``
+    (``offset`` shifts a log-uniform one, e.g. n - 1)."""
+
     kind: str  # 'uniform' or 'log-uniform'
     lower: float
     upper: float

@@ -28,6 +28,9 @@ class FitError(RuntimeError):
 
 @dataclasses.dataclass(frozen=True)
 class ParameterEstimate:
+    """One parameter's value with its stated standard error and 95 % interval (None where undefined), whether it
+    was held fixed, and a note (e.g. a one-sided interval at a bound)."""
+
     value: float
     stderr: float | None = None
     ci95: tuple[float, float] | None = None

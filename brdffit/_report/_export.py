@@ -144,6 +144,8 @@ MIRROR_PAIRS = ((10.0, 10.0), (30.0, 30.0), (60.0, 60.0), (70.0, 80.0), (80.0, 8
 
 
 def mitsuba_departure(result: FitResult) -> Departure:
+    """How far Mitsuba 3 evaluating the export of ``result`` departs from brdffit's model, at a few in-plane
+    directions (a V-groove or Schlick model has no exact Mitsuba twin), and the Smith model to fit instead."""
     m = make_model(result.components or result.model)
     _check_exportable(m)
     twin = mitsuba_equivalent(m)
