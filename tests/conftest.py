@@ -52,6 +52,12 @@ HEAVY = {
     "test_programs.py::test_a_warm_process_fits_without_tracing_the_solver",
     "test_mcmc.py::test_ctrl_c_during_mcmc_exits_130_with_one_line_and_resume_finishes",
     "test_visual.py::test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_independently",
+    "test_visual.py::test_a_spectral_file_is_judged_in_colour_and_an_uncalibrated_one_says_its_scale",
+    "test_realdata.py::test_the_two_halves_of_a_real_file_agree_within_the_stated_error_bars[cornell_krylon_blue.astm]",
+    "test_realdata.py::test_default_fit_is_plausible_and_explains_the_signal[path1-blue]",
+    "test_stability.py::test_float32_says_when_it_is_not_enough",
+    "test_stability.py::test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma[1e-25]",
+    "test_stability.py::test_eight_decades_of_dynamic_range",
 }
 
 
