@@ -71,6 +71,10 @@ class Page:
         self.md += [_md_table(rows), ""]
         self.html.append(_html_table(rows))
 
+    def link(self, href: str, text: str):
+        self.md += [f"[{text}]({href})", ""]
+        self.html.append(f"<p><a href='{html.escape(href)}'>{html.escape(text)}</a></p>")
+
     def figure(self, paths: Sequence[Path], caption: str):
         png = next(p for p in paths if p.suffix == ".png")
         rel = png.relative_to(self.folder)
@@ -208,7 +212,17 @@ def write_fit_report(m, result, folder) -> Path:
         page.figure(_plots.corner_plot(samples[:, [list(names).index(k) for k in shown]], shown, figs / "corner"), caption)
         page.figure(_plots.trace_plot(result.posterior.chain, sampled, figs / "trace"), "walker traces (sampling space)")
     write_atomic(folder / "fit.json", result.to_json_text())
+    _explorer(page, m, [result])
     return page.write()
+
+
+def _explorer(page: Page, m, results) -> None:
+    """explorer.html beside the report, linked from it (brdffit._report._explorer)."""
+    from ._explorer import write_explorer
+
+    write_explorer(m, results, page.folder / "explorer.html")
+    page.link("explorer.html", "Explore the data and the fit interactively: explorer.html (one offline page: "
+              "the incidence control drives the 3-D hemisphere, the in-plane curve, the residuals and the ΔE map)")
 
 
 def _visual_section(page: Page, visual, figs: Path) -> None:
@@ -281,4 +295,5 @@ def write_comparison_report(m, comparison, folder) -> Path:
     for line in comparison.identifiability_lines():
         page.text(line)
     write_atomic(folder / "compare.json", json.dumps(comparison.to_json(), indent=2, default=json_default))
+    _explorer(page, m, comparison.results)
     return page.write()

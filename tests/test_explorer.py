@@ -1,0 +1,78 @@
+"""explorer.html as a person uses it: headless Chromium (Debian's chromium, driven by Playwright) loads the page,
+nothing leaves the file, no console error, and moving the incidence control changes what the views show."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+
+import brdffit
+
+pytestmark = pytest.mark.slow
+DATA = Path(__file__).resolve().parents[1] / "data_synthetic"
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+
+def _browse(page_path: Path, channel: str | None = None) -> dict:
+    sync_api = pytest.importorskip("playwright.sync_api")
+    if CHROMIUM is None:
+        pytest.skip("no chromium on this machine (Debian: apt-get install chromium; .ci/run installs it)")
+    errors, outside = [], []
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        page = browser.new_page()
+        page.on("console", lambda msg: errors.append(msg.text) if msg.type == "error" else None)
+        page.on("pageerror", lambda exc: errors.append(str(exc)))
+
+        def route(r):
+            if r.request.url.startswith(("file:", "data:", "blob:")):
+                return r.continue_()
+            outside.append(r.request.url)
+            return r.abort()
+
+        page.route("**/*", route)
+        page.goto(page_path.as_uri())
+        page.wait_for_function("document.querySelectorAll('.js-plotly-plot').length >= 4")
+        views = page.evaluate("document.querySelectorAll('.js-plotly-plot').length")
+        read = "JSON.stringify(document.getElementById('curve').data.map(t => t.y))"
+        before = page.evaluate(read)
+        n = page.evaluate("+document.getElementById('incidence').max")
+        page.evaluate("(() => { const r = document.getElementById('incidence'); r.value = r.max;"
+                      " r.dispatchEvent(new Event('input')); })()")
+        after = page.evaluate(read)
+        label = page.evaluate("document.getElementById('incidence-label').textContent")
+        hemisphere = page.evaluate("document.getElementById('hemisphere').data.length")
+        page.screenshot(path=str(page_path.with_suffix(".png")))
+        browser.close()
+    return {"errors": errors, "outside": outside, "views": views, "changed": before != after, "n": n,
+            "label": label, "hemisphere_traces": hemisphere}
+
+
+def test_the_fit_report_explorer_works_in_chromium(tmp_path):
+    m = brdffit.load(DATA / "mgo_blinn_in-plane.csv")
+    r = brdffit.fit(m, "blinn")
+    folder = tmp_path / "fit"
+    from brdffit._report._pages import write_fit_report
+
+    report = write_fit_report(m, r, folder)
+    assert "explorer.html" in report.read_text()
+    explorer = folder / "explorer.html"
+    assert explorer.stat().st_size < 15e6 and "cdn.plot.ly" not in explorer.read_text()[-2_000_000:]
+    seen = _browse(explorer)
+    assert seen["errors"] == [] and seen["outside"] == []
+    assert seen["views"] >= 2 and seen["n"] == 3  # four incidences: 10, 30, 50, 70 degrees
+    assert seen["changed"] and seen["label"].strip() == "70°"
+    assert seen["hemisphere_traces"] == 2  # the samples and the fitted lobe
+
+
+def test_a_comparison_explorer_toggles_every_candidate(tmp_path):
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=600, seed=2, channels="rgb")
+    c = brdffit.compare(m, ["phong", "blinn"])
+    from brdffit._report._pages import write_comparison_report
+
+    write_comparison_report(m, c, tmp_path / "cmp")
+    seen = _browse(tmp_path / "cmp" / "explorer.html")
+    assert seen["errors"] == [] and seen["outside"] == [] and seen["changed"]
+    assert seen["hemisphere_traces"] == 3  # the samples and both candidates' lobes
