@@ -73,17 +73,36 @@ def _fetch(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
+def optimum_as_start(spec: Spec, raw: Solution) -> Search:
+    """A solved problem's optimum as the start of a continuation (its nonlinear parameters, unconstrained): the
+    noise model's later passes continue from the previous pass's optimum instead of searching again. A value
+    on a bound (no finite unconstrained form) keeps that search's own start."""
+    names = list(spec.free_names)
+    estimate = np.asarray(raw.estimate, dtype=float)
+    u = np.asarray(raw.search.u_start, dtype=float).copy()
+    for j, (name, tr) in enumerate(spec.nonlinear):
+        z = float(tr.to_unconstrained(estimate[names.index(name)]))
+        if np.isfinite(z):
+            u[j] = z
+    return Search(u, raw.search.search_steps, raw.search.agree, raw.search.search_stride)
+
+
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
-               route: Route | None = None) -> list[Solution]:
+               route: Route | None = None, starts: Sequence[Search] | None = None) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
-    With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program."""
+    With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program. With ``starts``
+    (one :class:`Search` a problem, e.g. :func:`optimum_as_start`), no search: each problem continues from its
+    start."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
                           progress)
         return [route.member(raw) for raw in raws]
-    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
+    if starts is None:
+        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
+    else:
+        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, searches=list(starts), progress=progress)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws

@@ -22,7 +22,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch
+from ._batch import _run_batch, optimum_as_start
 from ._family import Route, route
 from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
 from ._noise import estimate as estimate_noise
@@ -388,6 +388,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
+    researched = [0] * len(ms)  # the last pass that searched again (the weights moved the optimum far)
     todo = list(range(len(ms)))
     for n_pass in range(1, MAX_PASSES + 1):
         fresh = {}
@@ -403,8 +404,19 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
             f = raws[i].fitted[:len(ms[i])]
             sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
-        again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid, groups,
-                           route=via)
+        if via is not None:  # a family member: its program searches (its continuation has no member form)
+            again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
+                               groups, route=via)
+        else:  # continue from the previous pass's optimum; search again only where the weights moved it far
+            again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
+                               groups, starts=[optimum_as_start(spec, raws[i]) for i in todo])
+            moved = [k for k, (i, raw) in enumerate(zip(todo, again)) if _moved(spec, raws[i], raw, len(ms[i]))]
+            if moved:
+                searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
+                                      dtype, grid, groups)
+                for k, raw in zip(moved, searched):
+                    again[k] = raw
+                    researched[todo[k]] = n_pass
         for i, raw in zip(todo, again):
             raws[i] = raw
     results = []
@@ -413,7 +425,7 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
         r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout, uncertainty), noise,
-                                     f), f)
+                                     f, researched[i]), f)
         if r.adequate is False:
             # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
             # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
@@ -434,7 +446,23 @@ def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weig
     return results
 
 
-def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray) -> FitResult:
+def _moved(spec: Spec, before: Solution, after: Solution, n: int) -> bool:
+    """Whether a continuation moved a nonlinear parameter by more than its (textbook) standard error: then the new
+    weights may favour another basin, and the problem is searched again."""
+    names = list(spec.free_names)
+    picked = [names.index(name) for name, _ in spec.nonlinear]
+    if not picked or not np.all(np.isfinite(after.estimate)):
+        return bool(picked)
+    jac, r = np.asarray(after.jacobian)[:n], np.asarray(after.residual)[:n]
+    dof = max(n - len(names), 1)
+    cov, _ = _covariance(jac, float(r @ r) / dof)
+    se = np.sqrt(np.abs(np.diag(cov)))[picked]
+    step = np.abs(np.asarray(after.estimate)[picked] - np.asarray(before.estimate)[picked])
+    return bool(np.any(~np.isfinite(se)) or np.any(step > se))
+
+
+def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray,
+                researched: int = 0) -> FitResult:
     """``r`` (fitted values ``f``) as a fit under the noise model: its name, the likelihood with the estimated
     sigma in AIC/BIC."""
     rss = float(np.sum(((x.values_of(spec.quantity) - f) / x.sigma_of(spec.quantity)) ** 2))
@@ -444,6 +472,10 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
         f"the noise model had not settled after {MAX_PASSES} passes (a and b still changing by more than 2 %): "
         "the weights, and so the uncertainties, are approximate",))
     passes = f"{noise.passes} pass" + ("es" if noise.passes > 1 else "")
+    if noise.passes > 1:
+        passes += (f" (the later ones continuing from the previous optimum; pass {researched} searched again: its "
+                   "weights moved the optimum by more than its error)" if researched else
+                   " (the later ones continuing from the previous optimum)")
     return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
                      warnings=notes, message=f"{r.message}; noise model estimated in {passes}")
 
