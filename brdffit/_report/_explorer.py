@@ -137,7 +137,9 @@ def explorer_data(m, results) -> dict:
     rows = [{"model": name, "adequate": r.adequate, "unexplained": r.unexplained, "aic": r.aic, "bic": r.bic,
              "p95": None if r.visual is None else r.visual.delta_e["p95"],
              "visually_adequate": None if r.visual is None else r.visual.adequate} for name, r in fits]
-    return {"source": Path(m.source).name, "channels": labels, "surface_channels": surface_channels,
+    about = "; ".join(f"{k}: {v}" for k, v in (m.metadata or {}).items()
+                      if k in ("lab_name", "lab_operator", "system_name", "material", "instrument", "sample", "measured_at"))
+    return {"source": Path(m.source).name, "about": about, "channels": labels, "surface_channels": surface_channels,
             "fits": [name for name, _ in fits], "incidences": incidences, "grid": {"theta": _round(grid_t, 4),
                                                                                "phi": _round(grid_p, 4)},
             "visual": visual, "table": rows, "decimated": bool(decimated), "max_points_3d": MAX_POINTS_3D,

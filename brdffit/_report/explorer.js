@@ -66,7 +66,7 @@
       t.appendChild(tr);
     });
     document.getElementById("table").appendChild(t);
-    const notes = [];
+    const notes = D.about ? [D.about] : [];
     if (D.decimated) { notes.push("dense file: the 3-D view shows at most " + D.max_points_3d + " samples per incidence"); }
     if (D.surface_channels.length < D.channels.length) {
       notes.push("surfaces for channels " + D.surface_channels.join(", ") + " only");
@@ -117,7 +117,8 @@
         const xr = [], yr = [], zr = [];
         D.grid.phi.forEach(function (p, b) {
           const cosO = Math.cos(t * Math.PI / 180);
-          const q = xyz(t, p, radius(value(s[a * D.grid.phi.length + b], cosO), floor));
+          // capped at twice the brightest sample: a grazing peak the data do not reach would flatten the view
+          const q = xyz(t, p, radius(Math.min(value(s[a * D.grid.phi.length + b], cosO), 2 * top), floor));
           xr.push(q[0]); yr.push(q[1]); zr.push(q[2]);
         });
         X.push(xr); Y.push(yr); Z.push(zr);
@@ -127,7 +128,8 @@
     });
     Plotly.react("hemisphere", traces, { title: { text: "the hemisphere: samples and fitted lobes", font: { size: 13 } },
       margin: { l: 0, r: 0, t: 30, b: 0 }, showlegend: false,
-      scene: { aspectmode: "data", xaxis: { title: "" }, yaxis: { title: "" }, zaxis: { title: "" } } });
+      scene: { aspectmode: "data", camera: { eye: { x: 1.2, y: -1.6, z: 1.0 } },
+        xaxis: { title: "" }, yaxis: { title: "" }, zaxis: { title: "" } } });
   }
 
   function curve(c) {
