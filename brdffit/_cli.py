@@ -106,13 +106,13 @@ def _cmd_fit(args) -> int:
                             progress=not args.quiet, **options) for i, m in enumerate(ms)]
     elif len(ms) == 1:
         results = [fit(ms[0], args.model, uncertainty=args.uncertainty, n_boot=args.n_boot, seed=args.seed,
-                       scene=scene, **options)]
+                       scene=scene, search=args.search, **options)]
     else:
         from tqdm import tqdm
 
         with tqdm(total=len(ms), desc="fitting", unit="problem", disable=args.quiet) as bar:
             results = fit_many(ms, args.model, progress=bar.update, uncertainty=args.uncertainty, n_boot=args.n_boot,
-                               seed=args.seed, **options)
+                               seed=args.seed, search=args.search, **options)
     results = [r if r.energy is not None else with_energy(r) for r in results]  # every fit's albedo over theta_i
     results = [r if r.visual is not None else with_visual(m, r, scene) for m, r in zip(ms, results)]  # and its look
     for r in results:
@@ -272,6 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
                       help="how the least-squares error bars are made: sandwich (default; cluster-robust over the "
                            "incidence directions, honest when the model is wrong), jackknife or bootstrap (refits of "
                            "the clusters, one batch), model (the textbook Jacobian errors alone)")
+    fitp.add_argument("--search", choices=["grid", "quick", "thorough"], default="grid",
+                      help="grid (default): the grid of starts and three short runs; quick: one start (the grid's "
+                           "best point), for batches; thorough: every grid point continued to its optimum, listing "
+                           "every basin within 5 %% of the best cost")
     fitp.add_argument("--n-boot", type=int, default=200, help="resamples for --uncertainty bootstrap (default 200)")
     fitp.add_argument("--seed", type=int, default=0, help="MCMC and bootstrap seed")
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")

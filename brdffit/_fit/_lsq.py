@@ -65,6 +65,7 @@ POORLY_DETERMINED_AMPLITUDE = 0.5
 TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
 
 
+SEARCHES = ("grid", "quick", "thorough")
 RELATIVE_RANGE = 1e4  # a relative RMSE means something for positive data within four decades (no exact zeros)
 
 
@@ -296,6 +297,7 @@ def fit_many(
     n_boot: int = 200,
     seed: int = 0,
     exact_refits: bool | None = None,
+    search: str = "grid",
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -321,6 +323,12 @@ def fit_many(
     a fit of one problem; a batch of many, and compare and select, which rank candidates by their residuals,
     state the linearised CR3 and say so).
 
+    ``search`` (docs/conventions.md §5d): 'grid' (the default: the grid of starts, ``refine`` short runs, the
+    best continued); 'quick', one start (the grid's best point: ``refine=1``), for batches where speed matters
+    more than a rare missed basin; 'thorough', the default search and then every grid point (at most 64)
+    continued to its own optimum in one more batch: ``result.basins`` lists every basin within 5 % of the best
+    cost, with its parameters and its cost against the fit's (brdffit._fit._basins), and the summary says so.
+
     ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
     compiled program, which every member shares: fitting several members (``select`` does) compiles once,
     each fit costs the whole family's evaluation. The result is the model's own.
@@ -331,6 +339,10 @@ def fit_many(
     m, kind, fixed, bounds = _parse_options(model, residual, fixed, bounds, ms)
     if uncertainty not in UNCERTAINTY_METHODS:
         raise ValueError(f"unknown uncertainty {uncertainty!r}; choose one of: {', '.join(UNCERTAINTY_METHODS)}")
+    if search not in SEARCHES:
+        raise ValueError(f"unknown search {search!r}; choose one of: {', '.join(SEARCHES)}")
+    if search == "quick":
+        refine = 1
     if uncertainty == "bootstrap" and n_boot < 2:
         raise ValueError(f"n_boot = {n_boot}: the bootstrap needs at least 2 resamples (200 is the default)")
     if dtype in ("float32", np.float32):
@@ -364,6 +376,13 @@ def fit_many(
         from ._resample import resample
 
         results = resample(ms, results, refit, uncertainty, n_boot, seed, layout)
+    if search == "thorough":
+        from ._basins import basins
+
+        results = [r.replace(basins=basins(spec, x, r, fixed, cosine_weight, chunk_size, dtype), search=search)
+                   for x, r in zip(ms, results)]
+    elif search == "quick":
+        results = [r.replace(search=search) for r in results]
     if dtype == jnp.float32:
         results = [_float32_check(r) for r in results]
     if throw:

@@ -138,6 +138,8 @@ class FitResult:
     energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
     uncertainty: Any = None  # brdffit._fit._uncertainty.Uncertainty: how the stated errors were made
     relative_meaningful: bool = True  # positive data within four decades: the relative RMSE is worth stating
+    search: str = "grid"  # how the starts were searched (brdffit.fit_many's ``search``)
+    basins: tuple = ()  # search="thorough": the basins within 5 % of the best cost (brdffit._fit._basins)
     visual: Any = None  # brdffit._fit._visual.Visual: whether the misfit is visible (fit() computes it)
 
     @property
@@ -212,6 +214,9 @@ class FitResult:
             out["uncertainty"] = self.uncertainty.to_json()
         if self.visual is not None:
             out["visual"] = self.visual.to_json()
+        out["search"] = self.search
+        if self.search == "thorough":
+            out["basins"] = [dict(b) for b in self.basins]
         if self.posterior is not None:
             out.update(self.posterior.to_json())
         return out
@@ -247,6 +252,11 @@ class FitResult:
         if self.uncertainty is not None:
             keys = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
             lines.append(f"  {self.uncertainty.describe(keys)}")
+        if self.search == "thorough":
+            from ._basins import describe
+
+            nonlinear = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
+            lines.append(f"  {describe(self.basins, nonlinear)}")
         if self.energy is not None and self.energy.plausible:
             lines.append(f"  {self.energy.verdict()}")
         lines += [f"  note: {w}" for w in self.warnings]

@@ -1,0 +1,53 @@
+"""Search modes: quick (one start), grid (the default) and thorough (every basin near the best cost)."""
+
+import subprocess
+import sys
+
+import pytest
+
+import brdffit
+
+pytestmark = pytest.mark.slow
+
+
+def test_thorough_reports_both_basins_of_aluminium_under_blinn():
+    ms = [brdffit.synthesize("aluminium", pattern="hemisphere", samples=200, seed=s) for s in range(12)]
+    rs = brdffit.fit_many(ms, "blinn", search="thorough", uncertainty="model")
+    two = [r for r in rs if len(r.basins) > 1]
+    assert two, [len(r.basins) for r in rs]
+    for r in rs:
+        assert r.search == "thorough" and sum(b["is_fit"] for b in r.basins) == 1
+        assert all(b["cost"] >= r.basins[0]["cost"] for b in r.basins)  # best first
+        assert "thorough search:" in r.summary()
+    ns = sorted(b["params"]["n"] for b in two[0].basins)
+    assert ns[0] < 10 and ns[-1] > 50  # the dielectric-like and the metal-like basin
+    j = two[0].to_json()
+    assert j["search"] == "thorough" and len(j["basins"]) == len(two[0].basins)
+
+
+def test_quick_reaches_the_grid_optimum_on_a_single_basin_problem():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=400, seed=3)
+    grid, quick = (brdffit.fit_many([m], "blinn", search=s, uncertainty="model")[0] for s in ("grid", "quick"))
+    assert quick.search == "quick" and grid.search == "grid"
+    for k in grid.params:
+        assert quick.params[k] == pytest.approx(grid.params[k], rel=1e-6)
+
+
+def test_an_unknown_search_is_refused_in_words_and_by_the_command_line(tmp_path):
+    m = brdffit.synthesize("mgo", pattern="in-plane", seed=1)
+    with pytest.raises(ValueError, match="unknown search 'fast'; choose one of: grid, quick, thorough"):
+        brdffit.fit_many([m], "blinn", search="fast")
+    path = tmp_path / "m.csv"
+    brdffit.save(m, path)
+    p = subprocess.run([sys.executable, "-m", "brdffit._cli", "fit", str(path), "--model", "blinn", "--search", "fast"],
+                       capture_output=True, text=True)
+    assert p.returncode == 2 and "invalid choice: 'fast'" in p.stderr
+
+
+def test_later_noise_passes_continue_from_the_previous_optimum():
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=1000, seed=8).replace(sigma=None)
+    r = brdffit.fit_many([m], "blinn", uncertainty="model")[0]
+    assert r.noise.passes > 1 and "continuing from the previous optimum" in r.message
+    truth = {k: float(v) for k, v in m.metadata.items() if k in ("kd", "ks", "c3", "n")}
+    for k, v in truth.items():
+        assert abs(r.params[k] - v) < 4 * r.stderr[k], (k, r.params[k], v, r.stderr[k])
