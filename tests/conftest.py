@@ -58,6 +58,8 @@ HEAVY = {
     "test_stability.py::test_float32_says_when_it_is_not_enough",
     "test_stability.py::test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma[1e-25]",
     "test_stability.py::test_eight_decades_of_dynamic_range",
+    "test_visual.py::test_select_visual_keeps_fresnel_for_glass_to_85_and_drops_it_for_a_metal_within_60",
+    "test_search.py::test_thorough_reports_both_basins_of_aluminium_under_blinn",
 }
 
 

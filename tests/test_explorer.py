@@ -76,3 +76,18 @@ def test_a_comparison_explorer_toggles_every_candidate(tmp_path):
     seen = _browse(tmp_path / "cmp" / "explorer.html")
     assert seen["errors"] == [] and seen["outside"] == [] and seen["changed"]
     assert seen["hemisphere_traces"] == 3  # the samples and both candidates' lobes
+
+
+def test_a_posterior_fit_gives_the_curve_a_band_of_draws():
+    from brdffit._report._explorer import explorer_data
+
+    m = brdffit.load(DATA / "mgo_blinn_in-plane.csv").at_incidence(30.0)
+    r = brdffit.fit(m, "blinn", method="mcmc", max_steps=400, seed=1)
+    data = explorer_data(m, [r])
+    one = data["incidences"][0]["channels"][""]
+    lo, hi = one["bands"]["blinn"]
+    curve = one["curves"]["blinn"]["y"]
+    assert len(lo) == len(hi) == len(curve)
+    inside = sum(a <= c <= b for a, b, c in zip(lo, hi, curve))
+    assert inside >= 0.9 * len(curve)  # the fitted curve lies within its posterior band
+    assert max(b - a for a, b in zip(lo, hi)) > 0

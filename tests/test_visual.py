@@ -180,3 +180,22 @@ def test_a_scene_restricts_the_fit_and_the_verdict():
     assert r.visual.domain["regions"][0]["theta_o"] == [0.0, 50.0]
     assert np.all(r.visual.geometry[r.visual.weight > 0][:, 2] <= 50)
     assert visual_verdict(m, r, Scene.within(50.0)).delta_e == pytest.approx(r.visual.delta_e, rel=0.05)
+
+
+def _select_table(s):
+    return [(row["model"], row["status"], row["p95_delta_e"]) for row in s.rows]
+
+
+def test_select_visual_keeps_fresnel_for_glass_to_85_and_drops_it_for_a_metal_within_60():
+    glass = _no_sigma(brdffit.synthesize("glass", model="blinn", pattern="hemisphere", samples=2000, noise=0.01, seed=3))
+    s = brdffit.select(glass)
+    assert s.criterion == "visual" and ("fresnel" in s.selected or "schlick" in s.selected), s.summary()
+    assert s.verdict.startswith("visually adequate")
+    metal = _no_sigma(brdffit.synthesize("aluminium", model="blinn", pattern="hemisphere", samples=2000, noise=0.01,
+                                         seed=3))
+    first, again = brdffit.select(metal, max_theta=60), brdffit.select(metal, max_theta=60)
+    assert "fresnel" not in first.selected and "schlick" not in first.selected, first.summary()
+    assert first.selected == again.selected and _select_table(first) == _select_table(again)  # deterministic
+    j = first.to_json()
+    assert j["criterion"] == "visual" and j["scene"]["regions"][0]["theta_o"] == [0.0, 60.0]
+    assert all(isinstance(row["cost_flops_per_sample"], float) for row in j["candidates"])
