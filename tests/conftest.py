@@ -60,6 +60,9 @@ HEAVY = {
     "test_stability.py::test_eight_decades_of_dynamic_range",
     "test_visual.py::test_select_visual_keeps_fresnel_for_glass_to_85_and_drops_it_for_a_metal_within_60",
     "test_search.py::test_thorough_reports_both_basins_of_aluminium_under_blinn",
+    "test_notebooks_and_demo.py::test_notebook_executes_in_quick_mode[01_aluminium_and_mgo.ipynb]",
+    "test_readers.py::test_zemax_fits_with_ggx_and_its_albedo_follows_the_tis",
+    "test_explorer.py::test_a_comparison_explorer_toggles_every_candidate",
 }
 
 

@@ -22,10 +22,9 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch, optimum_as_start
-from ._family import Route, route
-from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
-from ._noise import estimate as estimate_noise
+from ._batch import _run_batch
+from ._family import route
+from ._noise import floor_scale
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
 from ._problem import common_quantity
 from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
@@ -53,7 +52,6 @@ _RESULT_MESSAGES = {
     "singular": "a singular linear system; a parameter is not determined: fix it with --fix",
     "nonfinite_input": "non-finite input; check the data",
 }
-CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 CHI2_DOF_WARNING = 2.0  # with sigma given, a reduced chi^2 above this means the fit does not describe the data
 POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance from its lower bound
 # for the amplitudes (kd, ks): stderr above half the value, i.e. the 95 % interval reaches zero (a spectral fit's
@@ -357,7 +355,9 @@ def fit_many(
     method = "model" if uncertainty == "model" else "sandwich"
     layout = _layout(spec)
     if kind == NOISE_MODEL:
-        results = _noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
+        from ._noise_passes import noise_model_fits
+
+        results = noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
                                     method)
     else:
         raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
@@ -390,113 +390,6 @@ def fit_many(
         if failed:
             raise FitError("; ".join(failed))
     return results
-
-
-def _noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
-                      progress, via: Route | None = None, uncertainty: str = "sandwich") -> list[FitResult]:
-    """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
-
-    Pass 0 weights by the floor alone (least squares in the detector's units); each later pass weights by
-    the noise model estimated from the previous pass's residuals and predictions, every pass a full
-    multi-start fit (the weights can move the basin)."""
-    labels = spec.channels.labels if spec.channels.joint else ("all",)
-    floors = [floor_scale(x, spec.quantity) for x in ms]
-    # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
-    plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
-    index = [spec.channels.index_of(x) for x in ms]
-    raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
-    floor_weighted = list(raws)
-    weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
-    researched = [0] * len(ms)  # the last pass that searched again (the weights moved the optimum far)
-    todo = list(range(len(ms)))
-    for n_pass in range(1, MAX_PASSES + 1):
-        fresh = {}
-        for i in todo:
-            f = raws[i].fitted[:len(ms[i])]
-            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity) - f, f, floors[i], index[i], labels, n_pass)
-            first[i] = first[i] or fresh[i]
-        todo = [i for i in todo if not fresh[i].close_to(used[i])]
-        if not todo or n_pass == MAX_PASSES:
-            break
-        for i in todo:
-            used[i] = fresh[i]
-            f = raws[i].fitted[:len(ms[i])]
-            sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
-            weighted[i] = plain[i].replace(sigma=sigma)
-        if via is not None:  # a family member: its program searches (its continuation has no member form)
-            again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
-                               groups, route=via)
-        else:  # continue from the previous pass's optimum; search again only where the weights moved it far
-            again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
-                               groups, starts=[optimum_as_start(spec, raws[i]) for i in todo])
-            moved = [k for k, (i, raw) in enumerate(zip(todo, again)) if _moved(spec, raws[i], raw, len(ms[i]))]
-            if moved:
-                searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
-                                      dtype, grid, groups)
-                for k, raw in zip(moved, searched):
-                    again[k] = raw
-                    researched[todo[k]] = n_pass
-        for i, raw in zip(todo, again):
-            raws[i] = raw
-    results = []
-    layout = _layout(spec)
-    for i, x in enumerate(weighted):
-        noise = dataclasses.replace(used[i], settled=i not in todo)
-        f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout, uncertainty), noise,
-                                     f, researched[i]), f)
-        if r.adequate is False:
-            # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
-            # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
-            # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone).
-            # Built without sigma, so that its covariance scales by its residuals' own variance.
-            plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid), layout,
-                                uncertainty)
-            if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
-                f = floor_weighted[i].fitted[:len(x)]
-                sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
-                kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
-                                   dataclasses.replace(first[i], applied=False), f)
-                note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
-                        f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
-                        "fit, which reproduces the measured signal, is reported")
-                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f)
-        results.append(r)
-    return results
-
-
-def _moved(spec: Spec, before: Solution, after: Solution, n: int) -> bool:
-    """Whether a continuation moved a nonlinear parameter by more than its (textbook) standard error: then the new
-    weights may favour another basin, and the problem is searched again."""
-    names = list(spec.free_names)
-    picked = [names.index(name) for name, _ in spec.nonlinear]
-    if not picked or not np.all(np.isfinite(after.estimate)):
-        return bool(picked)
-    jac, r = np.asarray(after.jacobian)[:n], np.asarray(after.residual)[:n]
-    dof = max(n - len(names), 1)
-    cov, _ = _covariance(jac, float(r @ r) / dof)
-    se = np.sqrt(np.abs(np.diag(cov)))[picked]
-    step = np.abs(np.asarray(after.estimate)[picked] - np.asarray(before.estimate)[picked])
-    return bool(np.any(~np.isfinite(se)) or np.any(step > se))
-
-
-def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray,
-                researched: int = 0) -> FitResult:
-    """``r`` (fitted values ``f``) as a fit under the noise model: its name, the likelihood with the estimated
-    sigma in AIC/BIC."""
-    rss = float(np.sum(((x.values_of(spec.quantity) - f) / x.sigma_of(spec.quantity)) ** 2))
-    k = r.n_params + noise.n_params
-    m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
-    notes = r.warnings + (() if noise.settled else (
-        f"the noise model had not settled after {MAX_PASSES} passes (a and b still changing by more than 2 %): "
-        "the weights, and so the uncertainties, are approximate",))
-    passes = f"{noise.passes} pass" + ("es" if noise.passes > 1 else "")
-    if noise.passes > 1:
-        passes += (f" (the later ones continuing from the previous optimum; pass {researched} searched again: its "
-                   "weights moved the optimum by more than its error)" if researched else
-                   " (the later ones continuing from the previous optimum)")
-    return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
-                     warnings=notes, message=f"{r.message}; noise model estimated in {passes}")
 
 
 def _float32_check(r: FitResult) -> FitResult:
