@@ -5,7 +5,8 @@ incidence chosen with ``<input type="range" id="incidence">`` (and the channel, 
 the measured samples over the outgoing hemisphere in 3-D with each fit's lobe as a surface; the in-plane (or
 nearest-plane) curve of data and fits, with a band of posterior draws for MCMC fits; the residuals over the
 hemisphere in units of the noise; and the ΔE_ITP map of the visual verdict. Every fit can be toggled; log/linear
-and ×cosθ toggles; a perceptual colour map (cividis). Dense files are decimated for the 3-D view, and say so.
+and ×cosθ toggles; a perceptual colour map (cividis). Dense files are decimated (the 3-D view to
+3000 samples per incidence and channel, the maps and curves to 6000), and say so.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from .._models._model import model as make_model
 from .._terms._geometry import Geometry
 
 MAX_POINTS_3D = 3000  # per incidence and channel in the 3-D view
+MAX_POINTS_MAP = 6000  # per incidence and channel in the maps and the curve (pgII's 127 039 directions: 12 -> 6 MB)
 MAX_CHANNELS = 8  # channels with a surface; the others show data and curves only
 GRID_THETA, GRID_PHI = 18, 36
 MAX_DRAWS = 64
@@ -98,6 +100,9 @@ def explorer_data(m, results) -> dict:
             sel = np.flatnonzero(in_group & (chan == c))
             if not sel.size:
                 continue
+            if sel.size > MAX_POINTS_MAP:  # every view of a dense file from one reproducible subset
+                sel = np.sort(rng.choice(sel, MAX_POINTS_MAP, replace=False))
+                decimated = True
             phi_rel = np.mod(m.phi_o[sel] - m.phi_i[sel], 360.0)
             shown = sel if sel.size <= MAX_POINTS_3D else np.sort(rng.choice(sel, MAX_POINTS_3D, replace=False))
             decimated |= shown.size < sel.size
@@ -129,11 +134,15 @@ def explorer_data(m, results) -> dict:
         if r.visual is not None:
             v = r.visual
             vg = incidence_keys(v.geometry)
-            visual[name] = {"threshold": v.threshold, "p95": v.delta_e["p95"], "per_incidence": [
-                {"theta_o": _round(v.geometry[(vg == g) & (v.weight > 0), 2], 4),
-                 "phi": _round(np.mod(v.geometry[(vg == g) & (v.weight > 0), 3] - v.geometry[(vg == g) & (v.weight > 0), 1],
-                                      360.0), 4),
-                 "de": _round(v.per_direction[(vg == g) & (v.weight > 0)], 3)} for g in np.unique(vg)]}
+            per_incidence = []
+            for g in np.unique(vg):
+                k = np.flatnonzero((vg == g) & (v.weight > 0))
+                if k.size > MAX_POINTS_MAP:
+                    k = np.sort(rng.choice(k, MAX_POINTS_MAP, replace=False))
+                per_incidence.append({"theta_o": _round(v.geometry[k, 2], 4),
+                                      "phi": _round(np.mod(v.geometry[k, 3] - v.geometry[k, 1], 360.0), 4),
+                                      "de": _round(v.per_direction[k], 3)})
+            visual[name] = {"threshold": v.threshold, "p95": v.delta_e["p95"], "per_incidence": per_incidence}
     rows = [{"model": name, "adequate": r.adequate, "unexplained": r.unexplained, "aic": r.aic, "bic": r.bic,
              "p95": None if r.visual is None else r.visual.delta_e["p95"],
              "visually_adequate": None if r.visual is None else r.visual.adequate} for name, r in fits]
@@ -143,6 +152,7 @@ def explorer_data(m, results) -> dict:
             "fits": [name for name, _ in fits], "incidences": incidences, "grid": {"theta": _round(grid_t, 4),
                                                                                "phi": _round(grid_p, 4)},
             "visual": visual, "table": rows, "decimated": bool(decimated), "max_points_3d": MAX_POINTS_3D,
+            "max_points_map": MAX_POINTS_MAP,
             "noise": sigma is not None}
 
 

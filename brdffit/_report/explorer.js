@@ -67,7 +67,10 @@
     });
     document.getElementById("table").appendChild(t);
     const notes = D.about ? [D.about] : [];
-    if (D.decimated) { notes.push("dense file: the 3-D view shows at most " + D.max_points_3d + " samples per incidence"); }
+    if (D.decimated) {
+      notes.push("dense file: the maps and curves show at most " + D.max_points_map + " and the 3-D view " +
+        D.max_points_3d + " samples per incidence and channel (a reproducible random subset)");
+    }
     if (D.surface_channels.length < D.channels.length) {
       notes.push("surfaces for channels " + D.surface_channels.join(", ") + " only");
     }
