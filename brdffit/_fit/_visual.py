@@ -214,7 +214,14 @@ def _where(geometry: np.ndarray, de: np.ndarray, w: np.ndarray, threshold: float
 def scale_of(m: Measurements, r) -> dict[str, Any]:
     """The factor that brings the file's values to BRDF in 1/sr, and why."""
     units = str(m.metadata.get("units", "")) if m.metadata else ""
-    albedo = r.energy.maximum[0] if getattr(r, "energy", None) is not None else None
+    energy = getattr(r, "energy", None)
+    if energy is None and "uncalibrated" in units:  # select's and fit_many's fits skip it: the same scale as fit's
+        from .._models._energy import energy as albedo_of
+        from .._models._model import model as make_model
+
+        per = {c: r.channel_params(c) for c in r.channels} if r.channels else {"": r.params}
+        energy = albedo_of(make_model(r.components or r.model), per)
+    albedo = energy.maximum[0] if energy is not None else None
     if "uncalibrated" in units or (albedo is not None and albedo > 1.5):
         factor = 1.0 / albedo if albedo and albedo > 0 else 1.0
         why = (f"the file's values are in uncalibrated units ({units or 'the fit reflects ' + format(albedo, '.3g')}"
