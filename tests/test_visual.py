@@ -143,6 +143,7 @@ def test_scene_files_are_read_and_bad_ones_name_the_field(tmp_path):
         Scene.read(tmp_path / "absent.json")
 
 
+@pytest.mark.slow
 def test_bad_scene_files_exit_2_in_one_line(tmp_path):
     data = tmp_path / "m.csv"
     brdffit.save(brdffit.synthesize("mgo", pattern="in-plane", seed=1), data)
@@ -161,6 +162,7 @@ def test_bad_scene_files_exit_2_in_one_line(tmp_path):
     assert p.returncode == 2 and "not allowed with argument" in p.stderr
 
 
+@pytest.mark.slow
 def test_the_cost_of_a_candidate_is_a_deterministic_operation_count():
     from brdffit._analysis._compare import _count_flops, evaluation_cost_flops
 
