@@ -11,6 +11,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_the_site_builds_strictly_and_names_every_public_name_and_subcommand(tmp_path):
     pytest.importorskip("mkdocs")
     pytest.importorskip("mkdocstrings")
