@@ -66,10 +66,26 @@ HEAVY = {
 }
 
 
+# Fits of a few seconds each, kept out of the quick loop (`make quick`: under a minute) but in the suite.
+SLOW = {
+    "test_readers.py::test_a_foreign_csv_loads_with_columns_and_a_signed_angle_means_the_other_side",
+    "test_uncertainty.py::test_correct_model_stated_error_agrees_with_scipys_textbook_error",
+    "test_noise_and_adequacy.py::test_a_two_lobe_material_fitted_with_one_lobe_is_not_described",
+    "test_uncertainty.py::test_cli_uncertainty_model_json",
+    "test_measurements.py::test_shipped_data_regenerate_bit_for_bit",
+    "test_family.py::test_gradients_are_finite_where_values_are_for_switched_off_terms",
+    "test_models.py::test_jit_and_vmap_agree_with_eager",
+}
+SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",)
+
+
 def pytest_collection_modifyitems(config, items):
     import pytest
 
     for item in items:
-        if item.nodeid.split("/")[-1] in HEAVY:
+        name = item.nodeid.split("/")[-1]
+        if name in HEAVY:
             item.add_marker(pytest.mark.heavy)
+            item.add_marker(pytest.mark.slow)
+        elif name in SLOW or name.startswith(SLOW_PREFIXES):
             item.add_marker(pytest.mark.slow)
