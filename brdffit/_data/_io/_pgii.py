@@ -13,13 +13,12 @@ negative, which are kept.
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
 
 from ..._data._measurements import MeasurementError, Measurements
-from ._csv import decode_text
+from ._csv import decode_text, finite_float
 
 MAGIC = "#pgII"
 _METADATA_KEYS = {"sample_name": "sample", "sample_label": "sample_label", "lamp": "lamp", "filterlamp": "lamp_filter",
@@ -52,15 +51,8 @@ def read_pgii(path: str | Path) -> Measurements:
         cells = line.split()
         if len(cells) != 3:
             raise MeasurementError(f"{source}: line {lineno}: {len(cells)} cells; a pgII row is 'theta phi value'")
-        row = []
-        for col, (cell, name) in enumerate(zip(cells, ("theta", "phi", "value")), start=1):
-            try:
-                x = float(cell)
-            except ValueError:
-                raise MeasurementError(f"{source}: line {lineno}, column {col} ({name}): {cell!r} is not a number") from None
-            if not math.isfinite(x):
-                raise MeasurementError(f"{source}: line {lineno}, column {col} ({name}): {cell!r} is not finite")
-            row.append(x)
+        row = [finite_float(cell, f"{source}: line {lineno}, column {col} ({name})")
+               for col, (cell, name) in enumerate(zip(cells, ("theta", "phi", "value")), start=1)]
         if not 0.0 <= row[0] < 90.0:
             raise MeasurementError(f"{source}: line {lineno}, column 1 (theta): {row[0]:g} is outside [0, 90) degrees")
         rows.append((row[0], row[1], row[2]))
