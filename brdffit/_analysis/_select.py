@@ -152,12 +152,15 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     reference_floor = None  # every candidate is judged against the best preset's noise floor, not its own
     judged: set[str] = set()
 
-    def fitted(form: str) -> FitResult:
+    def unjudged(form: str) -> FitResult:
         if form not in fits:  # the chosen one's energy, below
             fits[form] = fit(data, form, residual=residual, check_energy=False, family=shared.get(form),
-                             exact_refits=False, scene=scene)
-        if reference_floor is not None and form not in judged:
-            fits[form] = with_visual(data, fits[form], scene, floor=reference_floor)
+                             exact_refits=False, scene=scene, visual=False)
+        return fits[form]
+
+    def fitted(form: str) -> FitResult:  # and judged visually, against the reference floor once there is one
+        if form not in judged:
+            fits[form] = with_visual(data, unjudged(form), scene, floor=reference_floor)
             judged.add(form)
         return fits[form]
 
@@ -167,7 +170,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
             costs.setdefault(form, evaluation_cost_flops(form))
 
     preset_forms = [make_model(p).components_form for p in presets]
-    best = min((fitted(f) for f in preset_forms), key=lambda r: r.unexplained if r.converged else math.inf)
+    best_form = min(preset_forms, key=lambda f: unjudged(f).unexplained if unjudged(f).converged else math.inf)
+    best = fitted(best_form)  # judged against its own floor, which then serves every candidate
     reference_floor = None if best.visual is None else best.visual.noise_floor
     threshold = None
     selected, verdict = None, ""
@@ -206,6 +210,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
                    "the cheapest that is" if criterion == "visual" else
                    f"unexplained {r.unexplained:.4g} <= {threshold:.4g} (best {best.unexplained:.4g} [{best.model}] + "
                    f"tolerance {tolerance:g}), the cheapest that is")
+    for form in list(fits):  # every fitted candidate's row shows its visual verdict, whichever the criterion
+        fitted(form)
     rows = [_row(form, fits.get(form), form == selected, good, costs, selected, criterion, threshold) for form in order]
     fits[selected] = with_energy(fits[selected])
     return Selection(selected, criterion, tolerance, scene, threshold, best, tuple(rows), fits, verdict)

@@ -32,18 +32,21 @@ def fit(
     ``scene`` (a :class:`brdffit.Scene`): fit only the directions the scene shows, and judge the visual
     verdict (``result.visual``, ΔE_ITP) with its weights; without it, over the whole measured hemisphere.
 
+    ``visual`` (default True): judge the visual verdict; ``select`` judges its candidates itself, against one floor.
+
     ``check_energy`` (default True): the fitted model's directional albedo over theta_i
     (``result.energy``); a fit that reflects more than it receives anywhere says so in its warnings.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose 'lsq' or 'mcmc'")
     check = options.pop("check_energy", True)
+    judge_visually = options.pop("visual", True)
     scene = options.pop("scene", None)
     if scene is not None:
         measurements = in_scene(measurements, scene)
     r = METHODS[method](measurements, model, **options)
     r = with_energy(r) if check else r
-    return with_visual(measurements, r, scene)
+    return with_visual(measurements, r, scene) if judge_visually else r
 
 
 def in_scene(m: Measurements, scene: Scene) -> Measurements:
