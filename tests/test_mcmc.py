@@ -127,6 +127,41 @@ def test_integrating_kd_ks_out_gives_the_posterior_of_sampling_them():
         brdffit.fit_mcmc(m.of_channel("R"), "blinn", integrate_linear=True, max_steps=10)
 
 
+def test_the_channel_grid_gives_the_marginal_likelihood_of_segment_sums():
+    """A spectral file laid out as (channels x directions), its basis once per direction: the same projected
+    residual, amplitudes and log-determinant as the per-sample segment sums, with cells missing and a fixed kd;
+    and no grid where it does not apply (c3 per channel, a direction twice in a channel)."""
+    import jax
+    import jax.numpy as jnp
+
+    from brdffit._fit._objective import _make_spec, channel_grid, channels_of, linear_gram_logdet, project_natural
+    from brdffit._fit._problem import pack
+
+    m = brdffit.load(DATA / "mgo_blinn_hemisphere_rgb.csv")
+    m = m.select(np.random.default_rng(0).random(len(m)) > 0.1)  # about a tenth of the cells missing
+    for fixed in ({}, {"kd": 0.3}):
+        spec = _make_spec(brdffit.model("blinn"), "absolute", m.quantity, fixed, {}, 0, 0.0, channels=channels_of([m]))
+        data = jax.tree_util.tree_map(lambda x: x[0], pack([m], "absolute", spec.quantity, channels=spec.channels))
+        laid, grid = channel_grid(spec, data)
+        assert laid.y.shape[0] == 3 * grid.geometry.n_dot_l.shape[0] < 1.2 * len(m)
+        params = {**{k: jnp.asarray(v) for k, v in fixed.items()}, "c3": jnp.asarray(0.23), "n": jnp.asarray(1.9)}
+        a, ra = project_natural(spec, data, data.geometry, fixed, dict(params))
+        b, rb = project_natural(spec, laid, laid.geometry, fixed, dict(params), grid)
+        assert float(jnp.sum(rb * rb)) == pytest.approx(float(jnp.sum(ra * ra)), rel=1e-12)
+        for k in a:
+            assert float(b[k]) == pytest.approx(float(a[k]), rel=1e-10), k
+        la = linear_gram_logdet(spec, data, data.geometry, params)
+        lb = linear_gram_logdet(spec, laid, laid.geometry, params, grid)
+        assert float(lb) == pytest.approx(float(la), rel=1e-12)
+    per_c3 = _make_spec(brdffit.model("blinn"), "absolute", m.quantity, {}, {}, 0, 0.0,
+                        channels=channels_of([m], ("kd", "ks", "c3")))
+    assert channel_grid(per_c3, jax.tree_util.tree_map(lambda x: x[0], pack([m], "absolute", "brdf",
+                                                                               channels=per_c3.channels))) is None
+    twice = m.select(np.concatenate([np.arange(len(m)), [0]]))
+    assert channel_grid(spec, jax.tree_util.tree_map(lambda x: x[0], pack([twice], "absolute", "brdf",
+                                                                             channels=spec.channels))) is None
+
+
 def test_ctrl_c_during_mcmc_exits_130_with_one_line_and_resume_finishes(tmp_path):
     import signal
     import subprocess

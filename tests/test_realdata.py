@@ -121,10 +121,8 @@ def test_the_two_halves_of_a_real_file_agree_within_the_stated_error_bars(path):
 
 
 def test_mcmc_posterior_under_misfit_is_as_wide_as_the_robust_interval(garnet):
-    # six of the 31 wavelengths (the whole file takes minutes: docs/performance.md); the same misfit
-    keep = np.isin(garnet.channel, ["400", "460", "520", "580", "640", "700"])
-    m = garnet.select(keep)
-    r = brdffit.fit(m, "blinn", method="mcmc")
+    # the whole file, 31 wavelengths: its marginal likelihood runs on the (channels x directions) grid
+    r = brdffit.fit(garnet, "blinn", method="mcmc")
     lsq = r.posterior.start
     width = lambda ci: ci[1] - ci[0]  # noqa: E731
     assert r.converged, r.message

@@ -16,11 +16,13 @@ from collections.abc import Mapping, Sequence
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from .._data._measurements import Measurements
 from .._models._model import Model
 from .._models._parameters import lobe_base
+from .._terms._geometry import Geometry
 from ._linear import _bounded_linear_lsq, _bounded_lsq_from_gram, _per_channel_with_shared_lsq
 from ._problem import Data
 from ._residuals import residual
@@ -72,28 +74,113 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
 
 
-def linear_normal_matrices(spec: Spec, data: Data, geom, params):
+class ChannelGrid(eqx.Module):
+    """A joint fit of several channels laid out as a (channels x directions) grid: sample c * D + d is
+    channel c at direction d, absent pairs carrying weight 0 (:func:`channel_grid`).
+
+    A spectral file repeats every direction once per channel (Cornell: 1 439 directions x 31 wavelengths).
+    When no nonlinear parameter is per channel, the linear basis depends on the direction alone: it is
+    evaluated once per direction, and each channel's normal equations are matrix products, not scatters
+    (garnet's marginal likelihood, 16 walkers: 2.6 ms against 60 ms)."""
+
+    geometry: Geometry  # the D distinct directions
+    n_channels: int = eqx.field(static=True)
+
+
+def channel_grid(spec: Spec, data: Data, max_fill: float = 2.0) -> tuple[Data, ChannelGrid] | None:
+    """One problem's packed ``data`` rearranged on its :class:`ChannelGrid`, or None where that does not
+    apply or pay: one channel, a nonlinear parameter or a free amplitude shared across channels, a direction
+    measured twice in one channel, or a grid more than ``max_fill`` times the samples."""
+    n_ch = len(spec.channels.labels)
+    if n_ch < 2 or not spec.linear or any(spec.channels.is_per_channel(base_name(n)) for n, _ in spec.nonlinear) or not all(
+            spec.channels.is_per_channel(n) for n, _, _ in spec.linear):
+        return None
+    real = np.asarray(data.weight) > 0
+    angles = np.stack([np.asarray(a, np.float64)[real] for a in (data.theta_i, data.phi_i, data.theta_o,
+                                                                   data.phi_o)], axis=1)
+    distinct, d = np.unique(angles, axis=0, return_inverse=True)
+    d = d.reshape(-1)
+    c = np.asarray(data.channel)[real]
+    size = n_ch * len(distinct)
+    cell = c * len(distinct) + d
+    if size > max_fill * len(cell) or len(np.unique(cell)) < len(cell):
+        return None
+    fields = {}
+    for f in dataclasses.fields(data):
+        x = np.asarray(getattr(data, f.name))[real]
+        fill = {"weight": 0.0, "y": 1.0, "divisor": 1.0, "linear_divisor": 1.0, "eps": 1.0}.get(f.name)
+        if f.name == "channel":
+            fields[f.name] = np.repeat(np.arange(n_ch, dtype=x.dtype), len(distinct))
+        elif fill is None:  # the angles: every cell its direction's
+            fields[f.name] = np.tile(distinct[:, ("theta_i", "phi_i", "theta_o", "phi_o").index(f.name)], n_ch)
+        else:
+            grid = np.full(size, fill, dtype=x.dtype)
+            grid[cell] = x
+            fields[f.name] = grid
+    return Data(**fields), ChannelGrid(Geometry.from_degrees(*(jnp.asarray(distinct[:, j]) for j in range(4))), n_ch)
+
+
+def linear_basis_at(spec: Spec, data: Data, geom, params) -> dict:
+    """The model's linear basis (kd, ks per lobe) at every sample."""
+    return spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+
+
+def _grid_basis(spec: Spec, grid: ChannelGrid, params):
+    """(D, k): the free linear parameters' basis once per direction, and the fixed ones' sum (D,)."""
+    index = jnp.zeros(grid.geometry.n_dot_l.shape, jnp.int32)
+    basis = spec.model.linear_basis(spec.channels.per_sample(params, index), grid.geometry, spec.quantity)
+    offset = sum((params[n] * basis[n] for n in basis if n in spec.fixed), jnp.zeros_like(index, basis["ks"].dtype))
+    return jnp.stack([basis[n] for n, _, _ in spec.linear], axis=1), offset
+
+
+def _grid_normal_equations(spec: Spec, data: Data, grid: ChannelGrid, params):
+    """Each channel's normal matrix (C, k, k) and right-hand side (C, k), as matrix products over the
+    directions; the weights (C, D) and the values less the fixed terms (C, D)."""
+    cols, offset = _grid_basis(spec, grid, params)
+    w = (data.weight / data.linear_divisor).reshape(grid.n_channels, -1)
+    y = data.y.reshape(grid.n_channels, -1) - offset
+    w2 = w * w
+    gram = jnp.einsum("cd,dij->cij", w2, cols[:, :, None] * cols[:, None, :])
+    return gram, jnp.einsum("cd,di->ci", w2 * y, cols), cols, w, y
+
+
+def linear_normal_matrices(spec: Spec, data: Data, geom, params, grid: ChannelGrid | None = None):
     """(channels, k, k): each channel's weighted normal matrix of the free linear parameters (kd, ks) at
-    ``params``' nonlinear values, by segment sums."""
-    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+    ``params``' nonlinear values, by segment sums (or matrix products on a ``grid``)."""
+    if grid is not None:
+        return _grid_normal_equations(spec, data, grid, params)[0]
+    basis = linear_basis_at(spec, data, geom, params)
     wc = jnp.stack([basis[n] for n, _, _ in spec.linear], axis=1) * (data.weight / data.linear_divisor)[:, None]
     n_ch = max(len(spec.channels.labels), 1)
     return jax.ops.segment_sum(wc[:, :, None] * wc[:, None, :], data.channel, num_segments=n_ch)
 
 
-def linear_gram_logdet(spec: Spec, data: Data, geom, params):
+def linear_gram_logdet(spec: Spec, data: Data, geom, params, grid: ChannelGrid | None = None):
     """sum over channels of log det of the weighted normal matrix of the linear parameters (kd, ks) at
     ``params``' nonlinear values: the Laplace (here exact, Gaussian) volume factor of integrating them out."""
     if not spec.linear:
         return jnp.zeros((), data.y.dtype)
-    gram = linear_normal_matrices(spec, data, geom, params)
+    gram = linear_normal_matrices(spec, data, geom, params, grid)
     ridge = 1e-13 * jnp.trace(gram, axis1=1, axis2=2)[:, None, None] * jnp.eye(len(spec.linear), dtype=gram.dtype)
     return jnp.sum(jnp.linalg.slogdet(gram + ridge)[1])
 
 
-def project_natural(spec: Spec, data: Data, geom, fixed, params):
-    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``)."""
-    basis = spec.model.linear_basis(spec.channels.per_sample(params, data.channel), geom, spec.quantity)
+def _project_on_grid(spec: Spec, data: Data, grid: ChannelGrid, params):
+    """:func:`project_natural` on a :class:`ChannelGrid`, every amplitude per channel: the residual (C * D,)."""
+    gram, h, cols, w, y = _grid_normal_equations(spec, data, grid, params)
+    lower, upper = [lo for _, lo, _ in spec.linear], [hi for _, _, hi in spec.linear]
+    betas = jax.vmap(lambda g, hh: _bounded_lsq_from_gram(g, hh, lower, upper))(gram, h)
+    params.update({f"{n}[{c}]": betas[j, i] for i, (n, _, _) in enumerate(spec.linear)
+                   for j, c in enumerate(spec.channels.labels)})
+    return params, (w * (y - betas @ cols.T)).reshape(-1)
+
+
+def project_natural(spec: Spec, data: Data, geom, fixed, params, grid: ChannelGrid | None = None):
+    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``); on the
+    ``grid`` that :func:`channel_grid` laid ``data`` out on, if given."""
+    if grid is not None:
+        return _project_on_grid(spec, data, grid, params)
+    basis = linear_basis_at(spec, data, geom, params)
     offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
     w = data.weight / data.linear_divisor
     names = [n for n, _, _ in spec.linear]
