@@ -147,14 +147,25 @@ def test_the_float32_grid_ranks_the_starts_as_float64_at_any_sigma(factor):
     np.testing.assert_allclose(lo / lo.min(), hi / hi.min(), rtol=1e-3)
 
 
-@pytest.mark.xfail(strict=True, reason="known: optimistix's absolute tolerance (atol = rtol) meets costs near 1e-50 "
-                   "and Levenberg-Marquardt stops early (kd 0.635 against 0.605); rescaling the solvers' data by the "
-                   "start's cost fixed this but changed real-file fits (golden paper's blinn fit then reached the "
-                   "step limit): left for an issue")
 def test_a_fit_does_not_depend_on_the_scale_of_sigma():
     m = brdffit.synthesize("mgo", pattern="hemisphere", samples=400, noise=0.02, seed=11)
     m = m.replace(sigma=np.full(len(m), 0.02))
-    base = brdffit.fit(m, "blinn", residual="absolute")
-    scaled = brdffit.fit(m.replace(sigma=m.sigma * 1e25), "blinn", residual="absolute")
-    for k in ("kd", "ks", "c3", "n"):
-        assert scaled.params[k] == pytest.approx(base.params[k], rel=1e-6)
+    base = brdffit.fit(m, "blinn", residual="absolute", visual=False)
+    for factor in (1e-25, 1e25):
+        scaled = brdffit.fit(m.replace(sigma=m.sigma * factor), "blinn", residual="absolute", visual=False)
+        assert scaled.converged, scaled.message
+        for k in ("kd", "ks", "c3", "n"):
+            assert scaled.params[k] == pytest.approx(base.params[k], rel=1e-6), (factor, k)
+
+
+def test_a_fit_does_not_depend_on_the_units_of_the_values():
+    """The same surface's values x 1e-20 or 1e-8, without sigma: the default path (the noise model) gives the same
+    roughness and index, and amplitudes in proportion. (Not x 1e20: kd <= 1 in a calibrated BRDF, a bound.)"""
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=400, noise=0.02, seed=12)
+    base = brdffit.fit(m, "blinn", visual=False)
+    for factor in (1e-20, 1e-8):
+        scaled = brdffit.fit(m.replace(value=m.value * factor), "blinn", visual=False)
+        assert scaled.converged, scaled.message
+        for k in ("c3", "n"):
+            assert scaled.params[k] == pytest.approx(base.params[k], rel=1e-6), (factor, k)
+        assert scaled.params["kd"] == pytest.approx(base.params["kd"] * factor, rel=1e-6)

@@ -120,7 +120,7 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     return us[best], steps[best], agree, jnp.array(stride)
 
 
-def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
+def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride, scaled: Data | None = None):
     """The search's best start continues on all the data at the fit's tolerance with ``spec.continuation``
     -> polish (log residuals) -> Jacobian: the :class:`Solution` ``_lsq._result`` reads.
 
@@ -128,13 +128,17 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     than Levenberg-Marquardt (measured: 11 steps against 19, 0.13 against 0.25 ms a step on 2000
     samples). It is not safeguarded, so a continuation that fails, or ends above its start's cost, returns
     a failure code, and the host continues that problem again from the same start with
-    ``continuation=LevenbergMarquardt`` (``_run_batch``)."""
+    ``continuation=LevenbergMarquardt`` (``_run_batch``).
+
+    ``scaled``: the same data in the solvers' units (:func:`scale_free`), where the continuation runs; the
+    Jacobian and the residual are in the data's own."""
+    scaled = data if scaled is None else scaled
     code = jnp.array(0)
     u_start, search_steps = u, n_steps
     if spec.nonlinear:
-        start_cost = _cost(spec, data, geom, fixed, u)
+        start_cost = _cost(spec, scaled, geom, fixed, u)
         short = min(REFINE_STEPS, spec.max_steps)
-        u, code, end_cost, more = _run_from(spec, data, geom, fixed, u, max(spec.max_steps - short, 1),
+        u, code, end_cost, more = _run_from(spec, scaled, geom, fixed, u, max(spec.max_steps - short, 1),
                                           solver=spec.continuation)
         code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), DIVERGED, code)
         n_steps = n_steps + more
@@ -173,29 +177,46 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride):
     return Solution(estimate, code, n_steps, r, jac, fitted, Search(u_start, search_steps, agree, stride))
 
 
+# The cost of predicting zero, per sample, in the units the solvers see: that of data with a signal-to-noise ratio of
+# 100. Levenberg-Marquardt's damping starts at 1 in absolute units; at this scale it is small beside J^T J, as it was
+# for the real files in their own units. Measured: with 1 (cost 1 at zero) the VCH file's blinn fit reached the step
+# limit (over-damped steps) and landed elsewhere; with 1e4 all seven real files' default fits are unchanged (<= 6e-8).
+SOLVER_SCALE = 1e4
+
+
+def scale_free(data: Data, per_sample: float = 1.0) -> Data:
+    """``data`` with its weights scaled so that predicting zero costs ``per_sample`` a sample: a common factor
+    (every optimum, ranking and bounded kd, ks the same) that makes the problem the solvers see independent of the
+    units of sigma and of the values, so that their tolerances are relative to the problem, not to its units. With
+    sigma x 1e25 the costs had been near 1e-50, LM's (absolute) damping made every step shorter than atol, and it
+    stopped where it started (kd 0.635 against 0.605)."""
+    zero = jnp.sum((data.weight / data.linear_divisor * data.y) ** 2)
+    usable = (zero > 0) & jnp.isfinite(zero)
+    target = per_sample * jnp.sum(data.weight > 0)
+    return eqx.tree_at(lambda d: d.weight, data, data.weight * jnp.sqrt(target / jnp.where(usable, zero, 1.0)))
+
+
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
     """One problem: the search for the basin, then the finish on all the data."""
     geom = data.geometry  # once per problem, outside the solver loops
+    scaled = scale_free(data, SOLVER_SCALE)
     if spec.nonlinear:
-        u, steps, agree, stride = _search(spec, data, geom, fixed, starts, groups)
+        u, steps, agree, stride = _search(spec, scaled, geom, fixed, starts, groups)
     else:
         u, steps, agree, stride = jnp.zeros((0,), data.y.dtype), jnp.array(0), jnp.array(1), jnp.array(1)
-    return _finish(spec, data, geom, fixed, u, steps, agree, stride)
+    return _finish(spec, data, geom, fixed, u, steps, agree, stride, scaled)
 
 
 def _continue_one(spec: Spec, data: Data, fixed, search: Search):
     """The finish alone, from a search already done (the fallback's second pass)."""
     return _finish(spec, data, data.geometry, fixed, search.u_start, search.search_steps, search.agree,
-                   search.search_stride)
+                   search.search_stride, scale_free(data, SOLVER_SCALE))
 
 
 def _grid_costs(spec: Spec, data: Data, geom, fixed, starts):
-    """The cost of each start, in float32, relative to predicting zero: a common factor of the weights (every
-    ranking the same, the bounded kd, ks included) that keeps any sigma's costs within float32's range."""
-    zero = jnp.sum((data.weight / data.linear_divisor * data.y) ** 2)
-    usable = (zero > 0) & jnp.isfinite(zero)
-    data = eqx.tree_at(lambda d: d.weight, data, data.weight / jnp.sqrt(jnp.where(usable, zero, 1.0)))
-    lo_data, lo_geom, lo_fixed, lo_starts = to_float32((data, geom, fixed, starts))
+    """The cost of each start, in float32, on :func:`scale_free` data (which keeps any sigma's costs within
+    float32's range)."""
+    lo_data, lo_geom, lo_fixed, lo_starts = to_float32((scale_free(data), geom, fixed, starts))
     return jax.vmap(lambda u: _cost(spec, lo_data, lo_geom, lo_fixed, u))(lo_starts)
 
 
