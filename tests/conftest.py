@@ -33,6 +33,8 @@ def pytest_unconfigure(config):
 # The longest tests (over ~40 s each on 2 cores: whole pipelines, real-file MCMC, multi-device batches) run in a
 # second pass (`make test-heavy`, run by CI after `make test`), so that the everyday suite stays under ten minutes.
 HEAVY = {
+    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[3-in-plane-0.02-rgb]",
+    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[4-in-plane-0.03-None]",
     "test_lsq.py::test_sharded_batch_on_two_cpu_devices",
     "test_lsq.py::test_fit_many_matches_single_fits_with_different_sizes",
     "test_compare.py::test_one_lobe_on_coat_and_base_data_asks_for_a_second_and_two_lobes_separate_them",
@@ -76,7 +78,8 @@ SLOW = {
     "test_family.py::test_gradients_are_finite_where_values_are_for_switched_off_terms",
     "test_models.py::test_jit_and_vmap_agree_with_eager",
 }
-SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",)
+SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
+                 "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak")
 
 
 def pytest_collection_modifyitems(config, items):

@@ -7,7 +7,7 @@ import pytest
 
 import brdffit
 from brdffit import MeasurementError
-from brdffit._fit._noise import estimate_one, floor_scale
+from brdffit._fit._noise import estimate, estimate_one, floor_scale
 from brdffit._fit._residuals import scales, solid_angle_weights
 
 
@@ -21,6 +21,40 @@ def test_noise_model_recovers_a_known_floor_and_proportional_part(a, b):
     ea, eb = estimate_one(r, f, s)
     assert ea == pytest.approx(a, rel=0.05)
     assert eb == pytest.approx(b, abs=0.05 * b + 1e-3)
+
+
+def test_exact_zeros_are_a_clamp_not_noise():
+    """An instrument that subtracts its dark level and clamps at 0: 40 % of the readings exactly 0, most of them a
+    diffuse plateau. Their residual -f is the clamp; the noise is estimated from the other readings."""
+    rng = np.random.default_rng(2)
+    n = 20000
+    f = np.where(rng.random(n) < 0.5, 0.006 * (1 + 0.1 * rng.random(n)), 10 ** rng.uniform(-2.2, 1, n))
+    s = np.ones(n)
+    y = f + rng.standard_normal(n) * np.sqrt(1e-10 + (0.02 * f) ** 2)
+    y[f < np.quantile(f, 0.4)] = 0.0
+    noise = estimate(y, f, s, np.zeros(n, dtype=int), ("all",))
+    assert noise.proportional[0] == pytest.approx(0.02, rel=0.1)
+    assert noise.floor[0] < 3e-5  # true 1e-5
+    assert estimate_one(y - f, f, s)[0] > 1e-3  # the clamp counted as noise: a floor hundreds of times too high
+
+
+def _near_mirror(seed, pattern, c3, channels=None):
+    """Near-mirror data as an instrument with a dark level reports them: the level subtracted and the readings
+    clamped at 0, 40 % of them exactly 0 (the lobe narrower than a degree or two carries most of the signal)."""
+    m = brdffit.synthesize("mgo", pattern=pattern, samples=2000, noise=0.02, seed=seed, channels=channels,
+                           params={"c3": c3, "kd": 0.02, "n": 1.5})
+    return m.replace(value=np.maximum(m.value - np.quantile(m.value, 0.4), 0.0), sigma=None)
+
+
+@pytest.mark.parametrize("seed, pattern, c3, channels", [(1, "hemisphere", 0.02, None), (2, "in-plane", 0.01, None),
+                                                         (3, "in-plane", 0.02, "rgb"), (4, "in-plane", 0.03, None)])
+def test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does(seed, pattern, c3, channels):
+    m = _near_mirror(seed, pattern, c3, channels)
+    default = brdffit.fit(m, "blinn", visual=False)
+    unweighted = brdffit.fit(m, "blinn", residual="absolute", visual=False)
+    assert default.converged and default.unexplained <= 2 * unweighted.unexplained
+    assert default.params["c3"] == pytest.approx(c3, rel=0.15)
+    assert 1.2 < default.params["n"] < 2.0
 
 
 def test_noise_floor_scale_is_one_over_cos_theta_o_in_brdf_units():

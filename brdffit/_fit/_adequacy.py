@@ -43,7 +43,7 @@ def _sigma(m: Measurements, r: FitResult, f: np.ndarray, index: np.ndarray, labe
     s = floor_scale(m, r.quantity)
     noise = r.noise
     if noise is None:
-        noise = estimate_noise(m.values_of(r.quantity) - f, f, s, index, labels)
+        noise = estimate_noise(m.values_of(r.quantity), f, s, index, labels)
     return noise.sigma(f, s, index)
 
 

@@ -134,6 +134,15 @@ def _layout(spec: Spec) -> _Layout:
         spec.model.components_form, spec.channels.labels if spec.channels.joint else ())
 
 
+def unexplained_fraction(m: Measurements, quantity: str, f: np.ndarray) -> float:
+    """rms(y - f) / rms(y) in the instrument's own units (its noise floor is constant there): the fraction of the
+    measured signal a fit with predictions ``f`` leaves (predicting 0: 1)."""
+    y = m.values_of(quantity)
+    detector = floor_scale(m, quantity)
+    signal = float(np.sqrt(np.mean((y / detector) ** 2)))
+    return float(np.sqrt(np.mean(((y - f) / detector) ** 2))) / signal if signal else math.inf
+
+
 def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int,
             lay: _Layout, uncertainty: str = "sandwich") -> FitResult:
     """The FitResult of one problem; ``lay`` is ``_layout(spec)``, taken once per batch (not a hash per problem)."""
@@ -232,9 +241,7 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     y = m.values_of(lay.quantity)
     diff = y - raw.fitted[:n]
     rmse = float(np.sqrt(np.mean(diff**2)))
-    detector = floor_scale(m, lay.quantity)  # the instrument's own units: its noise floor is constant there
-    signal = float(np.sqrt(np.mean((y / detector) ** 2)))
-    unexplained = float(np.sqrt(np.mean((diff / detector) ** 2))) / signal if signal else math.inf
+    unexplained = unexplained_fraction(m, lay.quantity, raw.fitted[:n])
     rmse_rel = float(np.sqrt(np.mean((diff / np.where(y != 0, y, 1.0)) ** 2)))
     if has_sigma:
         aic, bic = rss + 2 * k, rss + k * math.log(n)

@@ -117,10 +117,21 @@ def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, fl
     return a, rho * a
 
 
-def estimate(r: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, labels: Sequence[str],
+def estimate(y: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, labels: Sequence[str],
              passes: int = 0, settled: bool = True) -> NoiseModel:
-    """One (a, b) per channel label (``index`` maps each sample to its label)."""
-    pairs = [estimate_one(r[index == c], f[index == c], s[index == c]) for c in range(len(labels))]
+    """One (a, b) per channel label (``index`` maps each sample to its label) from the values ``y`` and the
+    predictions ``f``.
+
+    Values that are exactly 0 are left out (unless a channel has nothing else): an instrument that clamps its
+    readings at 0, or subtracts a dark level and clamps, reports them, and their residual -f is the clamp, not the
+    noise. Counted as noise, 40 % zeros under a near-mirror lobe gave a proportional noise b = 1.26 (true 0.02):
+    every misfit at the peak was then 'noise', and the fit was judged adequate."""
+    pairs = []
+    for c in range(len(labels)):
+        mine = index == c
+        if np.any(mine & (y != 0)):
+            mine &= y != 0
+        pairs.append(estimate_one(y[mine] - f[mine], f[mine], s[mine]))
     return NoiseModel(tuple(labels), tuple(p[0] for p in pairs), tuple(p[1] for p in pairs), passes, settled)
 
 

@@ -18,7 +18,7 @@ from .._data._measurements import Measurements
 from ._adequacy import judge
 from ._batch import _run_batch, optimum_as_start
 from ._family import Route
-from ._lsq import _covariance, _layout, _result
+from ._lsq import _covariance, _layout, _result, unexplained_fraction
 from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
 from ._noise import estimate as estimate_noise
 from ._objective import Spec
@@ -27,6 +27,7 @@ from ._results import FitResult
 from ._solve import Solution
 
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
+SIGNAL_LOST = 2.0  # ... and an adequate one if it leaves half of its misfit (the weights took the signal for noise)
 
 
 def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
@@ -50,7 +51,7 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
         fresh = {}
         for i in todo:
             f = raws[i].fitted[:len(ms[i])]
-            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity) - f, f, floors[i], index[i], labels, n_pass)
+            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity), f, floors[i], index[i], labels, n_pass)
             first[i] = first[i] or fresh[i]
         todo = [i for i in todo if not fresh[i].close_to(used[i])]
         if not todo or n_pass == MAX_PASSES:
@@ -82,22 +83,28 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
         f = raws[i].fitted[:len(x)]
         r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout, uncertainty), noise,
                                      f, researched[i]), f)
-        if r.adequate is False:
-            # The model does not describe the data, so no weighting is 'right'; the weighted fit trades the
-            # highlight's energy for the many dim samples. Keep it only if it also reproduces the signal
-            # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone).
-            # Built without sigma, so that its covariance scales by its residuals' own variance.
+        # Keep the weighted fit only if it also reproduces the signal. When the model does not describe the data,
+        # no weighting is 'right', and the weighted fit trades the highlight's energy for the many dim samples
+        # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone). When
+        # the verdict says it does, the noise model may still have taken a misfit for noise: under a near-mirror
+        # lobe that carries most of the signal, a proportional noise b > 1 weights the peak out, and the fit
+        # leaves twice the floor-weighted fit's share of the signal or more.
+        limit = CLEARLY_BETTER if r.adequate is False else SIGNAL_LOST
+        f_floor = floor_weighted[i].fitted[:len(x)]
+        if unexplained_fraction(x, spec.quantity, f_floor) < r.unexplained / limit:
+            # built without sigma, so that its covariance scales by its residuals' own variance
             plain_fit = _result(spec, plain[i].replace(sigma=None), floor_weighted[i], fixed, len(grid), layout,
                                 uncertainty)
-            if plain_fit.unexplained < r.unexplained / CLEARLY_BETTER:
-                f = floor_weighted[i].fitted[:len(x)]
-                sigma = ms[i].sigma_from(first[i].sigma(f, floors[i], index[i]), spec.quantity)
-                kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
-                                   dataclasses.replace(first[i], applied=False), f)
-                note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
-                        f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone): the floor-weighted "
-                        "fit, which reproduces the measured signal, is reported")
-                r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f)
+            sigma = ms[i].sigma_from(first[i].sigma(f_floor, floors[i], index[i]), spec.quantity)
+            kept = _with_noise(spec, plain[i].replace(sigma=sigma), plain_fit,
+                               dataclasses.replace(first[i], applied=False), f_floor)
+            why = ("" if r.adequate is False else
+                   ", less than half: its weights left the highlight, which carries most of the signal, too little "
+                   "weight")
+            note = (f"the noise-model-weighted fit leaves {100 * r.unexplained:.3g} % of the signal unexplained "
+                    f"(c.f. {100 * plain_fit.unexplained:.3g} % weighted by the floor alone{why}): the floor-weighted "
+                    "fit, which reproduces the measured signal, is reported")
+            r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f_floor)
         results.append(r)
     return results
 
