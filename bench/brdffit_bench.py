@@ -100,6 +100,17 @@ def bench_single_fit(samples: int, repeats: int) -> list[dict]:
     warm = _median_time(lambda: fit(m, "blinn"), repeats)
     rows = [{"case": f"brdffit lsq float64 ({samples} samples)", "seconds": warm, "compile_s": first_call - warm,
              "param_error": _param_error(first.params), "converged": first.converged}]
+    # the default path a user without sigma gets: the noise model's passes (and the same fit's search modes)
+    bare = m.replace(sigma=None)
+    for search in ("grid", "quick", "thorough"):
+        t0 = time.perf_counter()
+        r = fit(bare, "blinn", search=search)
+        compile_s = time.perf_counter() - t0
+        t = _median_time(lambda: fit(bare, "blinn", search=search), repeats)
+        label = "default" if search == "grid" else f"search={search}"
+        rows.append({"case": f"brdffit lsq, no sigma: {label} (noise model)", "seconds": t, "compile_s": compile_s - t,
+                     "param_error": _param_error(r.params), "converged": r.converged, "x_given_sigma": t / warm,
+                     "basins": len(r.basins or ())})
     r1 = fit(m, "blinn", refine=1)
     rows.append({"case": "brdffit lsq float64, refine=1", "seconds": _median_time(lambda: fit(m, "blinn", refine=1), repeats),
                  "param_error": _param_error(r1.params), "converged": r1.converged})
@@ -193,6 +204,25 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
         rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine})", "seconds": dt,
                      "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
                      "median_c3_error": c3_error, "floor_ms": floor, "floor_fraction": floor / (dt / count * 1e3)})
+    # the default path without sigma (the noise model), and the quick search, on the same problems: their accuracy
+    # against the default search's (a higher unexplained fraction than it: a worse basin)
+    count = max(counts) if len(counts) == 1 else counts[0]
+    bare = [m.replace(sigma=None) for m in all_ms[:count]]
+    by_search = {}
+    for search in ("grid", "quick"):
+        fit_many(bare[:min(counts)], "blinn", chunk_size=chunk, search=search)  # compiled first
+        t0 = time.perf_counter()
+        rs = fit_many(bare, "blinn", chunk_size=chunk, search=search)
+        dt = time.perf_counter() - t0
+        by_search[search] = rs
+        c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, bare)]))
+        row = {"case": f"brdffit fit_many, no sigma (noise model), search={search}, {count} problems x 200 samples",
+               "seconds": dt, "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
+               "median_c3_error": c3_error}
+        if search != "grid":
+            worse = [r.unexplained > g.unexplained * (1 + 1e-6) + 1e-12 for r, g in zip(rs, by_search["grid"])]
+            row["worse_than_grid"] = float(np.mean(worse))
+        rows.append(row)
     try:
         sub = all_ms[:scipy_count]
         t0 = time.perf_counter()
@@ -478,5 +508,5 @@ def pareto_plot(results: dict, path) -> list:
             ax.annotate(label, (t, max(e, 1e-12)), fontsize=7, xytext=(4, 2), textcoords="offset points")
         ax.set_xlabel("seconds per fit (after compilation)")
         ax.set_ylabel("largest relative parameter error vs truth")
-        ax.set_title("speed vs accuracy (2000-sample blinn fit)")
+        ax.set_title("speed vs accuracy (2000-sample blinn fit; 'no sigma' rows: the default path and its searches)")
         return save(fig, path)
