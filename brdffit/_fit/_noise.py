@@ -27,7 +27,7 @@ import numpy as np
 from .._data._measurements import Measurements
 
 MAX_PASSES = 5  # weighted passes at most; two or three usually settle (Carroll & Ruppert's advice)
-SETTLED = 0.02  # relative change of a and b between passes below which the weights have settled
+SETTLED = 0.02  # relative change of every sample's sigma between passes below which the weights have settled
 _LOG_RHO = np.linspace(-4.0, 10.0, 141)  # rho * max(f / s) from 1e-4 (floor only) to 1e10 (proportional only)
 
 
@@ -53,12 +53,15 @@ class NoiseModel:
         a, b = np.asarray(self.floor)[index], np.asarray(self.proportional)[index]
         return np.sqrt((a * s) ** 2 + (b * f) ** 2)
 
-    def close_to(self, other: NoiseModel | None) -> bool:
+    def close_to(self, other: NoiseModel | None, f: np.ndarray, s: np.ndarray, index: np.ndarray) -> bool:
+        """Whether the weights have settled: every sample's sigma under ``self`` within SETTLED of ``other``'s at
+        the predictions ``f``. The weights, not a and b: on a few hundred samples the floor and the proportional
+        part trade along a ridge of the likelihood, a and b wander by more than 2 % a pass while the weights do
+        not (200-sample problems: half had not 'settled' after five passes)."""
         if other is None:
             return False
-        mine, theirs = np.array(self.floor + self.proportional), np.array(other.floor + other.proportional)
-        scale = np.maximum(np.abs(mine), 1e-300)
-        return bool(np.all(np.abs(mine - theirs) <= SETTLED * scale + 1e-12 * np.max(scale)))
+        mine, theirs = self.sigma(f, s, index), other.sigma(f, s, index)
+        return bool(np.all(np.abs(mine - theirs) <= SETTLED * theirs))
 
     @property
     def n_params(self) -> int:
@@ -117,22 +120,83 @@ def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, fl
     return a, rho * a
 
 
-def estimate(y: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, labels: Sequence[str],
-             passes: int = 0, settled: bool = True) -> NoiseModel:
-    """One (a, b) per channel label (``index`` maps each sample to its label) from the values ``y`` and the
-    predictions ``f``.
-
-    Values that are exactly 0 are left out (unless a channel has nothing else): an instrument that clamps its
-    readings at 0, or subtracts a dark level and clamps, reports them, and their residual -f is the clamp, not the
-    noise. Counted as noise, 40 % zeros under a near-mirror lobe gave a proportional noise b = 1.26 (true 0.02):
-    every misfit at the peak was then 'noise', and the fit was judged adequate."""
-    pairs = []
-    for c in range(len(labels)):
+def _groups_of(y: np.ndarray, index: np.ndarray, n_labels: int) -> list[np.ndarray]:
+    """Each channel's samples, values that are exactly 0 left out (unless a channel has nothing else): an instrument
+    that clamps its readings at 0, or subtracts a dark level and clamps, reports them, and their residual -f is the
+    clamp, not the noise. Counted as noise, 40 % zeros under a near-mirror lobe gave a proportional noise b = 1.26
+    (true 0.02): every misfit at the peak was then 'noise', and the fit was judged adequate."""
+    out = []
+    for c in range(n_labels):
         mine = index == c
         if np.any(mine & (y != 0)):
             mine &= y != 0
-        pairs.append(estimate_one(y[mine] - f[mine], f[mine], s[mine]))
-    return NoiseModel(tuple(labels), tuple(p[0] for p in pairs), tuple(p[1] for p in pairs), passes, settled)
+        out.append(np.flatnonzero(mine))
+    return out
+
+
+def estimate(y: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, labels: Sequence[str],
+             passes: int = 0, settled: bool = True) -> NoiseModel:
+    """One (a, b) per channel label (``index`` maps each sample to its label) from the values ``y`` and the
+    predictions ``f`` (exact zeros left out: :func:`_groups_of`)."""
+    return estimate_batch([y], [f], [s], [index], labels, passes)[0]
+
+
+def estimate_batch(ys, fs, ss, indices, labels: Sequence[str], passes: int = 0) -> list[NoiseModel]:
+    """:func:`estimate` for many problems at once: every (problem, channel) profiled on one padded array, the
+    same grid and refinements as :func:`estimate_one` (its results to rounding), a few NumPy calls in all rather
+    than a few per problem (per problem in a batch of 200-sample fits: 0.8 ms of host work a pass)."""
+    rows = [(k, g) for k, (y, index) in enumerate(zip(ys, indices)) for g in _groups_of(y, index, len(labels))]
+    width = max((g.size for _, g in rows), default=1) or 1
+    r2, f2, s2 = (np.zeros((len(rows), width)) for _ in range(3))
+    mask = np.zeros((len(rows), width), dtype=bool)
+    for i, (k, g) in enumerate(rows):
+        r = ys[k][g] - fs[k][g]
+        r2[i, :g.size], f2[i, :g.size], s2[i, :g.size], mask[i, :g.size] = r * r, fs[k][g] ** 2, ss[k][g] ** 2, True
+    s2[~mask] = 1.0
+    count = mask.sum(axis=1)
+    q_max = np.sqrt(np.max(np.where(mask, f2 / s2, 0.0), axis=1, initial=0.0))
+    q_max = np.where(q_max > 0, q_max, 1.0)
+    rhos = np.concatenate([np.zeros((len(rows), 1)), 10.0 ** _LOG_RHO[None, :] / q_max[:, None]], axis=1)
+
+    def profile(rhos):  # (G, R) -> (G, R) negative log-likelihoods and a^2, in blocks of about 2**22 numbers
+        nll, a2 = np.empty(rhos.shape), np.empty(rhos.shape)
+        step = max(1, (1 << 22) // max(width * rhos.shape[1], 1))
+        for lo in range(0, rhos.shape[0], step):
+            sl = slice(lo, lo + step)
+            v = s2[sl, None, :] + rhos[sl, :, None] ** 2 * f2[sl, None, :]
+            m = mask[sl, None, :]
+            a2[sl] = np.sum(np.where(m, r2[sl, None, :] / v, 0.0), axis=2) / np.maximum(count[sl, None], 1)
+            nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + np.sum(np.where(m, np.log(v), 0.0), axis=2)
+        return nll, a2
+
+    at = np.arange(len(rows))
+    j = np.argmin(profile(rhos)[0], axis=1)
+    t = np.linspace(0.0, 1.0, 21)
+    for _ in range(3):  # refine between the neighbours of the best, 0.1 decades -> ~1e-4 decades
+        hi = rhos[at, np.minimum(j + 1, rhos.shape[1] - 1)]
+        lo = np.maximum(rhos[at, np.maximum(j - 1, 0)], hi * 1e-3)
+        refined = np.where((lo > 0)[:, None], lo[:, None] * (hi / np.where(lo > 0, lo, 1.0))[:, None] ** t[None, :],
+                           np.nan)
+        keep = lo > 0
+        if keep.any():
+            new = np.concatenate([np.zeros((len(rows), 1)), refined], axis=1)
+            if not keep.all():  # a group whose range collapsed keeps its grid (never met: hi > 0 always)
+                new = np.where(keep[:, None], new, rhos[:, :new.shape[1]])
+            rhos = new
+        j = np.argmin(profile(rhos)[0], axis=1)
+    rho = rhos[at, j]
+    a2 = profile(rho[:, None])[1][:, 0]
+    # exact data (no noise): keep sigma positive, at a level far below any real noise
+    tiny = 1e-12 * np.sqrt(np.sum(np.where(mask, f2 / s2, 0.0), axis=1) / np.maximum(count, 1)) + 1e-300
+    a = np.where(count > 0, np.maximum(np.sqrt(a2), tiny), 1.0)
+    b = np.where(count > 0, rho * a, 0.0)
+    out, i = [], 0
+    for _ in ys:
+        n = len(labels)
+        out.append(NoiseModel(tuple(labels), tuple(float(x) for x in a[i:i + n]), tuple(float(x) for x in b[i:i + n]),
+                              passes, True))
+        i += n
+    return out
 
 
 def log_likelihood_terms(sigma: np.ndarray) -> float:

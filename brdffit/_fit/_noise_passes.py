@@ -19,8 +19,7 @@ from ._adequacy import judge
 from ._batch import _run_batch, optimum_as_start
 from ._family import Route
 from ._lsq import _covariance, _layout, _result, unexplained_fraction
-from ._noise import MAX_PASSES, NoiseModel, floor_scale, log_likelihood_terms
-from ._noise import estimate as estimate_noise
+from ._noise import MAX_PASSES, NoiseModel, estimate_batch, floor_scale, log_likelihood_terms
 from ._objective import Spec
 from ._residuals import NOISE_MODEL
 from ._results import FitResult
@@ -48,12 +47,13 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
     researched = [0] * len(ms)  # the last pass that searched again (the weights moved the optimum far)
     todo = list(range(len(ms)))
     for n_pass in range(1, MAX_PASSES + 1):
-        fresh = {}
+        models = estimate_batch([ms[i].values_of(spec.quantity) for i in todo],
+                                [raws[i].fitted[:len(ms[i])] for i in todo], [floors[i] for i in todo],
+                                [index[i] for i in todo], labels, n_pass)
+        fresh = dict(zip(todo, models))
         for i in todo:
-            f = raws[i].fitted[:len(ms[i])]
-            fresh[i] = estimate_noise(ms[i].values_of(spec.quantity), f, floors[i], index[i], labels, n_pass)
             first[i] = first[i] or fresh[i]
-        todo = [i for i in todo if not fresh[i].close_to(used[i])]
+        todo = [i for i in todo if not fresh[i].close_to(used[i], raws[i].fitted[:len(ms[i])], floors[i], index[i])]
         if not todo or n_pass == MAX_PASSES:
             break
         for i in todo:
@@ -132,7 +132,7 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
     k = r.n_params + noise.n_params
     m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
     notes = r.warnings + (() if noise.settled else (
-        f"the noise model had not settled after {MAX_PASSES} passes (a and b still changing by more than 2 %): "
+        f"the noise model had not settled after {MAX_PASSES} passes (the weights still changing by more than 2 % somewhere): "
         "the weights, and so the uncertainties, are approximate",))
     passes = f"{noise.passes} pass" + ("es" if noise.passes > 1 else "")
     if noise.passes > 1:
