@@ -33,8 +33,12 @@ def pytest_unconfigure(config):
 # The longest tests (over ~40 s each on 2 cores: whole pipelines, real-file MCMC, multi-device batches) run in a
 # second pass (`make test-heavy`, run by CI after `make test`), so that the everyday suite stays under ten minutes.
 HEAVY = {
-    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[3-in-plane-0.02-rgb]",
-    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[4-in-plane-0.03-None]",
+    *(f"test_realdata.py::test_the_default_reproduces_the_signal_as_an_unweighted_fit_does[{name}]" for name in (
+        "alta_cea_retro_3M_yellow.dat", "cornell_garnet_red.astm", "cornell_krylon_blue.astm",
+        "rgl_golden_paper_pgII.txt", "rgl_satin_rosaline_rgb.bsdf", "rgl_vch_golden_yellow_rgb.bsdf",
+        "zemax_radiant_imaging_sphere.bsdf")),
+    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[3-in-plane-0.02-rgb-detector]",
+    "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak_as_an_unweighted_fit_does[6-hemisphere-0.03-None-detector]",
     "test_lsq.py::test_sharded_batch_on_two_cpu_devices",
     "test_lsq.py::test_fit_many_matches_single_fits_with_different_sizes",
     "test_compare.py::test_one_lobe_on_coat_and_base_data_asks_for_a_second_and_two_lobes_separate_them",

@@ -131,3 +131,17 @@ def test_mcmc_posterior_under_misfit_is_as_wide_as_the_robust_interval(garnet):
         assert width(r.ci95[k]) >= 0.5 * width(lsq.ci95[k]), k
     # widened about the likelihood's own optimum: the posterior stays where the data put it
     assert abs(r.params["c3"] - lsq.params["c3"]) < 0.5 * width(lsq.ci95["c3"])
+
+
+ALL_REAL = sorted(p for p in REAL.glob("*") if p.suffix != ".md") if REAL.is_dir() else []
+
+
+@pytest.mark.parametrize("path", ALL_REAL, ids=lambda p: p.name)
+def test_the_default_reproduces_the_signal_as_an_unweighted_fit_does(path):
+    # every real file: the default path (the noise model, or the floor-weighted fit it falls back to) leaves at most
+    # twice the share of the signal that an unweighted (absolute) fit of the same model leaves (measured: 0.76-1.01x)
+    m = brdffit.load(path)
+    default = brdffit.fit_many([m], "blinn", uncertainty="model")[0]
+    unweighted = brdffit.fit_many([m], "blinn", residual="absolute", uncertainty="model")[0]
+    assert default.converged or "step limit" in default.message, default.message
+    assert default.unexplained <= 2 * unweighted.unexplained

@@ -45,9 +45,11 @@ def test_an_unknown_search_is_refused_in_words_and_by_the_command_line(tmp_path)
 
 
 def test_later_noise_passes_continue_from_the_previous_optimum():
-    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=1000, seed=8).replace(sigma=None)
-    r = brdffit.fit_many([m], "blinn", uncertainty="model")[0]
-    assert r.noise.passes > 1 and "continuing from the previous optimum" in r.message
+    ms = [brdffit.synthesize("mgo", pattern="hemisphere", samples=1000, seed=s).replace(sigma=None) for s in range(8, 12)]
+    rs = brdffit.fit_many(ms, "blinn", uncertainty="model")
+    later = [(m, r) for m, r in zip(ms, rs) if r.noise.passes > 1]  # the others settled after one weighted pass
+    assert later and all("continuing from the previous optimum" in r.message for _, r in later)
+    m, r = later[0]
     truth = {k: float(v) for k, v in m.metadata.items() if k in ("kd", "ks", "c3", "n")}
     for k, v in truth.items():
         assert abs(r.params[k] - v) < 4 * r.stderr[k], (k, r.params[k], v, r.stderr[k])
