@@ -183,8 +183,13 @@ def noise_floor(fitted: np.ndarray, fit_ictcp: np.ndarray, sigma: np.ndarray, la
     noise alone reaches in one realisation; a fit to one noisy realisation scatters about its own p95 by a few
     percent, so the pooled p95 would fail a correct model about half the time)."""
     rng = np.random.default_rng(seed)
-    per_copy = [statistics(delta_e_itp(radiance_ictcp(fitted + sigma * rng.standard_normal(sigma.shape), labels,
-                                                      cos_theta_i), fit_ictcp), weight) for _ in range(NOISE_COPIES)]
+    # every copy in one colour conversion (the same draws, in the same order, as one copy at a time)
+    noisy = fitted[None] + sigma[None] * rng.standard_normal((NOISE_COPIES,) + sigma.shape)
+    d = fitted.shape[0]
+    ictcp = radiance_ictcp(noisy.reshape((NOISE_COPIES * d,) + fitted.shape[1:]), labels,
+                           np.tile(cos_theta_i, NOISE_COPIES))
+    de = delta_e_itp(ictcp, np.tile(fit_ictcp, (NOISE_COPIES, 1, 1))).reshape(NOISE_COPIES, d)
+    per_copy = [statistics(row, weight) for row in de]
     return {"p50": float(np.median([c["p50"] for c in per_copy])), "p95": float(max(c["p95"] for c in per_copy)),
             "p95_median": float(np.median([c["p95"] for c in per_copy])), "copies": NOISE_COPIES, "sigma": source}
 
