@@ -10,9 +10,10 @@ estimated per channel, since a spectrometer's floor depends on the wavelength.
 Estimation: for fixed residuals the negative log-likelihood
     sum_i r_i^2 / sigma_i^2 + log sigma_i^2
 is profiled over a (a^2 = mean(r^2 / (s^2 + rho^2 f^2)) given rho = b / a), then minimised over log rho
-on a grid refined by golden section. The fit alternates weighted least squares with this estimate
-(generalized least squares with an estimated variance function: Carroll & Ruppert 1988, chapter 2)
-until a and b settle.
+on a grid, refined three times between the best point's neighbours (exact zeros left out: a clamp, not
+noise). The fit alternates weighted least squares with this estimate (generalized least squares with an
+estimated variance function: Carroll & Ruppert 1988, chapter 2) until the weights settle (every sigma within
+2 % between passes).
 """
 
 from __future__ import annotations
