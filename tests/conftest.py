@@ -81,6 +81,15 @@ SLOW = {
     "test_measurements.py::test_shipped_data_regenerate_bit_for_bit",
     "test_family.py::test_gradients_are_finite_where_values_are_for_switched_off_terms",
     "test_models.py::test_jit_and_vmap_agree_with_eager",
+    # compile-bound checks of a few seconds; one representative of each stays in the quick loop
+    *(f"test_models.py::test_values_and_gradients_finite_at_the_extremes[{case}]" for case in (
+        "torrance-sparrow-float32", "torrance-sparrow-float64", "blinn-float32", "phong-float32", "phong-float64",
+        "blinn-phong-float32")),
+    "test_measurements.py::test_merl_round_trip_is_byte_exact_and_scaled",
+    "test_startup.py::test_float64_whichever_is_imported_first",
+    "test_programs.py::test_a_program_keeps_a_bounded_number_of_executables_alive",
+    "test_models.py::test_float32_on_request_matches_float64",
+    "test_family.py::test_every_member_is_its_family_with_its_switches[brdf]",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak")
