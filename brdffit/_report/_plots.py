@@ -20,6 +20,9 @@ STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9
 COLOURS = {"phong": "tab:orange", "blinn-phong": "tab:green", "torrance-sparrow": "tab:purple", "blinn": "tab:blue"}
 
 
+PANELS_PER_ROW = 5
+
+
 def in_plane_geometry(theta_i: float, signed_theta_o: np.ndarray) -> Geometry:
     """Light at (theta_i, 0); viewing angle > 0 on the mirror side (phi_o = 180), < 0 towards the light."""
     signed_theta_o = np.asarray(signed_theta_o, dtype=float)
@@ -178,10 +181,15 @@ def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 2
         return predicted_vs_measured(m, results, path)
     q = results[0].quantity
     with plt.rc_context(STYLE):
-        fig, axes = plt.subplots(1, len(angles), figsize=(3.6 * len(angles), 3.2), squeeze=False, sharey=True)
+        cols = min(len(angles), PANELS_PER_ROW)  # rows of at most five: a file of 13 incidences was 4 000 px wide
+        rows = -(-len(angles) // cols)
+        fig, axes = plt.subplots(rows, cols, figsize=(3.6 * cols, 3.2 * rows), squeeze=False, sharey=True,
+                                 layout="constrained")
+        for ax in axes.flat[len(angles):]:
+            ax.set_visible(False)
         v = np.linspace(-85, 85, 341)
         styles = ["-", "--", "-.", ":"]
-        for ax, ti in zip(axes[0], angles):
+        for ax, ti in zip(axes.flat, angles):
             at = plane.at_incidence(ti)
             geom = in_plane_geometry(ti, v)
             for label, part, _, colour in _channel_sets(at, results[0]):
@@ -204,8 +212,9 @@ def fit_curves(m, results, path, samples=None, sample_names=(), n_draws: int = 2
             ax.axvline(ti, ls=":", color="0.5", lw=0.8)
             ax.set_title(f"θi = {ti:g}°")
             ax.set_xlabel("viewing angle θo (°, + mirror side)")
-        axes[0][0].set_ylabel(q + (" (1/sr)" if q == "brdf" else ""))
-        axes[0][-1].legend()
+        for row in axes:
+            row[0].set_ylabel(q + (" (1/sr)" if q == "brdf" else ""))
+        axes.flat[len(angles) - 1].legend()
         return save(fig, path)
 
 
