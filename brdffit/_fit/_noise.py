@@ -84,41 +84,48 @@ class NoiseModel:
                 f"{100 * b.min():.3g}-{100 * b.max():.3g} %")
 
 
-def _profile_nll(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, rho: float) -> tuple[float, float]:
-    v = s2 + rho * rho * f2
-    a2 = float(np.mean(r2 / v))
-    return r2.size * math.log(max(a2, 1e-300)) + float(np.sum(np.log(v))), a2
-
-
-def _profile_nlls(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, rhos: np.ndarray) -> np.ndarray:
-    """:func:`_profile_nll` for many rho at once, in blocks of rows that keep the work arrays near 2**22 numbers."""
-    out = np.empty(rhos.size)
-    step = max(1, (1 << 22) // max(r2.size, 1))
-    for lo in range(0, rhos.size, step):
-        v = s2[None, :] + (rhos[lo:lo + step, None] ** 2) * f2[None, :]
-        a2 = np.mean(r2[None, :] / v, axis=1)
-        out[lo:lo + step] = r2.size * np.log(np.maximum(a2, 1e-300)) + np.sum(np.log(v), axis=1)
-    return out
-
-
 def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, float]:
     """Maximum-likelihood (a, b) for residuals ``r`` of predictions ``f`` with floor scales ``s``."""
-    r2, f2, s2 = r * r, f * f, s * s
-    if not r.size:
-        return 1.0, 0.0
-    q_max = float(np.max(np.abs(f) / s)) or 1.0
-    rhos = np.concatenate([[0.0], 10.0 ** _LOG_RHO / q_max])
-    j = int(np.argmin(_profile_nlls(r2, f2, s2, rhos)))
-    for _ in range(3):  # refine between the neighbours of the best, 0.1 decades -> ~1e-4 decades
-        lo, hi = rhos[max(j - 1, 0)], rhos[min(j + 1, rhos.size - 1)]
-        lo = max(lo, hi * 1e-3)
-        rhos = np.concatenate([[0.0], np.geomspace(lo, hi, 21)]) if lo > 0 else rhos
-        j = int(np.argmin(_profile_nlls(r2, f2, s2, rhos)))
-    rho = float(rhos[j])
-    a2 = _profile_nll(r2, f2, s2, rho)[1]
+    a, b = _estimate_rows(r[None] ** 2, f[None] ** 2, s[None] ** 2, np.ones((1, r.size), dtype=bool))
+    return float(a[0]), float(b[0])
+
+
+def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) per row of padded (G, N) squared residuals, predictions and floor scales (``mask``: the real
+    samples): the profile likelihood over rho = b / a on a grid of log rho, refined three times between the best
+    point's neighbours (0.1 decades -> ~1e-4 decades), every row at once."""
+    s2 = np.where(mask, s2, 1.0)
+    count = mask.sum(axis=1)
+    width = r2.shape[1]
+    q_max = np.sqrt(np.max(np.where(mask, f2 / s2, 0.0), axis=1, initial=0.0))
+    q_max = np.where(q_max > 0, q_max, 1.0)
+    rhos = np.concatenate([np.zeros((len(r2), 1)), 10.0 ** _LOG_RHO[None, :] / q_max[:, None]], axis=1)
+
+    def profile(rhos):  # (G, R) -> (G, R) negative log-likelihoods and a^2, in blocks of about 2**22 numbers
+        nll, a2 = np.empty(rhos.shape), np.empty(rhos.shape)
+        step = max(1, (1 << 22) // max(width * rhos.shape[1], 1))
+        for lo in range(0, rhos.shape[0], step):
+            sl = slice(lo, lo + step)
+            v = s2[sl, None, :] + rhos[sl, :, None] ** 2 * f2[sl, None, :]
+            m = mask[sl, None, :]
+            a2[sl] = np.sum(np.where(m, r2[sl, None, :] / v, 0.0), axis=2) / np.maximum(count[sl, None], 1)
+            nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + np.sum(np.where(m, np.log(v), 0.0), axis=2)
+        return nll, a2
+
+    at = np.arange(len(r2))
+    j = np.argmin(profile(rhos)[0], axis=1)
+    t = np.linspace(0.0, 1.0, 21)
+    for _ in range(3):
+        hi = rhos[at, np.minimum(j + 1, rhos.shape[1] - 1)]  # > 0: every row's grid has positive points
+        lo = np.maximum(rhos[at, np.maximum(j - 1, 0)], hi * 1e-3)
+        rhos = np.concatenate([np.zeros((len(r2), 1)), lo[:, None] * (hi / lo)[:, None] ** t[None, :]], axis=1)
+        j = np.argmin(profile(rhos)[0], axis=1)
+    rho = rhos[at, j]
+    a2 = profile(rho[:, None])[1][:, 0]
     # exact data (no noise): keep sigma positive, at a level far below any real noise
-    a = max(math.sqrt(a2), 1e-12 * float(np.sqrt(np.mean(f2 / s2))) + 1e-300)
-    return a, rho * a
+    tiny = 1e-12 * np.sqrt(np.sum(np.where(mask, f2 / s2, 0.0), axis=1) / np.maximum(count, 1)) + 1e-300
+    a = np.where(count > 0, np.maximum(np.sqrt(a2), tiny), 1.0)
+    return a, np.where(count > 0, rho * a, 0.0)
 
 
 def _groups_of(y: np.ndarray, index: np.ndarray, n_labels: int) -> list[np.ndarray]:
@@ -144,7 +151,7 @@ def estimate(y: np.ndarray, f: np.ndarray, s: np.ndarray, index: np.ndarray, lab
 
 def estimate_batch(ys, fs, ss, indices, labels: Sequence[str], passes: int = 0) -> list[NoiseModel]:
     """:func:`estimate` for many problems at once: every (problem, channel) profiled on one padded array, the
-    same grid and refinements as :func:`estimate_one` (its results to rounding), a few NumPy calls in all rather
+    same profile as :func:`estimate_one` (:func:`_estimate_rows`), a few NumPy calls in all rather
     than a few per problem (per problem in a batch of 200-sample fits: 0.8 ms of host work a pass)."""
     rows = [(k, g) for k, (y, index) in enumerate(zip(ys, indices)) for g in _groups_of(y, index, len(labels))]
     width = max((g.size for _, g in rows), default=1) or 1
@@ -153,44 +160,7 @@ def estimate_batch(ys, fs, ss, indices, labels: Sequence[str], passes: int = 0) 
     for i, (k, g) in enumerate(rows):
         r = ys[k][g] - fs[k][g]
         r2[i, :g.size], f2[i, :g.size], s2[i, :g.size], mask[i, :g.size] = r * r, fs[k][g] ** 2, ss[k][g] ** 2, True
-    s2[~mask] = 1.0
-    count = mask.sum(axis=1)
-    q_max = np.sqrt(np.max(np.where(mask, f2 / s2, 0.0), axis=1, initial=0.0))
-    q_max = np.where(q_max > 0, q_max, 1.0)
-    rhos = np.concatenate([np.zeros((len(rows), 1)), 10.0 ** _LOG_RHO[None, :] / q_max[:, None]], axis=1)
-
-    def profile(rhos):  # (G, R) -> (G, R) negative log-likelihoods and a^2, in blocks of about 2**22 numbers
-        nll, a2 = np.empty(rhos.shape), np.empty(rhos.shape)
-        step = max(1, (1 << 22) // max(width * rhos.shape[1], 1))
-        for lo in range(0, rhos.shape[0], step):
-            sl = slice(lo, lo + step)
-            v = s2[sl, None, :] + rhos[sl, :, None] ** 2 * f2[sl, None, :]
-            m = mask[sl, None, :]
-            a2[sl] = np.sum(np.where(m, r2[sl, None, :] / v, 0.0), axis=2) / np.maximum(count[sl, None], 1)
-            nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + np.sum(np.where(m, np.log(v), 0.0), axis=2)
-        return nll, a2
-
-    at = np.arange(len(rows))
-    j = np.argmin(profile(rhos)[0], axis=1)
-    t = np.linspace(0.0, 1.0, 21)
-    for _ in range(3):  # refine between the neighbours of the best, 0.1 decades -> ~1e-4 decades
-        hi = rhos[at, np.minimum(j + 1, rhos.shape[1] - 1)]
-        lo = np.maximum(rhos[at, np.maximum(j - 1, 0)], hi * 1e-3)
-        refined = np.where((lo > 0)[:, None], lo[:, None] * (hi / np.where(lo > 0, lo, 1.0))[:, None] ** t[None, :],
-                           np.nan)
-        keep = lo > 0
-        if keep.any():
-            new = np.concatenate([np.zeros((len(rows), 1)), refined], axis=1)
-            if not keep.all():  # a group whose range collapsed keeps its grid (never met: hi > 0 always)
-                new = np.where(keep[:, None], new, rhos[:, :new.shape[1]])
-            rhos = new
-        j = np.argmin(profile(rhos)[0], axis=1)
-    rho = rhos[at, j]
-    a2 = profile(rho[:, None])[1][:, 0]
-    # exact data (no noise): keep sigma positive, at a level far below any real noise
-    tiny = 1e-12 * np.sqrt(np.sum(np.where(mask, f2 / s2, 0.0), axis=1) / np.maximum(count, 1)) + 1e-300
-    a = np.where(count > 0, np.maximum(np.sqrt(a2), tiny), 1.0)
-    b = np.where(count > 0, rho * a, 0.0)
+    a, b = _estimate_rows(r2, f2, s2, mask)
     out, i = [], 0
     for _ in ys:
         n = len(labels)
