@@ -69,7 +69,7 @@ def de_moves():
 
 
 def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, marginal: bool, walkers, centre, stretch,
-                    data, geom, fixed, shared=None):
+                    data, geom, fixed, grid=None):
     """Log posterior (up to a constant) for a batch of walkers.
 
     ``marginal``: kd and ks are integrated out analytically (flat priors within their bounds): for fixed
@@ -80,7 +80,7 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
     ``centre``, ``stretch`` (sampling space, one per parameter): the likelihood is evaluated at
     centre + (u - centre) / stretch, which widens the posterior by ``stretch`` about the least-squares optimum
     (the curvature adjustment, brdffit._fit._uncertainty.posterior_stretch; 1: the plain posterior).
-    ``shared``: a spectral file's :class:`brdffit._fit._objective.ChannelGrid` (``data`` laid out on it), or None."""
+    ``grid``: a spectral file's :class:`brdffit._fit._objective.ChannelGrid` (``data`` laid out on it), or None."""
     prior = dict(zip(names, priors))
     lows = jnp.array([p.space_bounds[0] for p in priors])
     highs = jnp.array([p.space_bounds[1] for p in priors])
@@ -92,8 +92,8 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
         safe = jnp.where(stretch == 1.0, safe, centre + (safe - centre) / stretch)
         params = {**fixed, **{k: prior[k].to_natural(safe[i]) for i, k in enumerate(names) if k != "noise"}}
         if marginal:
-            r = project_natural(spec, data, geom, fixed, params, shared)[1]
-            chi2 = jnp.sum(r * r) + linear_gram_logdet(spec, data, geom, params, shared)
+            r = project_natural(spec, data, geom, fixed, params, grid)[1]
+            chi2 = jnp.sum(r * r) + linear_gram_logdet(spec, data, geom, params, grid)
         else:
             r = _full_residual(spec, data, geom, params)
             chi2 = jnp.sum(r * r)
@@ -111,15 +111,15 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
 def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, centre, stretch, *leaves):
     """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
     emcee's many calls cheaper to dispatch than passing the pytrees."""
-    data, geom, fixed, shared = jax.tree_util.tree_unflatten(treedef, leaves)
+    data, geom, fixed, grid = jax.tree_util.tree_unflatten(treedef, leaves)
     return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, centre, stretch, data, geom, fixed,
-                           shared)
+                           grid)
 
 
 def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_noise: bool, marginal: bool,
-                      centre=None, stretch=None, shared=None):
+                      centre=None, stretch=None, grid=None):
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
-    leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed, shared))
+    leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed, grid))
     leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
     static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
     ones = np.ones(len(names))
@@ -350,10 +350,10 @@ def fit_mcmc(
     widen, adjustment = posterior_stretch(lsq, spec.free_names, anchor)
     stretch = np.array([widen.get(k, 1.0) for k in names])
     centre = _ball_centre(anchor, names, prior)[0]
-    shared = None  # a spectral file on its (channels x directions) grid: the basis once per direction
+    grid = None  # a spectral file on its (channels x directions) grid: the basis once per direction
     if marginal and (laid := channel_grid(spec, data)) is not None:
-        data, shared = laid
-    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, centre, stretch, shared)
+        data, grid = laid
+    log_prob = _log_prob_factory(spec, data, fixed_j, names, prior, infer_noise, marginal, centre, stretch, grid)
     ndim = len(names)
     n_walkers = n_walkers or max(32, 2 * (4 * ndim // 2))
     n_sampled = ndim
@@ -380,7 +380,7 @@ def fit_mcmc(
         # kd, ks conditional on where the likelihood was evaluated, their spread widened as theirs
         at = np.where(stretch == 1.0, chain, centre + (chain - centre) / stretch)
         where = np.stack([np.asarray(prior[k].to_natural(at[..., i])) for i, k in enumerate(names)], axis=-1)
-        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, where, infer_noise, rng, widen, shared)
+        extra_names, extra_draws = _linear_draws(spec, data, fixed_j, names, where, infer_noise, rng, widen, grid)
         summary.update(_linear_summary(extra_names, extra_draws, acceptance))
         natural = np.concatenate([natural, extra_draws], axis=-1)
         names = names + extra_names
@@ -429,7 +429,7 @@ def fit_mcmc(
 
 
 def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, widen=None,
-                  shared=None) -> tuple[list[str], np.ndarray]:
+                  grid=None) -> tuple[list[str], np.ndarray]:
     """kd, ks for each posterior draw of the nonlinear parameters: from their conditional Gaussian
     N(beta_hat, G^-1) per channel (G the weighted normal matrix), kept inside their bounds by rejection
     (a draw still outside after 32 tries takes the bounded optimum). ``widen``: name -> factor on a
@@ -445,7 +445,7 @@ def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, widen=Non
     # 45 GB); every block but the last has one shape, so one compilation
     n_draws = cols.shape[0]
     padded = jnp.concatenate([cols, jnp.repeat(cols[-1:], -n_draws % LINEAR_DRAW_BLOCK, axis=0)])
-    parts = [_conditional_linear(spec, tuple(keys), data, data.geometry, fixed, padded[i:i + LINEAR_DRAW_BLOCK], shared)
+    parts = [_conditional_linear(spec, tuple(keys), data, data.geometry, fixed, padded[i:i + LINEAR_DRAW_BLOCK], grid)
              for i in range(0, padded.shape[0], LINEAR_DRAW_BLOCK)]
     betas = np.concatenate([np.asarray(b) for b, _ in parts])[:n_draws]  # (draws, C, k)
     grams = np.concatenate([np.asarray(g) for _, g in parts])[:n_draws]  # (draws, C, k, k)
@@ -469,12 +469,12 @@ def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, widen=Non
 
 
 @functools.partial(jax.jit, static_argnums=(0, 1))
-def _conditional_linear(spec, keys, data, geom, fixed, cols, shared=None):
+def _conditional_linear(spec, keys, data, geom, fixed, cols, grid=None):
     def one(row):
         params = {**fixed, **{k: row[i] for i, k in enumerate(keys)}}
-        solved = project_natural(spec, data, geom, fixed, params, shared)[0]
+        solved = project_natural(spec, data, geom, fixed, params, grid)[0]
         beta = jnp.stack([jnp.stack([solved[f"{n}[{c}]"] for n, _, _ in spec.linear]) for c in spec.channels.labels])
-        return beta, linear_normal_matrices(spec, data, geom, params, shared)
+        return beta, linear_normal_matrices(spec, data, geom, params, grid)
 
     return jax.vmap(one)(cols)
 
