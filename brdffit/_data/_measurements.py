@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from types import MappingProxyType
+from typing import TypeVar
 
 import numpy as np
 
@@ -39,6 +41,10 @@ def _frozen(a, dtype=np.float64) -> np.ndarray:
     out = np.array(a, dtype=dtype, copy=True)
     out.setflags(write=False)
     return out
+
+
+_ANGLES = frozenset({"theta_i", "phi_i", "theta_o", "phi_o"})
+T = TypeVar("T")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -172,10 +178,36 @@ class Measurements:
 
     # --- copies and selections ------------------------------------------------
     def replace(self, **changes) -> Measurements:
+        if set(changes) == {"sigma"} and changes["sigma"] is not None:
+            return self._with_sigma(changes["sigma"])
         out = dataclasses.replace(self, **changes)
         if "channel" not in changes and "channel_codes" in self.__dict__:  # the same labels: the same codes
             out.__dict__["channel_codes"] = self.__dict__["channel_codes"]
+        if _ANGLES.isdisjoint(changes) and "_by_direction" in self.__dict__:
+            out.__dict__["_by_direction"] = self.__dict__["_by_direction"]
         return out
+
+    def _with_sigma(self, sigma) -> Measurements:
+        """A copy with another sigma, only that checked (the noise model's passes make one a problem a pass; a
+        whole validation of the values and angles was a tenth of the host's work in a batch). Every derived
+        quantity kept (none depends on sigma)."""
+        sigma = _frozen(sigma).reshape(-1)
+        if sigma.size != len(self):
+            raise MeasurementError(f"{self.source}: sigma has {sigma.size} entries, value has {len(self)}")
+        bad = ~(sigma > 0) | ~np.isfinite(sigma)
+        if np.any(bad):
+            raise MeasurementError(f"{self.source}: sample {int(np.argmax(bad))}: sigma is not a positive number")
+        out = copy.copy(self)
+        object.__setattr__(out, "sigma", sigma)
+        return out
+
+    def by_direction(self, compute: Callable[[Measurements], T]) -> T:
+        """``compute(self)``, once: for what depends on the directions alone (the clusters of the robust errors,
+        the angles the verdicts bin by), which every copy that keeps the directions shares."""
+        cache = self.__dict__.setdefault("_by_direction", {})
+        if compute not in cache:
+            cache[compute] = compute(self)
+        return cache[compute]
 
     def select(self, mask) -> Measurements:
         mask = np.asarray(mask)

@@ -118,14 +118,14 @@ def judge(m: Measurements, r: FitResult, f: np.ndarray | None = None) -> FitResu
         problems.append(f"the fit is no better than predicting zero (chi^2 {chi2:.4g} against {chi2_zero:.4g})")
     elif has_lobe and chi2 >= chi2_lambert:
         problems.append(f"the fit is no better than Lambert alone (chi^2 {chi2:.4g} against {chi2_lambert:.4g})")
-    psi = _mirror_angle(m)
+    psi = m.by_direction(_mirror_angle)
     near = psi <= MIRROR_REGION
     graze = (m.theta_o >= GRAZING) | (m.theta_i >= GRAZING)
     lobe_stats, lobe_at = _bin_stats(z[near], psi[near], 20)
     steepest = np.maximum(m.theta_i, m.theta_o)
     graze_stats, graze_at = _bin_stats(z[graze], steepest[graze], 8)
     # towards the source, clearly nearer it than the mirror direction: where a retro-reflector's lobe is
-    source = _source_angle(m)
+    source = m.by_direction(_source_angle)
     retro = (source <= MIRROR_REGION) & (psi >= 2.0 * source + 10.0)
     retro_stats, retro_at = _bin_stats(z[retro], source[retro], 8)
     n_tests = max(lobe_stats.size + graze_stats.size + retro_stats.size, 1)

@@ -10,8 +10,8 @@ estimated per channel, since a spectrometer's floor depends on the wavelength.
 Estimation: for fixed residuals the negative log-likelihood
     sum_i r_i^2 / sigma_i^2 + log sigma_i^2
 is profiled over a (a^2 = mean(r^2 / (s^2 + rho^2 f^2)) given rho = b / a), then minimised over log rho
-on a grid, refined three times between the best point's neighbours (exact zeros left out: a clamp, not
-noise). The fit alternates weighted least squares with this estimate (generalized least squares with an
+on a grid (0.25 decades), then by golden section between the best point's neighbours (exact zeros left out: a
+clamp, not noise). The fit alternates weighted least squares with this estimate (generalized least squares with an
 estimated variance function: Carroll & Ruppert 1988, chapter 2) until the weights settle (every sigma within
 2 % between passes).
 """
@@ -29,7 +29,9 @@ from .._data._measurements import Measurements
 
 MAX_PASSES = 5  # weighted passes at most; two or three usually settle (Carroll & Ruppert's advice)
 SETTLED = 0.02  # relative change of every sample's sigma between passes below which the weights have settled
-_LOG_RHO = np.linspace(-4.0, 10.0, 141)  # rho * max(f / s) from 1e-4 (floor only) to 1e10 (proportional only)
+_LOG_RHO = np.linspace(-4.0, 10.0, 57)  # rho * max(f / s) from 1e-4 (floor only) to 1e10 (proportional only)
+_GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
+_GOLDEN_STEPS = 22  # 0.5 decades x 0.618^24 (with the two first points) ~ 5e-6 decades
 
 
 def floor_scale(m: Measurements, quantity: str) -> np.ndarray:
@@ -92,40 +94,55 @@ def estimate_one(r: np.ndarray, f: np.ndarray, s: np.ndarray) -> tuple[float, fl
 
 def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(a, b) per row of padded (G, N) squared residuals, predictions and floor scales (``mask``: the real
-    samples): the profile likelihood over rho = b / a on a grid of log rho, refined three times between the best
-    point's neighbours (0.1 decades -> ~1e-4 decades), every row at once."""
+    samples): the profile likelihood over rho = b / a on a grid of log rho (and rho = 0), then a golden-section
+    search between the best grid point's neighbours (0.5 decades -> 1e-5 decades), every row at once."""
     s2 = np.where(mask, s2, 1.0)
     count = mask.sum(axis=1)
     width = r2.shape[1]
     q_max = np.sqrt(np.max(np.where(mask, f2 / s2, 0.0), axis=1, initial=0.0))
     q_max = np.where(q_max > 0, q_max, 1.0)
-    rhos = np.concatenate([np.zeros((len(r2), 1)), 10.0 ** _LOG_RHO[None, :] / q_max[:, None]], axis=1)
+    log_q = np.log10(q_max)[:, None]
 
-    def profile(rhos):  # (G, R) -> (G, R) negative log-likelihoods and a^2, in blocks of about 2**22 numbers
-        nll, a2 = np.empty(rhos.shape), np.empty(rhos.shape)
-        step = max(1, (1 << 22) // max(width * rhos.shape[1], 1))
-        for lo in range(0, rhos.shape[0], step):
+    def profile(log_rho, zero=None):  # (G, R) -> (G, R) negative log-likelihoods and a^2 (a column of rho = 0 first
+        # where ``zero``), in blocks of about 2**22 numbers
+        rho2 = 10.0 ** (2.0 * (log_rho - log_q))
+        if zero is not None:
+            rho2 = np.concatenate([np.zeros((len(rho2), 1)), rho2], axis=1)
+        nll, a2 = np.empty(rho2.shape), np.empty(rho2.shape)
+        step = max(1, (1 << 22) // max(width * rho2.shape[1], 1))
+        for lo in range(0, rho2.shape[0], step):
             sl = slice(lo, lo + step)
-            v = s2[sl, None, :] + rhos[sl, :, None] ** 2 * f2[sl, None, :]
+            v = s2[sl, None, :] + rho2[sl, :, None] * f2[sl, None, :]
             m = mask[sl, None, :]
             a2[sl] = np.sum(np.where(m, r2[sl, None, :] / v, 0.0), axis=2) / np.maximum(count[sl, None], 1)
             nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + np.sum(np.where(m, np.log(v), 0.0), axis=2)
         return nll, a2
 
-    at = np.arange(len(r2))
-    j = np.argmin(profile(rhos)[0], axis=1)
-    t = np.linspace(0.0, 1.0, 21)
-    for _ in range(3):
-        hi = rhos[at, np.minimum(j + 1, rhos.shape[1] - 1)]  # > 0: every row's grid has positive points
-        lo = np.maximum(rhos[at, np.maximum(j - 1, 0)], hi * 1e-3)
-        rhos = np.concatenate([np.zeros((len(r2), 1)), lo[:, None] * (hi / lo)[:, None] ** t[None, :]], axis=1)
-        j = np.argmin(profile(rhos)[0], axis=1)
-    rho = rhos[at, j]
-    a2 = profile(rho[:, None])[1][:, 0]
+    grid = np.broadcast_to(_LOG_RHO, (len(r2), _LOG_RHO.size))
+    nll = profile(grid, zero=True)[0]
+    floor_only = nll[:, 0]
+    j = np.argmin(nll[:, 1:], axis=1)
+    lo = _LOG_RHO[np.maximum(j - 1, 0)]
+    hi = _LOG_RHO[np.minimum(j + 1, _LOG_RHO.size - 1)]
+    # golden section on [lo, hi] (the profile is smooth on the grid's scale: one minimum between the neighbours)
+    c, d = hi - _GOLDEN * (hi - lo), lo + _GOLDEN * (hi - lo)
+    fc, fd = (profile(x[:, None])[0][:, 0] for x in (c, d))
+    for _ in range(_GOLDEN_STEPS):
+        left = fc < fd  # the minimum lies in [lo, d]
+        hi, lo = np.where(left, d, hi), np.where(left, lo, c)
+        c_new, d_new = np.where(left, hi - _GOLDEN * (hi - lo), d), np.where(left, c, lo + _GOLDEN * (hi - lo))
+        f_new = profile(np.where(left, c_new, d_new)[:, None])[0][:, 0]
+        fc, fd = np.where(left, f_new, fd), np.where(left, fc, f_new)
+        c, d = c_new, d_new
+    best = np.where(fc < fd, c, d)
+    use_zero = floor_only <= np.minimum(fc, fd)
+    rho = np.where(use_zero, 0.0, 10.0 ** (best - log_q[:, 0]))
+    a2 = profile(best[:, None], zero=True)[1]
+    a2 = np.where(use_zero, a2[:, 0], a2[:, 1])
     # exact data (no noise): keep sigma positive, at a level far below any real noise
     tiny = 1e-12 * np.sqrt(np.sum(np.where(mask, f2 / s2, 0.0), axis=1) / np.maximum(count, 1)) + 1e-300
     a = np.where(count > 0, np.maximum(np.sqrt(a2), tiny), 1.0)
-    return a, np.where(count > 0, rho * a, 0.0)
+    return a, np.where(count > 0, rho * np.sqrt(a2), 0.0)  # b from the profile's own a (not the kept-positive one)
 
 
 def _groups_of(y: np.ndarray, index: np.ndarray, n_labels: int) -> list[np.ndarray]:

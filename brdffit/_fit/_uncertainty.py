@@ -121,6 +121,11 @@ def _runs(key: np.ndarray, tol: float) -> np.ndarray:
 
 
 def clusters_of(m: Measurements) -> Clusters:
+    """The clusters of the robust errors (:func:`_clusters`), computed once per set of directions."""
+    return m.by_direction(_clusters)
+
+
+def _clusters(m: Measurements) -> Clusters:
     """The incidence directions (theta_i, phi_i within ANGLE_TOLERANCE; every channel of one incidence together).
     Fewer than MIN_CLUSTERS: each incidence split into SECTOR_DEG sectors of outgoing azimuth phi_o - phi_i
     (a one-incidence hemisphere: contiguous sectors); still fewer (in-plane data at one or two incidences):
@@ -167,6 +172,10 @@ def cr3_steps(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarr
     (the largest share of the information in any direction that cluster g carries: the step's linearisation is
     good when it is small), and the parameters some cluster alone determines (``blind``)."""
     idx = np.flatnonzero(determined)
+    if cl.count == jac.shape[0]:  # every sample its own cluster (scattered incidences): Sherman-Morrison
+        fast = _singleton_steps(jac[cl.order][:, idx], r[cl.order])
+        if fast is not None:
+            return (*fast, idx, np.zeros(idx.size, dtype=bool))
     scores, info = _cluster_sums(jac[:, idx], r, cl)
     total = info.sum(axis=0)
     scale = np.sqrt(np.maximum(np.diagonal(total), 1e-300))
@@ -185,6 +194,25 @@ def cr3_steps(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarr
     for c in np.flatnonzero(lost.any(axis=-1)):
         blind |= (np.abs(v[c][:, lost[c]]) > 1e-6).any(axis=1)
     return steps, leverage, idx, blind
+
+
+def _singleton_steps(j: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """:func:`cr3_steps` for clusters of one sample each, without a k x k eigendecomposition per cluster: with
+    A = J^T J and leverage h_i = j_i A^-1 j_i^T, (A - j_i^T j_i)^-1 j_i^T r_i = A^-1 j_i^T r_i / (1 - h_i), and the
+    largest share of information that one sample carries is h_i itself. None where some sample nearly determines a
+    direction alone (1 - h_i below 1e-6): the general path then says which parameters it leaves blind."""
+    scale = np.sqrt(np.maximum(np.sum(j * j, axis=0), 1e-300))
+    jn = j / scale
+    try:
+        factor = np.linalg.cholesky(jn.T @ jn)
+    except np.linalg.LinAlgError:
+        return None
+    solved = np.linalg.solve(factor, jn.T).T  # rows L^-1 j_i: their squared norms are the leverages
+    leverage = np.sum(solved * solved, axis=1)
+    if not np.all(leverage < 1.0 - 1e-6):
+        return None
+    a_inv_j = np.linalg.solve(factor.T, solved.T).T  # rows A^-1 j_i (equilibrated)
+    return a_inv_j * (r / (1.0 - leverage))[:, None] / scale, leverage
 
 
 def jackknife_covariance(steps: np.ndarray, idx: np.ndarray, blind: np.ndarray, k: int) -> np.ndarray:
@@ -228,6 +256,11 @@ def cr2_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.
     scores = np.zeros((cl.count, idx.size))
     for size in np.unique(sizes):
         which = np.flatnonzero(sizes == size)
+        if size == 1:  # H_gg = h_g, a number: no SVD
+            jg, rg = j[cl.starts[which]], rr[cl.starts[which]]
+            h = np.einsum("ck,kl,cl->c", jg, a, jg)
+            scores[which] = jg * (rg / np.sqrt(np.maximum(1.0 - h, 1e-12)))[:, None]
+            continue
         rows = cl.starts[which][:, None] + np.arange(size)[None, :]
         jg, rg = j[rows], rr[rows]  # (c, size, k), (c, size)
         u, sv, wt = np.linalg.svd(jg, full_matrices=False)
