@@ -111,6 +111,12 @@ def bench_single_fit(samples: int, repeats: int) -> list[dict]:
         rows.append({"case": f"brdffit lsq, no sigma: {label} (noise model)", "seconds": t, "compile_s": compile_s - t,
                      "param_error": _param_error(r.params), "converged": r.converged, "x_given_sigma": t / warm,
                      "basins": len(r.basins or ())})
+    # the same default fit without the visual verdict (which ~40 % of the fit's time goes to): what the solve and
+    # the robust errors cost against scipy's bare optimum
+    r0 = fit(bare, "blinn", visual=False)
+    t = _median_time(lambda: fit(bare, "blinn", visual=False), repeats)
+    rows.append({"case": "brdffit lsq, no sigma: default, visual=False", "seconds": t, "x_given_sigma": t / warm,
+                 "param_error": _param_error(r0.params), "converged": r0.converged})
     r1 = fit(m, "blinn", refine=1)
     rows.append({"case": "brdffit lsq float64, refine=1", "seconds": _median_time(lambda: fit(m, "blinn", refine=1), repeats),
                  "param_error": _param_error(r1.params), "converged": r1.converged})
@@ -186,11 +192,11 @@ def _batched_evaluation_ms(ms) -> float:
 def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     """Many problems of 200 samples in one vmapped solve, against a scipy loop over some of them."""
     all_ms = _problems(max(counts))
-    chunk = 256  # the default: a vmapped batch advances in lockstep, so smaller chunks waste fewer steps
+    chunk = None  # the default (64 problems on a CPU): a vmapped batch advances in lockstep
     rows = []
     # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
     fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
-    eval_ms = _batched_evaluation_ms(all_ms[:chunk])
+    eval_ms = _batched_evaluation_ms(all_ms[:256])
     for count in counts:
         ms = all_ms[:count]
         t0 = time.perf_counter()

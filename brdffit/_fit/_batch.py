@@ -23,6 +23,15 @@ if TYPE_CHECKING:
     from ._family import Route
 
 RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about 5 % of varied problems need it)
+# Problems a chunk on a CPU: a vmapped chunk runs every loop as long as its slowest problem, and on CPU cores the
+# wider batch buys little. Measured (2 cores, 1024 blinn problems of 200 samples, device time a problem): 64 ->
+# 0.80 ms with sigma and 1.6 ms without (the noise model's passes), 256 -> 1.0-1.2 and 1.9-2.5 ms; 16 and 32 no
+# faster than 64. On an accelerator the wide batch is what fills it (256, not measured there).
+CPU_CHUNK, ACCELERATOR_CHUNK = 64, 256
+
+
+def default_chunk_size() -> int:
+    return CPU_CHUNK if jax.default_backend() == "cpu" else ACCELERATOR_CHUNK
 
 
 def _mesh_sharding():

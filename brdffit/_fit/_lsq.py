@@ -22,7 +22,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch
+from ._batch import _run_batch, default_chunk_size
 from ._family import route
 from ._noise import floor_scale
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
@@ -30,6 +30,7 @@ from ._problem import common_quantity
 from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
 from ._solve import AGREE_RTOL, REFINE_STEPS, RESULT_NAMES, Solution, _start_grid
+from ._stacked import Sandwich, stacked_sandwiches
 from ._transforms import Transform
 from ._uncertainty import METHODS as UNCERTAINTY_METHODS
 from ._uncertainty import (
@@ -143,9 +144,29 @@ def unexplained_fraction(m: Measurements, quantity: str, f: np.ndarray) -> float
     return float(np.sqrt(np.mean(((y - f) / detector) ** 2))) / signal if signal else math.inf
 
 
+def _covariance_scale(m: Measurements, raw: Solution, lay: _Layout) -> float:
+    """What multiplies (J^T J)^-1: 1 with sigma, else the residuals' own variance."""
+    if m.sigma is not None and lay.kind == "absolute":
+        return 1.0
+    r, dof = raw.residual[:len(m)], len(m) - len(lay.free_names)
+    return float(np.sum(r * r)) / dof if dof > 0 else math.inf
+
+
+def _results(spec: Spec, ms: Sequence[Measurements], raws: Sequence[Solution], fixed: Mapping[str, float],
+             n_starts: int, lay: _Layout, uncertainty: str = "sandwich") -> list[FitResult]:
+    """:func:`_result` of every problem, their covariances stacked where they can be (brdffit._fit._stacked)."""
+    pre: list[Sandwich | None] = [None] * len(ms)
+    if uncertainty != "model" and len(ms) > 1:
+        pre = stacked_sandwiches([raw.jacobian for raw in raws], [raw.residual for raw in raws],
+                                 [len(x) for x in ms], [_covariance_scale(x, raw, lay) for x, raw in zip(ms, raws)],
+                                 [clusters_of(x) for x in ms])
+    return [_result(spec, x, raw, fixed, n_starts, lay, uncertainty, p) for x, raw, p in zip(ms, raws, pre)]
+
+
 def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, float], n_starts: int,
-            lay: _Layout, uncertainty: str = "sandwich") -> FitResult:
-    """The FitResult of one problem; ``lay`` is ``_layout(spec)``, taken once per batch (not a hash per problem)."""
+            lay: _Layout, uncertainty: str = "sandwich", pre: Sandwich | None = None) -> FitResult:
+    """The FitResult of one problem; ``lay`` is ``_layout(spec)``, taken once per batch (not a hash per problem);
+    ``pre``: its covariances, computed with the batch's (:func:`_results`)."""
     names = lay.free_names
     n = len(m)
     r = raw.residual[:n]  # padding sits after the real samples
@@ -155,8 +176,10 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
     k = len(names)
     dof = n - k
     has_sigma = m.sigma is not None and lay.kind == "absolute"
-    scale = 1.0 if has_sigma else (rss / dof if dof > 0 else math.inf)
-    cov, singular_values = _covariance(jac, scale)
+    if pre is not None:
+        cov, singular_values = pre.cov, pre.singular_values
+    else:
+        cov, singular_values = _covariance(jac, _covariance_scale(m, raw, lay))
     transforms = lay.transforms
     t = t_quantile_975(dof) if not has_sigma else 1.959963984540054
     notes: list[str] = []
@@ -202,14 +225,17 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         se_of = lambda c: {k: (math.sqrt(c[i, i]) if math.isfinite(c[i, i]) else None) for i, k in enumerate(names)}
         steps = leverage = None
         step_names, blind = (), ()
-        if determined.any() and cl.count >= 2:
+        if pre is not None:
+            steps, leverage, step_names = pre.steps, pre.leverage, names
+            robust_se = se_of(pre.robust)
+        elif determined.any() and cl.count >= 2:
             steps, leverage, idx, blind_mask = cr3_steps(jac, r, cl, determined)
             step_names = tuple(names[i] for i in idx)
             blind = tuple(nm for nm, b in zip(step_names, blind_mask) if b)
             robust_se = se_of(jackknife_covariance(steps, idx, blind_mask, len(names)))
         else:
             robust_se = dict.fromkeys(names)
-        unbiased_se = se_of(cr2_covariance(jac, r, cl, determined))
+        unbiased_se = se_of(pre.cr2 if pre is not None else cr2_covariance(jac, r, cl, determined))
     unc = Uncertainty("model" if cl is None else "sandwich", 0 if cl is None else cl.count,
                       "" if cl is None else cl.by, textbook, robust_se, dof=0 if cl is None else cl.count - 1,
                       textbook_t=t, unbiased={} if cl is None else unbiased_se,
@@ -292,7 +318,7 @@ def fit_many(
     max_steps: int = MAX_STEPS,
     rtol: float = 1e-10,
     refine: int = 3,
-    chunk_size: int = 256,
+    chunk_size: int | None = None,
     dtype=jnp.float64,
     per_channel: Sequence[str] = DEFAULT_PER_CHANNEL,
     throw: bool = False,
@@ -311,7 +337,8 @@ def fit_many(
     grid point in each of that many ranges of the last nonlinear parameter (n when
     fitted); 3 (the default) guards against a start in the wrong basin, at the
     cost of two more short runs on the search subsample.
-    ``chunk_size`` bounds memory; each chunk's batch axis is split over all JAX
+    ``chunk_size`` (default: 64 problems on a CPU, 256 on an accelerator) bounds memory and the steps that a
+    chunk's problems wait for its slowest; each chunk's batch axis is split over all JAX
     devices. Returns one FitResult per problem, in order.
 
     Data with several channels (a ``channel`` column: R, G, B or wavelengths)
@@ -348,6 +375,8 @@ def fit_many(
         raise ValueError(f"unknown search {search!r}; choose one of: {', '.join(SEARCHES)}")
     if search == "quick":
         refine = 1
+    if chunk_size is None:
+        chunk_size = default_chunk_size()
     if uncertainty == "bootstrap" and n_boot < 2:
         raise ValueError(f"n_boot = {n_boot}: the bootstrap needs at least 2 resamples (200 is the default)")
     if dtype in ("float32", np.float32):
@@ -368,7 +397,7 @@ def fit_many(
                                     method)
     else:
         raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
-        results = [_result(spec, x, raw, fixed, len(grid), layout, method) for x, raw in zip(ms, raws)]
+        results = _results(spec, ms, raws, fixed, len(grid), layout, method)
         results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,

@@ -18,7 +18,7 @@ from .._data._measurements import Measurements
 from ._adequacy import judge
 from ._batch import _run_batch, optimum_as_start
 from ._family import Route
-from ._lsq import _layout, _result, unexplained_fraction
+from ._lsq import _layout, _result, _results, unexplained_fraction
 from ._noise import MAX_PASSES, NoiseModel, estimate_batch, floor_scale, log_likelihood_terms
 from ._objective import Spec
 from ._residuals import NOISE_MODEL
@@ -78,11 +78,11 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
             raws[i] = raw
     results = []
     layout = _layout(spec)
+    fits = _results(spec, weighted, raws, fixed, len(grid), layout, uncertainty)
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, _result(spec, x, raws[i], fixed, len(grid), layout, uncertainty), noise,
-                                     f, researched[i]), f)
+        r = judge(ms[i], _with_noise(spec, x, fits[i], noise, f, researched[i]), f)
         # Keep the weighted fit only if it also reproduces the signal. When the model does not describe the data,
         # no weighting is 'right', and the weighted fit trades the highlight's energy for the many dim samples
         # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone). When

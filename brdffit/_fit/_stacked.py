@@ -1,0 +1,82 @@
+"""The covariance algebra of a batch of fits, stacked: the textbook covariance and the sandwich's CR3 and CR2 for
+every problem of a batch in a few NumPy calls, instead of a few dozen calls a problem.
+
+It covers the common case of a batch: every parameter determined, and every sample its own cluster (scattered
+incidences). There CR3's delete-one steps and CR2's adjustment follow from the leverages alone
+(Sherman-Morrison: brdffit._fit._uncertainty._singleton_steps). A problem outside it gets None, and
+``_lsq._result`` computes its own (the general path, which also says which parameters a cluster leaves blind).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from ._uncertainty import Clusters
+
+LEVERAGE_LIMIT = 1.0 - 1e-6  # the singleton path's own limit (a sample that nearly determines a direction alone)
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Sandwich:
+    """One problem's covariances: textbook (``cov``, with its Jacobian's ``singular_values``), the CR3
+    jackknife over clusters (``robust``, from the delete-one ``steps`` and ``leverage`` in cluster order) and CR2."""
+
+    cov: np.ndarray
+    singular_values: np.ndarray
+    steps: np.ndarray
+    leverage: np.ndarray
+    robust: np.ndarray
+    cr2: np.ndarray
+
+
+def stacked_sandwiches(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], counts: Sequence[int],
+                       scales: Sequence[float], clusters: Sequence[Clusters]) -> list[Sandwich | None]:
+    """Each problem's :class:`Sandwich` (None where the stacked path does not apply). ``jacobians[p]`` and
+    ``residuals[p]`` may carry padding after their ``counts[p]`` real samples; ``scales[p]`` multiplies the
+    textbook covariance (1 with sigma, else the residual variance)."""
+    out: list[Sandwich | None] = [None] * len(jacobians)
+    usable = [p for p, (c, n) in enumerate(zip(clusters, counts)) if c.count == n >= 2]
+    if not usable:
+        return out
+    k = jacobians[usable[0]].shape[1]
+    if k == 0:
+        return out
+    width = max(counts[p] for p in usable)
+    jac, r = np.zeros((len(usable), width, k)), np.zeros((len(usable), width))
+    for row, p in enumerate(usable):
+        jac[row, :counts[p]], r[row, :counts[p]] = jacobians[p][:counts[p]], residuals[p][:counts[p]]
+    finite = np.all(np.isfinite(jac), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
+    jac, r = np.where(finite[:, None, None], jac, 0.0), np.where(finite[:, None], r, 0.0)
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    determined = finite & np.all(s > s[:, :1] * 1e-12, axis=1) & (s[:, 0] > 0)
+    inv_s2 = 1.0 / np.where(determined[:, None], s, 1.0) ** 2
+    a_inv = np.swapaxes(vt, 1, 2) @ (vt * inv_s2[:, :, None])  # (J^T J)^-1
+    # CR3, one-sample clusters: the leverages h_i = j_i A^-1 j_i^T (equilibrated Cholesky, as the per-problem path)
+    col = np.sqrt(np.maximum(np.sum(jac * jac, axis=1), 1e-300))  # (P, k)
+    jn = jac / col[:, None, :]
+    info = np.swapaxes(jn, 1, 2) @ jn
+    info = np.where(determined[:, None, None], info, np.eye(k))
+    try:
+        factor = np.linalg.cholesky(info)
+    except np.linalg.LinAlgError:
+        return out
+    solved = np.linalg.solve(factor, np.swapaxes(jn, 1, 2))  # (P, k, N): L^-1 j_i^T
+    leverage = np.sum(solved * solved, axis=1)  # (P, N); 0 on the padding
+    step_dirs = np.linalg.solve(np.swapaxes(factor, 1, 2), solved)  # A_n^-1 j_i^T (equilibrated)
+    ok = determined & np.all(leverage < LEVERAGE_LIMIT, axis=1)
+    steps = np.swapaxes(step_dirs, 1, 2) * (r / (1.0 - np.minimum(leverage, LEVERAGE_LIMIT)))[:, :, None] / col[:, None, :]
+    g = np.asarray([counts[p] for p in usable], dtype=float)
+    robust = ((g - 1) / g)[:, None, None] * (np.swapaxes(steps, 1, 2) @ steps)
+    # CR2: each sample's residual adjusted by (1 - h_i)^-1/2
+    scores = jac * (r / np.sqrt(np.maximum(1.0 - leverage, 1e-12)))[:, :, None]
+    cr2 = a_inv @ (np.swapaxes(scores, 1, 2) @ scores) @ a_inv
+    for row, p in enumerate(usable):
+        if not ok[row]:
+            continue
+        n, order = counts[p], clusters[p].order
+        out[p] = Sandwich(a_inv[row] * scales[p], s[row], steps[row, :n][order], leverage[row, :n][order],
+                          robust[row], cr2[row])
+    return out
