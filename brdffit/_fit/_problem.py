@@ -61,21 +61,21 @@ def pack(ms: Sequence[Measurements], kind: str, quantity: str, cosine_weight: bo
          length: int | None = None, dtype=jnp.float64, channels: Channels = Channels()) -> Data:
     """Stack problems of possibly different sizes into (B, N) arrays padded with weight 0."""
     n = length or padded_length(max(len(m) for m in ms))
-    rows = []
-    for m in ms:
+    # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0; every field filled in place
+    cols = np.empty((9, len(ms), n), dtype=np.dtype(dtype))
+    cols[:] = np.array([30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0])[:, None, None]
+    index = np.zeros((len(ms), n), dtype=np.int32)
+    for b, m in enumerate(ms):
         y = m.values_of(quantity)
         sigma = m.sigma_of(quantity)
         radiance = m.cos_theta_i if quantity == "brdf" else np.ones(len(m))  # the quantity -> reflected radiance
         solid = solid_angle_weights(m) if kind == "ngan" else None
         divisor, eps = scales(kind, y, sigma, radiance, solid)
         linear_divisor = scales("relative", y, None)[0] if kind == "log" else divisor
-        weight = np.cos(np.radians(m.theta_i)) if cosine_weight else np.ones(len(m))
-        fields = [m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight, eps]
-        pad = n - len(m)
-        # padding: a harmless geometry (30 degrees in, mirror out), value 1, weight 0
-        fill = [30.0, 0.0, 30.0, 180.0, 1.0, 1.0, 1.0, 0.0, 1.0]
-        index = np.concatenate([channels.index_of(m), np.zeros(pad, np.int32)])
-        rows.append([np.concatenate([f, np.full(pad, v)]) for f, v in zip(fields, fill)] + [index])
-    cols = [np.stack(c) for c in zip(*rows)]
+        weight = np.cos(np.radians(m.theta_i)) if cosine_weight else 1.0
+        k = len(m)
+        for row, field in enumerate((m.theta_i, m.phi_i, m.theta_o, m.phi_o, y, divisor, linear_divisor, weight, eps)):
+            cols[row, b, :k] = field
+        index[b, :k] = channels.index_of(m)
     # NumPy leaves: jit moves them to the device in one call, cheaper than an eager jnp.asarray per field
-    return Data(*(np.asarray(c, dtype=np.dtype(dtype)) for c in cols[:-1]), np.asarray(cols[-1]))
+    return Data(*cols, index)
