@@ -125,7 +125,7 @@ def test_sharded_batch_on_two_cpu_devices(tmp_path):
         "assert len(jax.devices()) == 2, jax.devices()\n"
         "ms = [brdffit.synthesize('mgo', pattern='hemisphere', samples=n, seed=n) for n in (120, 200, 160)]\n"
         "ms += [brdffit.synthesize('mgo', pattern='hemisphere', samples=200, seed=s) for s in range(253)]\n"
-        "big = brdffit.fit_many(ms, 'blinn')\n"
+        "big = brdffit.fit_many(ms, 'blinn', chunk_size=256)\n"
         "assert all(r.converged for r in big), [r.message for r in big if not r.converged]\n"
         "rs = big[:3] + big[-1:]\n"
         # a problem whose Gauss-Newton continuation fails: the second pass runs sharded too

@@ -219,3 +219,25 @@ def test_cli_synth_and_bad_input(tmp_path):
     assert brdffit.load(tmp_path / "g.csv").metadata["true_n"] == "1.5"
     assert main(["synth", "unobtainium", "-o", str(tmp_path / "u.csv")]) == 2
     assert not (tmp_path / "u.csv").exists()
+
+
+def test_a_copy_with_another_sigma_checks_it_and_keeps_what_the_directions_give():
+    m = brdffit.synthesize("mgo", pattern="in-plane", seed=0)
+    calls = []
+
+    def count(x):
+        calls.append(1)
+        return np.asarray(x.theta_o) * 2
+
+    first = m.by_direction(count)
+    copy = m.replace(sigma=np.full(len(m), 0.1))
+    assert copy.by_direction(count) is first and len(calls) == 1  # kept: the directions are the same
+    assert m.sigma is not copy.sigma and np.all(copy.sigma == 0.1)
+    moved = m.replace(theta_o=np.asarray(m.theta_o) * 0.5)
+    assert moved.by_direction(count) is not first and len(calls) == 2  # other directions: computed again
+    bad = np.full(len(m), 0.1)
+    bad[3] = -1.0
+    with pytest.raises(brdffit.MeasurementError, match=r"sample 3: sigma is not a positive number"):
+        m.replace(sigma=bad)
+    with pytest.raises(brdffit.MeasurementError, match="sigma has 2 entries"):
+        m.replace(sigma=[1.0, 2.0])

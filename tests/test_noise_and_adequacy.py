@@ -144,3 +144,41 @@ def test_negative_and_zero_values_are_data(tmp_path):
     p.write_text("theta_i,phi_i,theta_o,phi_o,brdf\n30,0,30,180,-0.001\n30,0,40,180,0\n30,0,50,180,0.2\n")
     m = brdffit.load(p)
     np.testing.assert_array_equal(m.brdf, [-0.001, 0.0, 0.2])
+
+
+def test_a_purely_proportional_noise_keeps_its_proportional_part():
+    """A floor far below the signal: the profile runs to rho -> infinity, where a^2 -> 0 and b = rho a stays
+    finite. b comes from the profile's own a, not from the positive a that is reported (with it, b came out as
+    rho x 1e-12 rms(f / s), wherever on the flat ridge rho ended: 3.6 times too high here, and
+    above 1.3 times in 13 of 20 such seeds)."""
+    rng = np.random.default_rng(0)
+    n = 1500
+    f = np.exp(rng.normal(0, 1.4, n))
+    s = 1 / np.cos(np.radians(rng.uniform(0, 85, n)))
+    ea, eb = estimate_one(np.sqrt((1e-9 * s) ** 2 + (1.3e-4 * f) ** 2) * rng.standard_normal(n), f, s)
+    assert eb == pytest.approx(1.3e-4, rel=0.06)
+    assert ea < 1e-6
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_noise_profile_reaches_the_optimum_of_a_fine_grid(seed):
+    """The coarse grid and the golden-section search end at least as low as a brute-force 0.002-decade grid of
+    rho = b / a over the whole range (its optimum is the likelihood's, to that resolution)."""
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(50, 3000))
+    f = np.exp(rng.normal(0, rng.uniform(0.5, 3), n))
+    s = 1 / np.cos(np.radians(rng.uniform(0, 85, n)))
+    a, b = 10 ** rng.uniform(-4, 0), 10 ** rng.uniform(-4, 0)
+    r = rng.standard_normal(n) * np.sqrt((a * s) ** 2 + (b * f) ** 2)
+
+    def nll(a, b):
+        v = (a * s) ** 2 + (b * f) ** 2
+        return float(np.sum(r * r / v + np.log(v)))
+
+    q = np.max(f / s)
+    rho = np.concatenate([[0.0], 10 ** np.arange(-4, 10, 0.002) / q])
+    v = s[None] ** 2 + rho[:, None] ** 2 * f[None] ** 2
+    a2 = np.mean(r[None] ** 2 / v, axis=1)
+    best = int(np.argmin(n * np.log(a2) + np.sum(np.log(v), axis=1)))
+    fine = nll(np.sqrt(a2[best]), rho[best] * np.sqrt(a2[best]))
+    assert nll(*estimate_one(r, f, s)) <= fine + 1e-6 * abs(fine)

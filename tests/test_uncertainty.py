@@ -250,3 +250,61 @@ def test_mcmc_is_untempered_when_the_model_describes_the_data():
         r = brdffit.fit(m, "blinn", method="mcmc", max_steps=3000, tau_factor=20)
     assert r.posterior.adjustment.get("stretch") is None
     assert r.posterior.to_json()["likelihood_adjustment"]["kind"] == "none"
+
+
+def test_one_sample_clusters_take_the_sherman_morrison_path_with_the_same_steps():
+    """Every sample its own cluster: the delete-one steps from the leverages alone equal the general path's (an
+    eigendecomposition of each cluster's information removed), and a sample that alone determines a parameter
+    still makes that parameter blind (the general path, which names it)."""
+    from brdffit._fit import _uncertainty as unc
+
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=(60, 3)) * np.array([1e-3, 1.0, 1e3])
+    r = rng.normal(size=60)
+    cl = _clusters(np.arange(60))
+    fast = unc.cr3_steps(x, r, cl, np.ones(3, bool))
+    a = np.linalg.inv(x.T @ x)
+    h = np.einsum("ik,kl,il->i", x, a, x)
+    exact = (x @ a) * (r / (1 - h))[:, None]  # HC3's delete-one step, by its definition
+    np.testing.assert_allclose(fast[0], exact, rtol=1e-10, atol=1e-14 * np.abs(exact).max())
+    np.testing.assert_allclose(fast[1], h, rtol=1e-12)
+    lone = x.copy()
+    lone[:, 2] = 0.0
+    lone[7, 2] = 1.0  # only sample 7 sees the third parameter
+    assert unc._singleton_steps(lone, r) is None
+    assert list(unc.cr3_steps(lone, r, cl, np.ones(3, bool))[3]) == [False, False, True]
+
+
+def test_stacked_sandwiches_equal_each_problem_s_own():
+    """A batch's stacked covariances (brdffit._fit._stacked) against the per-problem path, problem by problem: one
+    with several samples a cluster and one whose single sample determines a parameter get None (the general path)."""
+    from brdffit._fit._lsq import _covariance
+    from brdffit._fit._stacked import stacked_sandwiches
+    from brdffit._fit._uncertainty import cr3_steps, jackknife_covariance
+
+    rng = np.random.default_rng(5)
+    jacs, rs, counts, scales, cls = [], [], [], [], []
+    for p in range(6):
+        n = int(rng.integers(20, 80))
+        jac = np.zeros((96, 4))  # padding rows after the real ones, as a batch's solutions carry
+        jac[:n] = rng.normal(size=(n, 4)) * 10 ** rng.uniform(-2, 2, 4)
+        r = np.zeros(96)
+        r[:n] = rng.normal(size=n)
+        if p == 4:
+            jac[:n, 3] = 0.0
+            jac[0, 3] = 1.0
+        labels = np.arange(n) if p != 5 else np.repeat(np.arange(n // 2 + 1), 2)[:n]
+        jacs.append(jac), rs.append(r), counts.append(n), scales.append(0.5 + p), cls.append(_clusters(labels))
+    out = stacked_sandwiches(jacs, rs, counts, scales, cls)
+    assert out[4] is None and out[5] is None
+    for p in range(4):
+        n, det = counts[p], np.ones(4, bool)
+        jac, r = jacs[p][:n], rs[p][:n]
+        cov, s = _covariance(jac, scales[p])
+        steps, leverage, idx, blind = cr3_steps(jac, r, cls[p], det)
+        np.testing.assert_allclose(out[p].cov, cov, rtol=1e-9)
+        np.testing.assert_allclose(out[p].singular_values, s, rtol=1e-9)
+        np.testing.assert_allclose(out[p].steps, steps, rtol=1e-8, atol=1e-12 * np.abs(steps).max())
+        np.testing.assert_allclose(out[p].leverage, leverage, rtol=1e-9, atol=1e-15)
+        np.testing.assert_allclose(out[p].robust, jackknife_covariance(steps, idx, blind, 4), rtol=1e-8)
+        np.testing.assert_allclose(out[p].cr2, cr2_covariance(jac, r, cls[p], det), rtol=1e-8)
