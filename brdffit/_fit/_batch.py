@@ -82,18 +82,23 @@ def _fetch(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
-def optimum_as_start(spec: Spec, raw: Solution) -> Search:
-    """A solved problem's optimum as the start of a continuation (its nonlinear parameters, unconstrained): the
-    noise model's later passes continue from the previous pass's optimum instead of searching again. A value
-    on a bound (no finite unconstrained form) keeps that search's own start."""
-    names = list(spec.free_names)
-    estimate = np.asarray(raw.estimate, dtype=float)
-    u = np.asarray(raw.search.u_start, dtype=float).copy()
-    for j, (name, tr) in enumerate(spec.nonlinear):
-        z = float(tr.to_unconstrained(estimate[names.index(name)]))
-        if np.isfinite(z):
-            u[j] = z
-    return Search(u, raw.search.search_steps, raw.search.agree, raw.search.search_stride)
+def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
+    """Solved problems' optima as the starts of continuations (their nonlinear parameters, unconstrained): the noise
+    model's later passes continue from the previous pass's optimum instead of searching again. A value on a bound
+    (no finite unconstrained form) keeps that search's own start."""
+    names = list(spec.free_names)  # a computed property: read once, not once a problem
+    picked = [(j, names.index(name), tr) for j, (name, tr) in enumerate(spec.nonlinear)]
+    out = []
+    for raw in raws:
+        estimate = np.asarray(raw.estimate, dtype=float)
+        search = raw.search
+        u = np.array(search.u_start, dtype=float)
+        for j, i, tr in picked:
+            z = float(tr.to_unconstrained(estimate[i]))
+            if np.isfinite(z):
+                u[j] = z
+        out.append(Search(u, search.search_steps, search.agree, search.search_stride))
+    return out
 
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
@@ -102,7 +107,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
     With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program. With ``starts``
-    (one :class:`Search` a problem, e.g. :func:`optimum_as_start`), no search: each problem continues from its
+    (one :class:`Search` a problem, e.g. :func:`optimum_as_starts`), no search: each problem continues from its
     start."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,

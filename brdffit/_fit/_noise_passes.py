@@ -16,7 +16,7 @@ import numpy as np
 
 from .._data._measurements import Measurements
 from ._adequacy import judge
-from ._batch import _run_batch, optimum_as_start
+from ._batch import _run_batch, optimum_as_starts
 from ._family import Route
 from ._lsq import _layout, _result, _results, unexplained_fraction
 from ._noise import MAX_PASSES, NoiseModel, estimate_batch, floor_scale, log_likelihood_terms
@@ -24,6 +24,7 @@ from ._objective import Spec
 from ._residuals import NOISE_MODEL
 from ._results import FitResult
 from ._solve import Solution
+from ._stacked import stacked_standard_errors
 
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SIGNAL_LOST = 2.0  # ... and an adequate one if it leaves half of its misfit (the weights took the signal for noise)
@@ -66,7 +67,7 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
                                groups, route=via)
         else:  # continue from the previous pass's optimum; search again only where the weights moved it far
             again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
-                               groups, starts=[optimum_as_start(spec, raws[i]) for i in todo])
+                               groups, starts=optimum_as_starts(spec, [raws[i] for i in todo]))
             moved = list(np.flatnonzero(_moved(spec, [raws[i] for i in todo], again, [len(ms[i]) for i in todo])))
             if moved:
                 searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
@@ -111,28 +112,15 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
 
 def _moved(spec: Spec, before: Sequence[Solution], after: Sequence[Solution], ns: Sequence[int]) -> np.ndarray:
     """Whether each continuation moved a nonlinear parameter by more than its (textbook) standard error: then the
-    new weights may favour another basin, and the problem is searched again. Every problem's errors from one
-    stacked SVD of the Jacobians, padded with rows of zeros (which change no singular value)."""
+    new weights may favour another basin, and the problem is searched again (every problem's errors stacked)."""
     names = list(spec.free_names)
     picked = [names.index(name) for name, _ in spec.nonlinear]
-    if not after:
-        return np.zeros(0, dtype=bool)
-    if not picked:
+    if not after or not picked:
         return np.zeros(len(after), dtype=bool)
     estimate = np.stack([np.asarray(a.estimate) for a in after])
-    n = np.asarray(ns)
-    jac, r = np.zeros((len(after), int(n.max()), len(names))), np.zeros((len(after), int(n.max())))
-    for p, (a, count) in enumerate(zip(after, ns)):  # (a retried problem's arrays have its retry batch's padding)
-        jac[p, :count], r[p, :count] = np.asarray(a.jacobian)[:count], np.asarray(a.residual)[:count]
-    _, s, vt = np.linalg.svd(np.where(np.isfinite(jac), jac, 0.0), full_matrices=False)
-    kept = s > s[:, :1] * 1e-12
-    inv = np.where(kept, 1.0 / np.where(kept, s, 1.0) ** 2, 0.0)
-    var = np.einsum("pji,pj->pi", vt ** 2, inv) * (np.sum(r * r, axis=1) / np.maximum(n - len(names), 1))[:, None]
-    undetermined = np.einsum("pji,pj->pi", (np.abs(vt) > 1e-6).astype(float), (~kept).astype(float)) > 0
-    se = np.where(undetermined, np.inf, np.sqrt(var))[:, picked]
+    se = stacked_standard_errors([a.jacobian for a in after], [a.residual for a in after], ns)[:, picked]
     step = np.abs(estimate[:, picked] - np.stack([np.asarray(b.estimate) for b in before])[:, picked])
-    finite = np.all(np.isfinite(estimate), axis=1) & np.all(np.isfinite(jac), axis=(1, 2))
-    return ~finite | np.any(~np.isfinite(se) | (step > se), axis=1)
+    return ~np.all(np.isfinite(estimate), axis=1) | np.any(~np.isfinite(se) | (step > se), axis=1)
 
 
 def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray,

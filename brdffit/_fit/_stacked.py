@@ -32,6 +32,39 @@ class Sandwich:
     cr2: np.ndarray
 
 
+def _padded(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], counts: Sequence[int]):
+    """(P, N, k) Jacobians and (P, N) residuals of the real samples, zero rows after them (they change no sum and
+    no singular value; a batch's solutions carry their own chunk's padding), non-finite problems zeroed, and
+    which were finite."""
+    width, k = max(counts), jacobians[0].shape[1]
+    jac, r = np.zeros((len(counts), width, k)), np.zeros((len(counts), width))
+    for p, (j, res, n) in enumerate(zip(jacobians, residuals, counts)):
+        jac[p, :n], r[p, :n] = np.asarray(j)[:n], np.asarray(res)[:n]
+    finite = np.all(np.isfinite(jac), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
+    return np.where(finite[:, None, None], jac, 0.0), np.where(finite[:, None], r, 0.0), finite
+
+
+def _inverse_information(jac: np.ndarray):
+    """(J^T J)^-1 of each problem by the SVD of J (the rule of ``_lsq._covariance``: singular values below 1e-12
+    of the largest carry no information), its singular values, and the parameters each leaves undetermined."""
+    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    kept = (s > s[:, :1] * 1e-12) & (s[:, :1] > 0)
+    inv_s2 = np.where(kept, 1.0 / np.where(kept, s, 1.0) ** 2, 0.0)
+    undetermined = np.einsum("pji,pj->pi", (np.abs(vt) > 1e-6).astype(float), (~kept).astype(float)) > 0
+    return np.swapaxes(vt, 1, 2) @ (vt * inv_s2[:, :, None]), s, undetermined
+
+
+def stacked_standard_errors(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray],
+                            counts: Sequence[int]) -> np.ndarray:
+    """(P, k) textbook standard errors, the residuals' own variance as the scale; inf where undetermined or not
+    finite."""
+    jac, r, finite = _padded(jacobians, residuals, counts)
+    a_inv, _, undetermined = _inverse_information(jac)
+    dof = np.maximum(np.asarray(counts) - jac.shape[2], 1)
+    var = np.diagonal(a_inv, axis1=1, axis2=2) * (np.sum(r * r, axis=1) / dof)[:, None]
+    return np.where(undetermined | ~finite[:, None], np.inf, np.sqrt(np.maximum(var, 0.0)))
+
+
 def stacked_sandwiches(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], counts: Sequence[int],
                        scales: Sequence[float], clusters: Sequence[Clusters]) -> list[Sandwich | None]:
     """Each problem's :class:`Sandwich` (None where the stacked path does not apply). ``jacobians[p]`` and
@@ -44,16 +77,10 @@ def stacked_sandwiches(jacobians: Sequence[np.ndarray], residuals: Sequence[np.n
     k = jacobians[usable[0]].shape[1]
     if k == 0:
         return out
-    width = max(counts[p] for p in usable)
-    jac, r = np.zeros((len(usable), width, k)), np.zeros((len(usable), width))
-    for row, p in enumerate(usable):
-        jac[row, :counts[p]], r[row, :counts[p]] = jacobians[p][:counts[p]], residuals[p][:counts[p]]
-    finite = np.all(np.isfinite(jac), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
-    jac, r = np.where(finite[:, None, None], jac, 0.0), np.where(finite[:, None], r, 0.0)
-    _, s, vt = np.linalg.svd(jac, full_matrices=False)
-    determined = finite & np.all(s > s[:, :1] * 1e-12, axis=1) & (s[:, 0] > 0)
-    inv_s2 = 1.0 / np.where(determined[:, None], s, 1.0) ** 2
-    a_inv = np.swapaxes(vt, 1, 2) @ (vt * inv_s2[:, :, None])  # (J^T J)^-1
+    jac, r, finite = _padded([jacobians[p] for p in usable], [residuals[p] for p in usable],
+                             [counts[p] for p in usable])
+    a_inv, s, undetermined = _inverse_information(jac)
+    determined = finite & ~undetermined.any(axis=1) & np.all(s > s[:, :1] * 1e-12, axis=1)
     # CR3, one-sample clusters: the leverages h_i = j_i A^-1 j_i^T (equilibrated Cholesky, as the per-problem path)
     col = np.sqrt(np.maximum(np.sum(jac * jac, axis=1), 1e-300))  # (P, k)
     jn = jac / col[:, None, :]
