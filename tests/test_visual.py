@@ -201,3 +201,21 @@ def test_select_visual_keeps_fresnel_for_glass_to_85_and_drops_it_for_a_metal_wi
     j = first.to_json()
     assert j["criterion"] == "visual" and j["scene"]["regions"][0]["theta_o"] == [0.0, 60.0]
     assert all(isinstance(row["cost_flops_per_sample"], float) for row in j["candidates"])
+
+
+def test_greys_take_the_pq_of_their_luminance_as_colour_s_whole_path_does():
+    """Non-colour channels are greys of D65's chromaticity: their ICtCp is (PQ(Y), 0, 0), which colour's whole path
+    (XYZ -> BT.2020 RGB -> LMS -> PQ -> ICtCp) gives too, to rounding; so do their ΔE_ITP."""
+    import colour
+
+    from brdffit._fit._visual import PEAK, REFERENCE_WHITE, delta_e_itp, radiance_ictcp
+
+    rng = np.random.default_rng(0)
+    brdf, cos_i = 10 ** rng.uniform(-6, 2, (3000, 2)), rng.uniform(0.01, 1, 3000)
+    fast = radiance_ictcp(brdf, ("850 nm?", "IR"), cos_i)
+    x, y = 0.3127, 0.3290  # D65
+    xyz = REFERENCE_WHITE * math.pi * cos_i[:, None, None] * brdf[..., None] * np.array([x / y, 1.0, (1 - x - y) / y])
+    rgb = colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["ITU-R BT.2020"])
+    full = colour.RGB_to_ICtCp(np.maximum(rgb, 0.0), L_p=PEAK)
+    np.testing.assert_allclose(fast, full, atol=1e-12)
+    np.testing.assert_allclose(delta_e_itp(fast, fast[::-1]), delta_e_itp(full, full[::-1]), rtol=1e-9, atol=1e-9)

@@ -47,7 +47,9 @@ def _padded(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], co
 def _inverse_information(jac: np.ndarray):
     """(J^T J)^-1 of each problem by the SVD of J (the rule of ``_lsq._covariance``: singular values below 1e-12
     of the largest carry no information), its singular values, and the parameters each leaves undetermined."""
-    _, s, vt = np.linalg.svd(jac, full_matrices=False)
+    # the SVD of R from J = QR where J is tall: the same s and V without U, the most of the work on a large file
+    r = np.linalg.qr(jac, mode="r") if jac.shape[1] > 2 * jac.shape[2] else jac
+    _, s, vt = np.linalg.svd(r, full_matrices=False)
     kept = (s > s[:, :1] * 1e-12) & (s[:, :1] > 0)
     inv_s2 = np.where(kept, 1.0 / np.where(kept, s, 1.0) ** 2, 0.0)
     undetermined = np.einsum("pji,pj->pi", (np.abs(vt) > 1e-6).astype(float), (~kept).astype(float)) > 0

@@ -40,7 +40,6 @@ REFERENCE_WHITE = 203.0  # cd/m², ITU-R BT.2408
 PEAK = 10000.0  # cd/m², the PQ peak
 NOISE_COPIES = 16
 MIRROR_CONE = 10.0  # degrees from the mirror direction that count as "near the highlight"
-_D65_xy = (0.3127, 0.3290)
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -103,14 +102,25 @@ def radiance_ictcp(brdf: np.ndarray, labels: tuple[str, ...], cos_theta_i: np.nd
     import colour
 
     kind = colour_kind(labels) if len(labels) > 1 else None
-    if kind is not None:
-        xyz = to_xyz(brdf, labels)[:, None, :]
-    else:  # grey of D65's chromaticity, one per channel
-        x, y = _D65_xy
-        xyz = brdf[..., None] * np.array([x / y, 1.0, (1 - x - y) / y])
-    xyz = REFERENCE_WHITE * math.pi * cos_theta_i[:, None, None] * xyz
+    if kind is None:
+        return _grey_ictcp(REFERENCE_WHITE * math.pi * cos_theta_i[:, None] * brdf)
+    xyz = REFERENCE_WHITE * math.pi * cos_theta_i[:, None, None] * to_xyz(brdf, labels)[:, None, :]
     rgb = colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["ITU-R BT.2020"])
     return colour.RGB_to_ICtCp(np.maximum(rgb, 0.0), L_p=PEAK)
+
+
+def _grey_ictcp(luminance: np.ndarray) -> np.ndarray:
+    """ICtCp (..., 3) of greys of D65's chromaticity with these luminances (cd/m²). BT.2020's white is D65, so such a
+    grey is R = G = B = Y; every row of ICtCp's RGB -> LMS matrix sums to 1, so L = M = S = Y, and the LMS' -> ICtCp
+    matrix takes (p, p, p) to (p, 0, 0): the PQ of the luminance alone, a third of the colour conversion's work
+    (16 noisy copies of a 2000-direction file: 14 -> 5 ms). Equal to colour's whole path to 1e-12
+    (tests/test_visual.py)."""
+    import colour
+    from colour.utilities import domain_range_scale
+
+    with domain_range_scale("ignore"):
+        intensity = colour.models.eotf_inverse_ST2084(np.maximum(luminance, 0.0), L_p=PEAK)
+    return np.stack([intensity, np.zeros_like(intensity), np.zeros_like(intensity)], axis=-1)
 
 
 def delta_e_itp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
