@@ -30,7 +30,8 @@ from ._problem import common_quantity
 from ._residuals import LOG_KINDS, NOISE_MODEL, check_kind, default_kind
 from ._results import FitError, FitResult, ParameterEstimate
 from ._solve import AGREE_RTOL, REFINE_STEPS, RESULT_NAMES, Solution, _start_grid
-from ._stacked import Sandwich, stacked_sandwiches
+from ._stacked import TSQR_ROWS as TSQR_ROWS
+from ._stacked import Sandwich, _triangular_factor, stacked_sandwiches
 from ._transforms import Transform
 from ._uncertainty import METHODS as UNCERTAINTY_METHODS
 from ._uncertainty import (
@@ -61,22 +62,8 @@ POORLY_DETERMINED_AMPLITUDE = 0.5
 
 
 
-TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
-
-
 SEARCHES = ("grid", "quick", "thorough")
 RELATIVE_RANGE = 1e4  # a relative RMSE means something for positive data within four decades (no exact zeros)
-
-
-def _triangular_factor(jac: np.ndarray) -> np.ndarray:
-    """R of J = QR, up to the signs of its rows (which leave R's singular values and right vectors alone), by the
-    tall-skinny QR (Demmel et al. 2012): the R of each block of rows, then the R of those Rs stacked. LAPACK's
-    QR of the whole 44609 x 64 Jacobian of a 31-channel fit took 0.26-0.32 s, the blocks 0.09 s (same R to 3e-16)."""
-    rows = max(TSQR_ROWS, 4 * jac.shape[1])
-    if jac.shape[0] <= 2 * rows:
-        return np.linalg.qr(jac, mode="r")
-    blocks = [np.linalg.qr(jac[i:i + rows], mode="r") for i in range(0, jac.shape[0], rows)]
-    return np.linalg.qr(np.vstack(blocks), mode="r")
 
 
 def _covariance(jac: np.ndarray, scale: float) -> tuple[np.ndarray, np.ndarray]:

@@ -17,6 +17,18 @@ import numpy as np
 from ._uncertainty import Clusters
 
 LEVERAGE_LIMIT = 1.0 - 1e-6  # the singleton path's own limit (a sample that nearly determines a direction alone)
+TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
+
+
+def _triangular_factor(jac: np.ndarray) -> np.ndarray:
+    """R of J = QR, up to the signs of its rows (which leave R's singular values and right vectors alone), by the
+    tall-skinny QR (Demmel et al. 2012): the R of each block of rows, then the R of those Rs stacked. LAPACK's
+    QR of the whole 44609 x 64 Jacobian of a 31-channel fit took 0.26-0.32 s, the blocks 0.09 s (same R to 3e-16)."""
+    rows = max(TSQR_ROWS, 4 * jac.shape[1])
+    if jac.shape[0] <= 2 * rows:
+        return np.linalg.qr(jac, mode="r")
+    blocks = [np.linalg.qr(jac[i:i + rows], mode="r") for i in range(0, jac.shape[0], rows)]
+    return np.linalg.qr(np.vstack(blocks), mode="r")
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -41,14 +53,18 @@ def _padded(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], co
     for p, (j, res, n) in enumerate(zip(jacobians, residuals, counts)):
         jac[p, :n], r[p, :n] = np.asarray(j)[:n], np.asarray(res)[:n]
     finite = np.all(np.isfinite(jac), axis=(1, 2)) & np.all(np.isfinite(r), axis=1)
-    return np.where(finite[:, None, None], jac, 0.0), np.where(finite[:, None], r, 0.0), finite
+    jac[~finite], r[~finite] = 0.0, 0.0
+    return jac, r, finite
 
 
 def _inverse_information(jac: np.ndarray):
     """(J^T J)^-1 of each problem by the SVD of J (the rule of ``_lsq._covariance``: singular values below 1e-12
     of the largest carry no information), its singular values, and the parameters each leaves undetermined."""
     # the SVD of R from J = QR where J is tall: the same s and V without U, the most of the work on a large file
-    r = np.linalg.qr(jac, mode="r") if jac.shape[1] > 2 * jac.shape[2] else jac
+    if jac.shape[1] > 2 * max(TSQR_ROWS, 4 * jac.shape[2]):  # a large file: each problem by blocks of rows
+        r = np.stack([_triangular_factor(j) for j in jac])
+    else:
+        r = np.linalg.qr(jac, mode="r") if jac.shape[1] > 2 * jac.shape[2] else jac
     _, s, vt = np.linalg.svd(r, full_matrices=False)
     kept = (s > s[:, :1] * 1e-12) & (s[:, :1] > 0)
     inv_s2 = np.where(kept, 1.0 / np.where(kept, s, 1.0) ** 2, 0.0)
