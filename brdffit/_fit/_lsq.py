@@ -60,8 +60,6 @@ POORLY_DETERMINED = 0.2  # stderr above this fraction of the value's distance fr
 # dim channels have kd 0.01 +- 0.003: measured, not undetermined)
 POORLY_DETERMINED_AMPLITUDE = 0.5
 
-
-
 SEARCHES = ("grid", "quick", "thorough")
 RELATIVE_RANGE = 1e4  # a relative RMSE means something for positive data within four decades (no exact zeros)
 
