@@ -3,7 +3,7 @@ every problem of a batch in a few NumPy calls, instead of a few dozen calls a pr
 
 It covers the common case of a batch: every parameter determined, and every sample its own cluster (scattered
 incidences). There CR3's delete-one steps and CR2's adjustment follow from the leverages alone
-(Sherman-Morrison: brdffit._fit._uncertainty._singleton_steps). A problem outside it gets None, and
+(Sherman-Morrison: brdffit._fit._uncertainty.sherman_morrison_steps). A problem outside it gets None, and
 ``_lsq._result`` computes its own (the general path, which also says which parameters a cluster leaves blind).
 """
 
@@ -14,9 +14,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._uncertainty import Clusters
+from ._uncertainty import LEVERAGE_LIMIT, Clusters, sherman_morrison_steps
 
-LEVERAGE_LIMIT = 1.0 - 1e-6  # the singleton path's own limit (a sample that nearly determines a direction alone)
 TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
 
 
@@ -98,21 +97,12 @@ def stacked_sandwiches(jacobians: Sequence[np.ndarray], residuals: Sequence[np.n
     jac, r, finite = _padded([jacobians[p] for p in usable], [residuals[p] for p in usable],
                              [counts[p] for p in usable])
     a_inv, s, undetermined = _inverse_information(jac)
-    determined = finite & ~undetermined.any(axis=1) & np.all(s > s[:, :1] * 1e-12, axis=1)
-    # CR3, one-sample clusters: the leverages h_i = j_i A^-1 j_i^T (equilibrated Cholesky, as the per-problem path)
-    col = np.sqrt(np.maximum(np.sum(jac * jac, axis=1), 1e-300))  # (P, k)
-    jn = jac / col[:, None, :]
-    info = np.swapaxes(jn, 1, 2) @ jn
-    info = np.where(determined[:, None, None], info, np.eye(k))
+    determined = finite & ~undetermined.any(axis=1)
     try:
-        factor = np.linalg.cholesky(info)
+        steps, leverage = sherman_morrison_steps(jac, r, determined)
     except np.linalg.LinAlgError:
         return out
-    solved = np.linalg.solve(factor, np.swapaxes(jn, 1, 2))  # (P, k, N): L^-1 j_i^T
-    leverage = np.sum(solved * solved, axis=1)  # (P, N); 0 on the padding
-    step_dirs = np.linalg.solve(np.swapaxes(factor, 1, 2), solved)  # A_n^-1 j_i^T (equilibrated)
     ok = determined & np.all(leverage < LEVERAGE_LIMIT, axis=1)
-    steps = np.swapaxes(step_dirs, 1, 2) * (r / (1.0 - np.minimum(leverage, LEVERAGE_LIMIT)))[:, :, None] / col[:, None, :]
     g = np.asarray([counts[p] for p in usable], dtype=float)
     robust = ((g - 1) / g)[:, None, None] * (np.swapaxes(steps, 1, 2) @ steps)
     # CR2: each sample's residual adjusted by (1 - h_i)^-1/2

@@ -196,23 +196,37 @@ def cr3_steps(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarr
     return steps, leverage, idx, blind
 
 
+LEVERAGE_LIMIT = 1.0 - 1e-6  # one sample's leverage above which it nearly determines a direction alone
+
+
+def sherman_morrison_steps(j: np.ndarray, r: np.ndarray, usable: np.ndarray | None = None):
+    """CR3's delete-one steps and leverages (..., N, k), (..., N) for clusters of one sample each (rows of zeros,
+    padding, give zeros), without a k x k eigendecomposition per cluster: with A = J^T J and leverage
+    h_i = j_i A^-1 j_i^T, (A - j_i^T j_i)^-1 j_i^T r_i = A^-1 j_i^T r_i / (1 - h_i), and the largest share of
+    information one sample carries is h_i itself. Equilibrated columns, A by Cholesky (LinAlgError where it has
+    none; ``usable``, for a stack: the problems to factor, the others get the identity). Leverages at or above
+    LEVERAGE_LIMIT are the caller's to reject: their steps are not meaningful."""
+    scale = np.sqrt(np.maximum(np.sum(j * j, axis=-2), 1e-300))
+    jn = j / scale[..., None, :]
+    info = np.swapaxes(jn, -1, -2) @ jn
+    if usable is not None:
+        info = np.where(usable[:, None, None], info, np.eye(j.shape[-1]))
+    factor = np.linalg.cholesky(info)
+    solved = np.linalg.solve(factor, np.swapaxes(jn, -1, -2))  # L^-1 j_i^T: their squared norms are the leverages
+    leverage = np.sum(solved * solved, axis=-2)
+    a_inv_j = np.swapaxes(np.linalg.solve(np.swapaxes(factor, -1, -2), solved), -1, -2)  # A^-1 j_i (equilibrated)
+    denominator = 1.0 - np.minimum(leverage, LEVERAGE_LIMIT)
+    return a_inv_j * (r / denominator)[..., None] / scale[..., None, :], leverage
+
+
 def _singleton_steps(j: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """:func:`cr3_steps` for clusters of one sample each, without a k x k eigendecomposition per cluster: with
-    A = J^T J and leverage h_i = j_i A^-1 j_i^T, (A - j_i^T j_i)^-1 j_i^T r_i = A^-1 j_i^T r_i / (1 - h_i), and the
-    largest share of information that one sample carries is h_i itself. None where some sample nearly determines a
-    direction alone (1 - h_i below 1e-6): the general path then says which parameters it leaves blind."""
-    scale = np.sqrt(np.maximum(np.sum(j * j, axis=0), 1e-300))
-    jn = j / scale
+    """:func:`sherman_morrison_steps` of one problem; None where A has no Cholesky factor or some sample nearly
+    determines a direction alone: the general path then says which parameters it leaves blind."""
     try:
-        factor = np.linalg.cholesky(jn.T @ jn)
+        steps, leverage = sherman_morrison_steps(j, r)
     except np.linalg.LinAlgError:
         return None
-    solved = np.linalg.solve(factor, jn.T).T  # rows L^-1 j_i: their squared norms are the leverages
-    leverage = np.sum(solved * solved, axis=1)
-    if not np.all(leverage < 1.0 - 1e-6):
-        return None
-    a_inv_j = np.linalg.solve(factor.T, solved.T).T  # rows A^-1 j_i (equilibrated)
-    return a_inv_j * (r / (1.0 - leverage))[:, None] / scale, leverage
+    return (steps, leverage) if np.all(leverage < LEVERAGE_LIMIT) else None
 
 
 def jackknife_covariance(steps: np.ndarray, idx: np.ndarray, blind: np.ndarray, k: int) -> np.ndarray:

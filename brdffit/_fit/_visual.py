@@ -113,7 +113,7 @@ def _grey_ictcp(luminance: np.ndarray) -> np.ndarray:
     """ICtCp (..., 3) of greys of D65's chromaticity with these luminances (cd/m²). BT.2020's white is D65, so such a
     grey is R = G = B = Y; every row of ICtCp's RGB -> LMS matrix sums to 1, so L = M = S = Y, and the LMS' -> ICtCp
     matrix takes (p, p, p) to (p, 0, 0): the PQ of the luminance alone, a third of the colour conversion's work
-    (16 noisy copies of a 2000-direction file: 14 -> 5 ms). Equal to colour's whole path to 1e-12
+    (16 noisy copies of a 2000-direction file: 14 -> 2.5 ms). Equal to colour's whole path to 1e-13
     (tests/test_visual.py)."""
     import colour
     from colour.utilities import domain_range_scale
