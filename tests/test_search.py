@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import brdffit
@@ -53,3 +54,19 @@ def test_later_noise_passes_continue_from_the_previous_optimum():
     truth = {k: float(v) for k, v in m.metadata.items() if k in ("kd", "ks", "c3", "n")}
     for k, v in truth.items():
         assert abs(r.params[k] - v) < 4 * r.stderr[k], (k, r.params[k], v, r.stderr[k])
+
+
+def test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum(monkeypatch):
+    # aluminium under blinn: the new weights of pass 1 moved n by more than its error, and the search from the grid
+    # then continued into a basin whose cost under those weights is 19 % above the continuation's (n 4.5 against 138)
+    m = brdffit.synthesize("aluminium", pattern="hemisphere", samples=200, seed=36, params={"c3": 0.3009777795517212},
+                           model="blinn").replace(sigma=None)
+    r = brdffit.fit(m, "blinn", visual=False, uncertainty="model")
+    assert "pass 1 searched again" in r.message and "the continuation's optimum stood" in r.message
+    from brdffit._fit import _noise_passes
+
+    # the same fit never searching again: the search must not leave the fit less likely than that
+    monkeypatch.setattr(_noise_passes, "_moved", lambda spec, before, after, ns: np.zeros(len(after), dtype=bool))
+    kept = brdffit.fit(m, "blinn", visual=False, uncertainty="model")
+    assert r.aic <= kept.aic + 1e-6 * abs(kept.aic), (r.aic, kept.aic)
+    assert r.params["n"] > 50  # the continuation's basin (the search's ended at n = 4.5, AIC 27 higher)

@@ -45,7 +45,8 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
-    researched = [0] * len(ms)  # the last pass that searched again (the weights moved the optimum far)
+    researched = [None] * len(ms)  # the last pass that searched again (the weights moved the optimum far), and
+    # whether that search found a lower optimum than the continuation
     todo = list(range(len(ms)))
     for n_pass in range(1, MAX_PASSES + 1):
         models = estimate_batch([ms[i].values_of(spec.quantity) for i in todo],
@@ -73,8 +74,13 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
                 searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
                                       dtype, grid, groups)
                 for k, raw in zip(moved, searched):
-                    again[k] = raw
-                    researched[todo[k]] = n_pass
+                    n = len(ms[todo[k]])
+                    # the search can end in a worse basin than the continuation (a local search from the grid's
+                    # ranking: 6 of 228 aluminium problems under blinn, by up to 52 % in cost): the lower one stands
+                    found = _cost_of(raw, n) < _cost_of(again[k], n)
+                    researched[todo[k]] = (n_pass, found)
+                    if found:
+                        again[k] = raw
         for i, raw in zip(todo, again):
             raws[i] = raw
     results = []
@@ -123,8 +129,14 @@ def _moved(spec: Spec, before: Sequence[Solution], after: Sequence[Solution], ns
     return ~np.all(np.isfinite(estimate), axis=1) | np.any(~np.isfinite(se) | (step > se), axis=1)
 
 
+def _cost_of(raw: Solution, n: int) -> float:
+    """The weighted sum of squares at a solution (its ``n`` real samples); +inf when not finite."""
+    cost = float(np.sum(np.asarray(raw.residual)[:n] ** 2))
+    return cost if math.isfinite(cost) else math.inf
+
+
 def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray,
-                researched: int = 0) -> FitResult:
+                researched: tuple[int, bool] | None = None) -> FitResult:
     """``r`` (fitted values ``f``) as a fit under the noise model: its name, the likelihood with the estimated
     sigma in AIC/BIC."""
     rss = float(np.sum(((x.values_of(spec.quantity) - f) / x.sigma_of(spec.quantity)) ** 2))
@@ -135,8 +147,12 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
         "the weights, and so the uncertainties, are approximate",))
     passes = f"{noise.passes} pass" + ("es" if noise.passes > 1 else "")
     if noise.passes > 1:
-        passes += (f" (the later ones continuing from the previous optimum; pass {researched} searched again: its "
-                   "weights moved the optimum by more than its error)" if researched else
-                   " (the later ones continuing from the previous optimum)")
+        if researched is None:
+            passes += " (the later ones continuing from the previous optimum)"
+        else:
+            n_pass, found = researched
+            passes += (f" (the later ones continuing from the previous optimum; pass {n_pass} searched again, its "
+                       "weights having moved the optimum by more than its error: "
+                       + ("the search found a lower optimum)" if found else "the continuation's optimum stood)"))
     return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
                      warnings=notes, message=f"{r.message}; noise model estimated in {passes}")
