@@ -98,15 +98,20 @@ def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndar
     search between the best grid point's neighbours (1 decade -> 2e-4 decades), every row at once. Against the
     former 0.1-decade grid refined three times (208 profile points a row, not 49): the same likelihood to 3e-5 on
     300 varied problems, and better where b is the whole noise (b had been computed from the floored a)."""
-    s2 = np.where(mask, s2, 1.0)
     count = mask.sum(axis=1)
+    # in units of the floor: sigma^2 / (a s)^2 = 1 + rho^2 q^2 with q = f / s. The padding (q = t = 0) then adds
+    # nothing to either sum without a mask, and sum(log s^2), the same at every rho, is left out of the profile.
+    s2 = np.where(mask, s2, 1.0)
+    q2 = np.where(mask, f2 / s2, 0.0)
+    t = np.where(mask, r2 / s2, 0.0)
     width = r2.shape[1]
-    q_max = np.sqrt(np.max(np.where(mask, f2 / s2, 0.0), axis=1, initial=0.0))
+    q_max = np.sqrt(np.max(q2, axis=1, initial=0.0))
     q_max = np.where(q_max > 0, q_max, 1.0)
     log_q = np.log10(q_max)[:, None]
+    divisor = np.maximum(count, 1)[:, None]
 
-    def profile(log_rho, zero=None):  # (G, R) -> (G, R) negative log-likelihoods and a^2 (a column of rho = 0 first
-        # where ``zero``), in blocks of about 2**22 numbers
+    def profile(log_rho, zero=None):  # (G, R) -> (G, R) negative log-likelihoods (less sum(log s^2)) and a^2 (a
+        # column of rho = 0 first where ``zero``), in blocks of about 2**22 numbers
         rho2 = 10.0 ** (2.0 * (log_rho - log_q))
         if zero is not None:
             rho2 = np.concatenate([np.zeros((len(rho2), 1)), rho2], axis=1)
@@ -114,10 +119,11 @@ def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndar
         step = max(1, (1 << 22) // max(width * rho2.shape[1], 1))
         for lo in range(0, rho2.shape[0], step):
             sl = slice(lo, lo + step)
-            v = s2[sl, None, :] + rho2[sl, :, None] * f2[sl, None, :]
-            m = mask[sl, None, :]
-            a2[sl] = np.sum(np.where(m, r2[sl, None, :] / v, 0.0), axis=2) / np.maximum(count[sl, None], 1)
-            nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + np.sum(np.where(m, np.log(v), 0.0), axis=2)
+            w = rho2[sl, :, None] * q2[sl, None, :]
+            w += 1.0
+            a2[sl] = np.einsum("grn,gn->gr", 1.0 / w, t[sl]) / divisor[sl]
+            np.log(w, out=w)
+            nll[sl] = count[sl, None] * np.log(np.maximum(a2[sl], 1e-300)) + w.sum(axis=2)
         return nll, a2
 
     grid = np.broadcast_to(_LOG_RHO, (len(r2), _LOG_RHO.size))
@@ -142,7 +148,7 @@ def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndar
     a2 = profile(best[:, None], zero=True)[1]
     a2 = np.where(use_zero, a2[:, 0], a2[:, 1])
     # exact data (no noise): keep sigma positive, at a level far below any real noise
-    tiny = 1e-12 * np.sqrt(np.sum(np.where(mask, f2 / s2, 0.0), axis=1) / np.maximum(count, 1)) + 1e-300
+    tiny = 1e-12 * np.sqrt(np.sum(q2, axis=1) / np.maximum(count, 1)) + 1e-300
     a = np.where(count > 0, np.maximum(np.sqrt(a2), tiny), 1.0)
     return a, np.where(count > 0, rho * np.sqrt(a2), 0.0)  # b from the profile's own a (not the kept-positive one)
 
