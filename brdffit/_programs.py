@@ -33,6 +33,7 @@ import hashlib
 import json
 import math
 import os
+import threading
 import types
 from collections import OrderedDict
 from collections.abc import Callable, Mapping
@@ -138,6 +139,7 @@ class Program:
         # this process's compiled calls by (static, argument structure, shapes and dtypes, cache, precision),
         # least recently used first: (call, out_tree), out_tree None for a plain jit that returns the pytree
         self._live: OrderedDict[tuple, tuple[Callable, Any]] = OrderedDict()
+        self._lock = threading.Lock()  # fit_many's worker threads: one compilation of a signature, not one a thread
         functools.update_wrapper(self, fun)
 
     def __call__(self, static, *args):
@@ -146,12 +148,13 @@ class Program:
         leaves = [x if isinstance(x, jax.Array) else np.asarray(x) for x in leaves]
         signature = (static, in_tree, tuple((x.shape, x.dtype) for x in leaves), directory,
                      jax.dtypes.canonicalize_dtype(np.float64))
-        found = self._live.pop(signature, None)
-        if found is None:
-            found = self._compile(static, args, in_tree, leaves, directory)
-        self._live[signature] = found
-        if len(self._live) > LIVE:
-            self._live.popitem(last=False)  # its executable is freed with the last reference to its jit
+        with self._lock:
+            found = self._live.pop(signature, None)
+            if found is None:
+                found = self._compile(static, args, in_tree, leaves, directory)
+            self._live[signature] = found
+            if len(self._live) > LIVE:
+                self._live.popitem(last=False)  # its executable is freed with the last reference to its jit
         call, out_tree = found
         if out_tree is None:
             return call(*args)

@@ -90,6 +90,9 @@ SLOW = {
     "test_programs.py::test_a_program_keeps_a_bounded_number_of_executables_alive",
     "test_models.py::test_float32_on_request_matches_float64",
     "test_family.py::test_every_member_is_its_family_with_its_switches[brdf]",
+    "test_batch.py::test_every_chunk_of_a_batch_has_one_width_whatever_the_count",
+    "test_batch.py::test_worker_threads_give_the_same_fits_as_one",
+    "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak")

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping, Sequence
+import os
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
 
 import jax
@@ -82,6 +84,36 @@ def _fetch(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
+def default_workers() -> int:
+    """Threads that fit_many's groups of problems run on: every core on a CPU (while one group's chunk runs in
+    XLA, which releases the GIL, another's host work runs: 2 cores, 1024 problems without sigma, 4.2 -> 3.1 ms a
+    problem), two on one accelerator (its solves overlap the host's work), one across several devices or
+    processes (the devices divide each chunk; collectives must be issued in one order)."""
+    if jax.device_count() > 1 or jax.process_count() > 1:
+        return 1
+    if jax.default_backend() != "cpu":
+        return 2
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+GROUP_CHUNKS = 4  # chunks a group at most: 1024 problems on 2 threads, groups of 256 -> 3.1, of 512 -> 3.2 ms a problem
+
+
+def in_groups(solve: Callable[[list], list], items: Sequence, chunk_size: int, workers: int) -> list:
+    """``solve(group)`` for contiguous groups of ``items`` of whole chunks, on ``workers`` threads, the results in
+    order (the same as one call: every problem's solve is its own, whichever chunk it is in)."""
+    items = list(items)
+    span = chunk_size * max(1, min(GROUP_CHUNKS, -(-len(items) // (chunk_size * max(workers, 1)))))
+    groups = [items[lo:lo + span] for lo in range(0, len(items), span)]
+    if workers <= 1 or len(groups) == 1:
+        return [r for g in groups for r in solve(g)]
+    with ThreadPoolExecutor(min(workers, len(groups))) as pool:
+        return [r for part in pool.map(solve, groups) for r in part]
+
+
 def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
     """Solved problems' optima as the starts of continuations (their nonlinear parameters, unconstrained): the noise
     model's later passes continue from the previous pass's optimum instead of searching again. A value on a bound
@@ -140,8 +172,11 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
-    # every chunk has the same size (a multiple of the device count), so all share one compilation
-    chunk = -(-min(chunk_size, len(ms)) // n_dev) * n_dev
+    # Every chunk of a batch has chunk_size problems (a multiple of the device count), whatever the count: the
+    # noise model's later passes and their searches take subsets of every size, and a chunk of each size was a
+    # compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s solving). A short call pads with
+    # copies of its last problem, as the last chunk of every call does.
+    chunk = -(-(chunk_size if len(ms) > 1 else 1) // n_dev) * n_dev
     for lo in range(0, len(ms), chunk):
         part = list(ms[lo:lo + chunk])
         n_real = len(part)

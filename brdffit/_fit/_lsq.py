@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+import threading
 from collections.abc import Mapping, Sequence
 
 import jax.numpy as jnp
@@ -22,7 +23,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch, default_chunk_size
+from ._batch import _run_batch, default_chunk_size, default_workers, in_groups
 from ._family import route
 from ._noise import floor_scale
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
@@ -314,6 +315,7 @@ def fit_many(
     seed: int = 0,
     exact_refits: bool | None = None,
     search: str = "grid",
+    workers: int | None = None,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -324,7 +326,9 @@ def fit_many(
     cost of two more short runs on the search subsample.
     ``chunk_size`` (default: 64 problems on a CPU, 256 on an accelerator) bounds memory and the steps that a
     chunk's problems wait for its slowest; each chunk's batch axis is split over all JAX
-    devices. Returns one FitResult per problem, in order.
+    devices. ``workers`` (default :func:`brdffit._fit._batch.default_workers`: every core on a CPU, 2 on one
+    accelerator, 1 across several devices) threads solve groups of whole chunks at once, one group's host work
+    beside another's solve; the results do not depend on it. Returns one FitResult per problem, in order.
 
     Data with several channels (a ``channel`` column: R, G, B or wavelengths)
     are fitted jointly: the parameters in ``per_channel`` (kd and ks by default;
@@ -375,20 +379,25 @@ def fit_many(
     via = None if family is None else route(spec, family, fixed, channels_of(ms, per_channel))
     method = "model" if uncertainty == "model" else "sandwich"
     layout = _layout(spec)
-    if kind == NOISE_MODEL:
-        from ._noise_passes import noise_model_fits
+    if progress is not None and (workers or default_workers()) > 1:
+        progress = _serialised(progress)
 
-        results = noise_model_fits(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
+    def solve(part: list[Measurements]) -> list[FitResult]:
+        if kind == NOISE_MODEL:
+            from ._noise_passes import noise_model_fits
+
+            return noise_model_fits(spec, part, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
                                     method)
-    else:
-        raws = _run_batch(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
-        results = _results(spec, ms, raws, fixed, len(grid), layout, method)
-        results = [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(ms, results, raws)]
+        raws = _run_batch(spec, part, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
+        fits = _results(spec, part, raws, fixed, len(grid), layout, method)
+        return [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(part, fits, raws)]
+
+    results = in_groups(solve, ms, chunk_size, default_workers() if workers is None else workers)
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
                               cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
                               chunk_size=chunk_size, dtype=dtype, per_channel=per_channel, family=family,
-                              uncertainty="model")
+                              uncertainty="model", workers=workers)
     if uncertainty == "sandwich" and (len(ms) == 1 if exact_refits is None else exact_refits):
         from ._resample import refit_influential
 
@@ -411,6 +420,17 @@ def fit_many(
         if failed:
             raise FitError("; ".join(failed))
     return results
+
+
+def _serialised(callback):
+    """``callback`` called from one thread at a time (the workers' groups report their progress)."""
+    lock = threading.Lock()
+
+    def call(*args):
+        with lock:
+            return callback(*args)
+
+    return call
 
 
 def _float32_check(r: FitResult) -> FitResult:

@@ -1,0 +1,48 @@
+"""fit_many's batches: chunks of one compiled width whatever the count, and worker threads that change nothing."""
+
+import numpy as np
+
+import brdffit
+from brdffit._fit import _solve
+from brdffit._fit._batch import in_groups
+
+
+def _problems(count, seed=0):
+    rng = np.random.default_rng(seed)
+    return [brdffit.synthesize("mgo", pattern="hemisphere", samples=60, seed=seed * 1000 + i,
+                               params={"c3": float(rng.uniform(0.15, 0.6))}).replace(sigma=None) for i in range(count)]
+
+
+def _widths():
+    """The batch widths of every compiled solve and continuation (the leading axis of their arguments)."""
+    return {signature[2][0][0][0] for p in (_solve._solve_batch, _solve._continue_batch) for signature in p._live}
+
+
+def test_every_chunk_of_a_batch_has_one_width_whatever_the_count():
+    # the noise model's later passes search again subsets of every size: each size had been a compilation of its
+    # own (fit_many over 100 problems: 15 s, of which 0.5 s solving)
+    for count, seed in ((21, 1), (13, 2), (27, 3)):
+        brdffit.fit_many(_problems(count, seed), "blinn", chunk_size=16, uncertainty="model", workers=1)
+    assert _widths() == {16}
+
+
+def test_worker_threads_give_the_same_fits_as_one():
+    ms = _problems(40, seed=4)
+    one = brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model", workers=1)
+    three = brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model", workers=3)
+    assert [r.source for r in three] == [r.source for r in one]
+    for a, b in zip(three, one):
+        assert a.params == b.params and a.message == b.message  # each problem's solve is its own
+        # the errors are stacked over a group (brdffit._fit._stacked): another group, other roundings
+        assert all(abs(a.stderr[k] - b.stderr[k]) <= 1e-12 * abs(b.stderr[k]) for k in b.stderr)
+
+
+def test_groups_are_whole_chunks_in_order():
+    seen = []
+
+    def solve(group):
+        seen.append(len(group))
+        return [2 * x for x in group]
+
+    assert in_groups(solve, range(300), chunk_size=16, workers=3) == [2 * x for x in range(300)]
+    assert all(n % 16 == 0 for n in seen[:-1]) and sorted(seen) != [300]  # several groups, whole chunks but the last
