@@ -197,17 +197,19 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
     fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
     eval_ms = _batched_evaluation_ms(all_ms[:256])
-    for count in counts:
+    # every count with the default threads, the first also on one thread
+    for count, workers in [(c, None) for c in counts] + [(counts[0], 1)]:
         ms = all_ms[:count]
         t0 = time.perf_counter()
-        rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine)
+        rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine, workers=workers)
         dt = time.perf_counter() - t0
         # the compute floor: the model evaluations this algorithm needs per problem (the grid, and per step one
         # residual and one tangent per nonlinear parameter, at each problem's own step count: no lockstep),
         # at the measured rate of a batched evaluation
         floor = float(np.mean([(GRID_POINTS + r.steps * (1 + NONLINEAR)) * eval_ms for r in rs]))
         c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, ms)]))
-        rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine})", "seconds": dt,
+        threads = "" if workers is None else f", workers={workers}"
+        rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine}{threads})", "seconds": dt,
                      "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
                      "median_c3_error": c3_error, "floor_ms": floor, "floor_fraction": floor / (dt / count * 1e3)})
     # the default path without sigma (the noise model), and the quick search, on the same problems: their accuracy
@@ -215,16 +217,18 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     count = max(counts) if len(counts) == 1 else counts[0]
     bare = [m.replace(sigma=None) for m in all_ms[:count]]
     by_search = {}
-    for search in ("grid", "quick"):
-        fit_many(bare[:min(counts)], "blinn", chunk_size=chunk, search=search)  # compiled first
+    # the default threads (every core: one group's host work beside another's solve), and one thread
+    for search, workers in (("grid", None), ("grid", 1), ("quick", None)):
+        fit_many(bare[:min(counts)], "blinn", chunk_size=chunk, search=search, workers=workers)  # compiled first
         t0 = time.perf_counter()
-        rs = fit_many(bare, "blinn", chunk_size=chunk, search=search)
+        rs = fit_many(bare, "blinn", chunk_size=chunk, search=search, workers=workers)
         dt = time.perf_counter() - t0
-        by_search[search] = rs
+        by_search.setdefault(search, rs)
         c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, bare)]))
-        row = {"case": f"brdffit fit_many, no sigma (noise model), search={search}, {count} problems x 200 samples",
-               "seconds": dt, "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
-               "median_c3_error": c3_error}
+        threads = "" if workers is None else f", workers={workers}"
+        row = {"case": f"brdffit fit_many, no sigma (noise model), search={search}{threads}, {count} problems x 200 "
+                       "samples", "seconds": dt, "per_problem_ms": dt / count * 1e3,
+               "converged": sum(r.converged for r in rs) / count, "median_c3_error": c3_error}
         if search != "grid":
             worse = [r.unexplained > g.unexplained * (1 + 1e-6) + 1e-12 for r, g in zip(rs, by_search["grid"])]
             row["worse_than_grid"] = float(np.mean(worse))

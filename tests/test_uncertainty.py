@@ -306,5 +306,9 @@ def test_stacked_sandwiches_equal_each_problem_s_own():
         np.testing.assert_allclose(out[p].singular_values, s, rtol=1e-9)
         np.testing.assert_allclose(out[p].steps, steps, rtol=1e-8, atol=1e-12 * np.abs(steps).max())
         np.testing.assert_allclose(out[p].leverage, leverage, rtol=1e-9, atol=1e-15)
-        np.testing.assert_allclose(out[p].robust, jackknife_covariance(steps, idx, blind, 4), rtol=1e-8)
-        np.testing.assert_allclose(out[p].cr2, cr2_covariance(jac, r, cls[p], det), rtol=1e-8)
+        # in units of each pair's standard errors, to what the conditioning allows: the columns' scales span 1e4, so
+        # J^T J's condition reaches ~1e8 and the two algebras' roundings differ by up to 1e-8 (measured on one CPU)
+        for mine, theirs in ((out[p].robust, jackknife_covariance(steps, idx, blind, 4)),
+                             (out[p].cr2, cr2_covariance(jac, r, cls[p], det))):
+            unit = np.sqrt(np.outer(np.diag(theirs), np.diag(theirs)))
+            np.testing.assert_allclose(mine / unit, theirs / unit, rtol=0, atol=1e-7)
