@@ -14,12 +14,20 @@ import numpy as np
 from .._data._channels import Channels, base_name
 from .._models._parameters import lobe_base
 from .._programs import program
+from .._terms._geometry import Geometry
 
 
 @program(lambda mod, params, geom: 0)
 def evaluate_brdf(mod, params, geom):
     """A model's BRDF, compiled once per model and shapes (and kept between processes: brdffit._programs)."""
     return mod.brdf(params, geom)
+
+
+@program(lambda mod, params, *angles: 0)
+def evaluate_at_degrees(mod, params, theta_i, phi_i, theta_o, phi_o):
+    """:func:`evaluate_brdf` at directions in degrees, the geometry computed inside the program (built eagerly, its
+    two dozen small operations took 8 of a 2000-sample prediction's 9 ms)."""
+    return mod.brdf(params, Geometry.from_degrees(theta_i, phi_i, theta_o, phi_o))
 
 
 class FitError(RuntimeError):
@@ -179,7 +187,7 @@ class FitResult:
 
         mod = model(self.components or self.model)
         params = {k: np.asarray(v, dtype=float) for k, v in self.sample_params(m).items()}
-        f = np.asarray(evaluate_brdf(mod, params, m.geometry()))
+        f = np.asarray(evaluate_at_degrees(mod, params, m.theta_i, m.phi_i, m.theta_o, m.phi_o))
         return f * m.cos_theta_i if self.quantity == "intensity" else f
 
     @property
