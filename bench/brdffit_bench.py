@@ -235,16 +235,12 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
         rows.append(row)
     try:
         sub = all_ms[:scipy_count]
-        t0 = time.perf_counter()
-        for m in sub:
-            _scipy_fit(m, "trf")
-        dt = time.perf_counter() - t0
-        rows.append({"case": f"scipy trf loop, {scipy_count} problems", "seconds": dt, "per_problem_ms": dt / scipy_count * 1e3})
-        t0 = time.perf_counter()
-        for m in sub:
-            _scipy_multistart(m)
-        dt3 = time.perf_counter() - t0
-        rows.append({"case": f"scipy trf loop, 3 starts, {scipy_count} problems", "seconds": dt3,
+        # the median of three passes: one pass of a few seconds varied 2x between runs on a shared machine
+        dt = _median_time(lambda: [_scipy_fit(m, "trf") for m in sub], 3)
+        rows.append({"case": f"scipy trf loop, {scipy_count} problems (median of 3 passes)", "seconds": dt,
+                     "per_problem_ms": dt / scipy_count * 1e3})
+        dt3 = _median_time(lambda: [_scipy_multistart(m) for m in sub], 3)
+        rows.append({"case": f"scipy trf loop, 3 starts, {scipy_count} problems (median of 3 passes)", "seconds": dt3,
                      "per_problem_ms": dt3 / scipy_count * 1e3})
         for r in rows:
             if r["case"].startswith("brdffit"):
