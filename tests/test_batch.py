@@ -46,3 +46,10 @@ def test_groups_are_whole_chunks_in_order():
 
     assert in_groups(solve, range(300), chunk_size=16, workers=3) == [2 * x for x in range(300)]
     assert all(n % 16 == 0 for n in seen[:-1]) and sorted(seen) != [300]  # several groups, whole chunks but the last
+
+
+def test_a_small_batch_runs_at_the_power_of_two_that_holds_it():
+    from brdffit._fit._batch import batch_width
+
+    assert [batch_width(n, 64) for n in (1, 2, 5, 8, 9, 64, 65, 1000)] == [1, 2, 8, 8, 16, 64, 64, 64]
+    assert batch_width(5, 10_000) == 8  # a large chunk_size does not pad a few problems to it

@@ -16,7 +16,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._data._measurements import Measurements
-from ._batch import _run_batch
+from ._batch import _run_batch, batch_width
 from ._objective import Spec
 from ._solve import Search, _start_grid
 
@@ -51,7 +51,8 @@ def basins(spec: Spec, m: Measurements, r, fixed: Mapping[str, float], cosine_we
     own_u = np.where(np.isfinite(own_u), own_u, grid[0])
     starts = [Search(np.asarray(u, dtype=float), zero, np.ones((), dtype=np.int64), np.ones((), dtype=np.int64))
               for u in [grid[i] for i in pick] + [own_u]]
-    raws = _run_batch(spec, [data] * len(starts), fixed, cosine_weight, chunk_size, dtype, grid, None, starts=starts)
+    raws = _run_batch(spec, [data] * len(starts), fixed, cosine_weight, batch_width(len(starts), chunk_size), dtype,
+                      grid, None, starts=starts)
     n = len(data)
     found = []
     for raw in raws:

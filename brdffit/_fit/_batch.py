@@ -110,8 +110,18 @@ def in_groups(solve: Callable[[list], list], items: Sequence, chunk_size: int, w
     groups = [items[lo:lo + span] for lo in range(0, len(items), span)]
     if workers <= 1 or len(groups) == 1:
         return [r for g in groups for r in solve(g)]
-    with ThreadPoolExecutor(min(workers, len(groups))) as pool:
+    pool = ThreadPoolExecutor(min(workers, len(groups)))
+    try:
         return [r for part in pool.map(solve, groups) for r in part]
+    finally:  # on Ctrl-C or an error the groups not yet started are dropped, not run to the end
+        pool.shutdown(wait=False, cancel_futures=True)
+
+
+def batch_width(count: int, chunk_size: int) -> int:
+    """The problems of every chunk of a batch of ``count``: ``chunk_size``, or for a smaller batch the power of two
+    that holds it (the noise model's later passes run subsets of every size at this one width, so that one
+    compilation serves them all, and a batch of 5 is not padded to 64)."""
+    return 1 if count <= 1 else min(chunk_size, 1 << (count - 1).bit_length())
 
 
 def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
@@ -172,10 +182,10 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = padded_length(max(len(m) for m in ms))
-    # Every chunk of a batch has chunk_size problems (a multiple of the device count), whatever the count: the
-    # noise model's later passes and their searches take subsets of every size, and a chunk of each size was a
-    # compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s solving). A short call pads with
-    # copies of its last problem, as the last chunk of every call does.
+    # Every chunk of a batch has chunk_size problems (a multiple of the device count; fit_many passes
+    # batch_width), whatever the count: the noise model's later passes and their searches take subsets of every
+    # size, and a chunk of each size was a compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s
+    # solving). A short call pads with copies of its last problem, as the last chunk of every call does.
     chunk = -(-(chunk_size if len(ms) > 1 else 1) // n_dev) * n_dev
     for lo in range(0, len(ms), chunk):
         part = list(ms[lo:lo + chunk])

@@ -23,7 +23,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch, default_chunk_size, default_workers, in_groups
+from ._batch import _run_batch, batch_width, default_chunk_size, default_workers, in_groups
 from ._family import route
 from ._noise import floor_scale
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
@@ -381,18 +381,19 @@ def fit_many(
     layout = _layout(spec)
     if progress is not None and (workers or default_workers()) > 1:
         progress = _serialised(progress)
+    width = batch_width(len(ms), chunk_size)
 
     def solve(part: list[Measurements]) -> list[FitResult]:
         if kind == NOISE_MODEL:
             from ._noise_passes import noise_model_fits
 
-            return noise_model_fits(spec, part, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via,
+            return noise_model_fits(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via,
                                     method)
-        raws = _run_batch(spec, part, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via)
+        raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via)
         fits = _results(spec, part, raws, fixed, len(grid), layout, method)
         return [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(part, fits, raws)]
 
-    results = in_groups(solve, ms, chunk_size, default_workers() if workers is None else workers)
+    results = in_groups(solve, ms, width, default_workers() if workers is None else workers)
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
                               cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
