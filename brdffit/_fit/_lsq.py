@@ -379,7 +379,8 @@ def fit_many(
     via = None if family is None else route(spec, family, fixed, channels_of(ms, per_channel))
     method = "model" if uncertainty == "model" else "sandwich"
     layout = _layout(spec)
-    if progress is not None and (workers or default_workers()) > 1:
+    threads = default_workers() if workers is None else workers
+    if progress is not None and threads > 1:
         progress = _serialised(progress)
     width = batch_width(len(ms), chunk_size)
 
@@ -393,7 +394,7 @@ def fit_many(
         fits = _results(spec, part, raws, fixed, len(grid), layout, method)
         return [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(part, fits, raws)]
 
-    results = in_groups(solve, ms, width, default_workers() if workers is None else workers)
+    results = in_groups(solve, ms, width, threads)
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
                               cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,
