@@ -197,8 +197,8 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     # compile every shape first: the chunk, and the second pass's chunk (some of these problems need it)
     fit_many(all_ms[:min(counts)], "blinn", chunk_size=chunk, refine=refine)
     eval_ms = _batched_evaluation_ms(all_ms[:256])
-    # every count with the default threads, the first also on one thread
-    for count, workers in [(c, None) for c in counts] + [(counts[0], 1)]:
+    # every count on the default single thread, the first also on two worker threads (opt-in)
+    for count, workers in [(c, 1) for c in counts] + [(counts[0], 2)]:
         ms = all_ms[:count]
         t0 = time.perf_counter()
         rs = fit_many(ms, "blinn", chunk_size=chunk, refine=refine, workers=workers)
@@ -208,7 +208,7 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
         # at the measured rate of a batched evaluation
         floor = float(np.mean([(GRID_POINTS + r.steps * (1 + NONLINEAR)) * eval_ms for r in rs]))
         c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, ms)]))
-        threads = "" if workers is None else f", workers={workers}"
+        threads = "" if workers == 1 else f", workers={workers}"
         rows.append({"case": f"brdffit fit_many, {count} problems x 200 samples (refine={refine}{threads})", "seconds": dt,
                      "per_problem_ms": dt / count * 1e3, "converged": sum(r.converged for r in rs) / count,
                      "median_c3_error": c3_error, "floor_ms": floor, "floor_fraction": floor / (dt / count * 1e3)})
@@ -217,15 +217,15 @@ def bench_batched(counts, scipy_count: int, refine: int = 3) -> list[dict]:
     count = max(counts) if len(counts) == 1 else counts[0]
     bare = [m.replace(sigma=None) for m in all_ms[:count]]
     by_search = {}
-    # the default threads (every core: one group's host work beside another's solve), and one thread
-    for search, workers in (("grid", None), ("grid", 1), ("quick", None)):
+    # the default single thread, and two worker threads (opt-in: one group's host work beside another's solve)
+    for search, workers in (("grid", 1), ("grid", 2), ("quick", 1)):
         fit_many(bare[:min(counts)], "blinn", chunk_size=chunk, search=search, workers=workers)  # compiled first
         t0 = time.perf_counter()
         rs = fit_many(bare, "blinn", chunk_size=chunk, search=search, workers=workers)
         dt = time.perf_counter() - t0
         by_search.setdefault(search, rs)
         c3_error = float(np.median([abs(r.params["c3"] / float(m.metadata["true_c3"]) - 1) for r, m in zip(rs, bare)]))
-        threads = "" if workers is None else f", workers={workers}"
+        threads = "" if workers == 1 else f", workers={workers}"
         row = {"case": f"brdffit fit_many, no sigma (noise model), search={search}{threads}, {count} problems x 200 "
                        "samples", "seconds": dt, "per_problem_ms": dt / count * 1e3,
                "converged": sum(r.converged for r in rs) / count, "median_c3_error": c3_error}

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import os
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
@@ -84,19 +83,17 @@ def _fetch(tree):
     return multihost_utils.process_allgather(tree, tiled=True)
 
 
-def default_workers() -> int:
-    """Threads that fit_many's groups of problems run on: every core on a CPU (while one group's chunk runs in
-    XLA, which releases the GIL, another's host work runs: 2 cores, 1024 problems without sigma, 4.2 -> 3.1 ms a
-    problem), two on one accelerator (its solves overlap the host's work), one across several devices or
-    processes (the devices divide each chunk; collectives must be issued in one order)."""
+def usable_workers(workers: int) -> int:
+    """The threads that fit_many's groups of problems may run on: ``workers`` on one device, one across several
+    devices or processes (the devices divide each chunk, and collectives must be issued in one order).
+
+    One is the default. While one group's chunk runs in XLA, which releases the GIL, another group's host work
+    can run (2 cores, 2000 problems without sigma: about 5.0 -> 3.7 ms a problem), but concurrent executions on
+    XLA's CPU runtime are not known to be free of deadlock on every machine, and a fit that never returns costs
+    more than a quarter of its time."""
     if jax.device_count() > 1 or jax.process_count() > 1:
         return 1
-    if jax.default_backend() != "cpu":
-        return 2
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # not on Linux
-        return max(1, os.cpu_count() or 1)
+    return max(1, int(workers))
 
 
 GROUP_CHUNKS = 4  # chunks a group at most: 1024 problems on 2 threads, groups of 256 -> 3.1, of 512 -> 3.2 ms a problem

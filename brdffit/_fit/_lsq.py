@@ -23,7 +23,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._model import model as make_model
 from ._adequacy import judge
-from ._batch import _run_batch, batch_width, default_chunk_size, default_workers, in_groups
+from ._batch import _run_batch, batch_width, default_chunk_size, in_groups, usable_workers
 from ._family import route
 from ._noise import floor_scale
 from ._objective import N_WORKING_MAX, Spec, _make_spec, _transforms, channels_of
@@ -315,7 +315,7 @@ def fit_many(
     seed: int = 0,
     exact_refits: bool | None = None,
     search: str = "grid",
-    workers: int | None = None,
+    workers: int = 1,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -326,9 +326,10 @@ def fit_many(
     cost of two more short runs on the search subsample.
     ``chunk_size`` (default: 64 problems on a CPU, 256 on an accelerator) bounds memory and the steps that a
     chunk's problems wait for its slowest; each chunk's batch axis is split over all JAX
-    devices. ``workers`` (default :func:`brdffit._fit._batch.default_workers`: every core on a CPU, 2 on one
-    accelerator, 1 across several devices) threads solve groups of whole chunks at once, one group's host work
-    beside another's solve; the results do not depend on it. Returns one FitResult per problem, in order.
+    devices. ``workers`` threads (default 1; across several devices always 1) solve groups of whole chunks at
+    once, one group's host work beside another's solve: faster on a CPU, the same results, but not proven free
+    of deadlock in XLA's CPU runtime (:func:`brdffit._fit._batch.usable_workers`).
+    Returns one FitResult per problem, in order.
 
     Data with several channels (a ``channel`` column: R, G, B or wavelengths)
     are fitted jointly: the parameters in ``per_channel`` (kd and ks by default;
@@ -379,7 +380,7 @@ def fit_many(
     via = None if family is None else route(spec, family, fixed, channels_of(ms, per_channel))
     method = "model" if uncertainty == "model" else "sandwich"
     layout = _layout(spec)
-    threads = default_workers() if workers is None else workers
+    threads = usable_workers(workers)
     if progress is not None and threads > 1:
         progress = _serialised(progress)
     width = batch_width(len(ms), chunk_size)
