@@ -88,7 +88,7 @@ def usable_workers(workers: int) -> int:
     devices or processes (the devices divide each chunk, and collectives must be issued in one order).
 
     One is the default. While one group's chunk runs in XLA, which releases the GIL, another group's host work
-    can run (2 cores, 2000 problems without sigma: about 5.0 -> 3.7 ms a problem), but concurrent executions on
+    can run (2 cores, 2000 problems without sigma: 5.4 -> 3.9 ms a problem), but concurrent executions on
     XLA's CPU runtime are not known to be free of deadlock on every machine, and a fit that never returns costs
     more than a quarter of its time."""
     if jax.device_count() > 1 or jax.process_count() > 1:
