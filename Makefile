@@ -18,10 +18,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check .
-	$(PY) -m pytest -n 2 -q -m "not heavy"
+	$(PY) -m pytest -n 2 -q -m "not heavy" --durations=15
 
 test-heavy: $(STAMP)
-	$(PY) -m pytest -n 2 -q -m heavy
+	$(PY) -m pytest -n 2 -q -m heavy --durations=15
 
 docs: $(STAMP)
 	$(PY) -m pip install -q -e '.[docs]'
