@@ -92,6 +92,7 @@ SLOW = {
     "test_family.py::test_every_member_is_its_family_with_its_switches[brdf]",
     "test_batch.py::test_every_chunk_of_a_batch_has_one_width_whatever_the_count",
     "test_batch.py::test_worker_threads_give_the_same_fits_as_one",
+    "test_batch.py::test_a_batch_runs_on_one_thread_unless_asked",
     "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",

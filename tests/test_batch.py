@@ -1,6 +1,7 @@
 """fit_many's batches: chunks of one compiled width whatever the count, and worker threads that change nothing."""
 
 import numpy as np
+import pytest
 
 import brdffit
 from brdffit._fit import _solve
@@ -53,3 +54,17 @@ def test_a_small_batch_runs_at_the_power_of_two_that_holds_it():
 
     assert [batch_width(n, 64) for n in (1, 2, 5, 8, 9, 64, 65, 1000)] == [1, 2, 8, 8, 16, 64, 64, 64]
     assert batch_width(5, 10_000) == 8  # a large chunk_size does not pad a few problems to it
+
+
+def test_a_batch_runs_on_one_thread_unless_asked(monkeypatch):
+    # threads are opt-in: concurrent executions on XLA's CPU runtime are not known to be free of deadlock
+    from brdffit._fit import _batch
+
+    def no_pool(*args, **kwargs):
+        raise AssertionError("fit_many started worker threads by default")
+
+    monkeypatch.setattr(_batch, "ThreadPoolExecutor", no_pool)
+    ms = _problems(40, seed=4)
+    assert all(r.converged for r in brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model"))
+    with pytest.raises(AssertionError, match="worker threads"):
+        brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model", workers=2)
