@@ -69,6 +69,13 @@ HEAVY = {
     "test_notebooks_and_demo.py::test_notebook_executes_in_quick_mode[01_aluminium_and_mgo.ipynb]",
     "test_readers.py::test_zemax_fits_with_ggx_and_its_albedo_follows_the_tis",
     "test_explorer.py::test_a_comparison_explorer_toggles_every_candidate",
+    # 20-40 s each: the everyday suite kept under ten minutes with a margin
+    "test_batch.py::test_every_chunk_of_a_batch_has_one_width_whatever_the_count",
+    "test_search.py::test_later_noise_passes_continue_from_the_previous_optimum",
+    *(f"test_family.py::test_a_member_fitted_in_its_family_reaches_its_own_optimum_and_shares_one_program[{case}]"
+      for case in ("None-members0", "log-members1")),
+    "test_lsq.py::test_fixed_parameters_and_bounds",
+    "test_explorer.py::test_a_posterior_fit_gives_the_curve_a_band_of_draws",
 }
 
 
@@ -90,7 +97,6 @@ SLOW = {
     "test_programs.py::test_a_program_keeps_a_bounded_number_of_executables_alive",
     "test_models.py::test_float32_on_request_matches_float64",
     "test_family.py::test_every_member_is_its_family_with_its_switches[brdf]",
-    "test_batch.py::test_every_chunk_of_a_batch_has_one_width_whatever_the_count",
     "test_batch.py::test_worker_threads_give_the_same_fits_as_one",
     "test_batch.py::test_a_batch_runs_on_one_thread_unless_asked",
     "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
