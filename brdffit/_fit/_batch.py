@@ -89,8 +89,8 @@ def usable_workers(workers: int) -> int:
 
     One is the default. While one group's chunk runs in XLA, which releases the GIL, another group's host work
     can run (2 cores, 2000 problems without sigma: 5.4 -> 3.9 ms a problem), but concurrent executions on
-    XLA's CPU runtime are not known to be free of deadlock on every machine, and a fit that never returns costs
-    more than a quarter of its time."""
+    XLA's CPU runtime are not known to be free of deadlock on every machine: a batch that never returns is worse
+    than one 40 % slower."""
     if jax.device_count() > 1 or jax.process_count() > 1:
         return 1
     return max(1, int(workers))
