@@ -86,3 +86,52 @@ def fresnel_conductor(c, n, k):
     rs = (c - u) / (c + u)
     rp = (eta**2 * c - u) / (eta**2 * c + u)
     return (abs(rs) ** 2 + abs(rp) ** 2) / 2
+
+
+def _d_ggx(nh, alpha):
+    return alpha**2 / (mp.pi * ((nh**2) * (alpha**2 - 1) + 1) ** 2)
+
+
+def gltf_brdf(nl, nv, nh, vh, p):
+    """The glTF 2.0 BRDF (specification Appendix B, KHR_materials_ior and _specular) from the cosines."""
+    nl, nv, nh, vh = (_m(x) for x in (nl, nv, nh, vh))
+    q = {"metallic": 0.0, "ior": 1.5, "specular": 1.0, "specular_color": 1.0, **p}
+    q.setdefault("specular_color_max", q["specular_color"])
+    q = {k: _m(v) for k, v in q.items()}
+    alpha = q["roughness"] ** 2
+    a2 = alpha**2
+    v = mp.mpf("0.5") / (nl * mp.sqrt(nv**2 * (1 - a2) + a2) + nv * mp.sqrt(nl**2 * (1 - a2) + a2))
+    lobe = _d_ggx(nh, alpha) * v
+    w = (1 - vh) ** 5
+    base = q["base_color"]
+    metal = (base + (1 - base) * w) * lobe
+    f0_ior = ((q["ior"] - 1) / (q["ior"] + 1)) ** 2
+    f0, f0_max = (min(f0_ior * q[k], mp.mpf(1)) for k in ("specular_color", "specular_color_max"))
+    fr, fr_max = f0 + (1 - f0) * w, f0_max + (1 - f0_max) * w
+    dielectric = (1 - q["specular"] * fr_max) * base / mp.pi + q["specular"] * fr * lobe
+    return (1 - q["metallic"]) * dielectric + q["metallic"] * metal
+
+
+def materialx_brdf(kind, nl, nv, nh, vh, p):
+    """MaterialX pbrlib's layer(dielectric_bsdf, oren_nayar_diffuse_bsdf) or add(conductor_bsdf, ...) from the
+    cosines (the GLSL reference's formulas)."""
+    from brdffit._models._renderers._materialx import _ALBEDO_FIT
+
+    nl, nv, nh, vh = (_m(x) for x in (nl, nv, nh, vh))
+    q = {k: _m(v) for k, v in {"weight": 1.0, "tint": 1.0, "base_color": 0.0, **p}.items()}
+    alpha = q["alpha"]
+    if kind == "dielectric":
+        f0 = ((q["ior"] - 1) / (q["ior"] + 1)) ** 2
+        f = fresnel(vh, q["ior"]) * q["tint"]
+    else:
+        f0 = fresnel_conductor(1.0, q["n"], q["k"])
+        f = fresnel_conductor(vh, q["n"], q["k"])
+    basis = [1, nv, alpha, nv * alpha, nv**2, alpha**2, nv**2 * alpha, nv * alpha**2, nv**2 * alpha**2]
+    r = [mp.fsum(_m(c) * b for c, b in zip(_ALBEDO_FIT[:, j], basis)) for j in range(4)]
+    a, b = (min(max(r[i] / r[i + 2], mp.mpf(0)), mp.mpf(1)) for i in (0, 1))
+    comp = 1 + (f0 + (1 - f0) / 21) * (1 - (a + b)) / (a + b)
+    a2 = alpha**2
+    g2 = 2 * nl * nv / (mp.sqrt(a2 + (1 - a2) * nl**2) * nv + mp.sqrt(a2 + (1 - a2) * nv**2) * nl)
+    top = q["weight"] * _d_ggx(nh, alpha) * f * g2 * comp / (4 * nl * nv)
+    base = q["base_color"] / mp.pi
+    return top + base if kind == "conductor" else top + (1 - q["weight"] * (f0 * a + b) * comp) * base

@@ -1,0 +1,36 @@
+"""What the renderers' BRDFs share: the normalized GGX distribution and Schlick's weight."""
+
+from __future__ import annotations
+
+import math
+
+import jax.numpy as jnp
+from jax import Array
+
+
+def d_ggx(n_dot_h: Array, alpha: Array) -> Array:
+    """The area-normalized GGX (Trowbridge-Reitz) distribution alpha^2 / (pi ((N.H)^2 (alpha^2 - 1) + 1)^2) [1/sr].
+
+    The denominator (N.H)^2 (alpha^2 - 1) + 1 is evaluated as sin^2 + alpha^2 cos^2: positive for every alpha > 0,
+    with no cancellation near the peak of a sharp lobe."""
+    c2 = n_dot_h * n_dot_h
+    a2 = alpha * alpha
+    denominator = (1.0 - c2) + a2 * c2
+    return a2 / (math.pi * denominator * denominator)
+
+
+def schlick_weight(cos: Array) -> Array:
+    """(1 - cos)^5, clipped to [0, 1]."""
+    m = jnp.clip(1.0 - cos, 0.0, 1.0)
+    return (m * m) * (m * m) * m
+
+
+def f0_of_ior(ior: Array) -> Array:
+    """((ior - 1) / (ior + 1))^2: a dielectric's reflectance at normal incidence."""
+    return ((ior - 1.0) / (ior + 1.0)) ** 2
+
+
+def ior_of_f0(f0: Array) -> Array:
+    """The inverse of :func:`f0_of_ior`: (1 + sqrt F0) / (1 - sqrt F0) (F0 < 1)."""
+    s = jnp.sqrt(f0)
+    return (1.0 + s) / (1.0 - s)
