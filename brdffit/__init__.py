@@ -64,11 +64,20 @@ _EXPORTS = {
     "ModelError": "._models._model",
     "model": "._models._model",
     "Parameter": "._models._parameters",
+    "gltf_brdf": "._models._renderers._gltf",
+    "materialx_brdf": "._models._renderers._materialx",
+    "principled_brdf": "._models._renderers._principled",
     "Departure": "._report._export",
     "mitsuba_departure": "._report._export",
     "to_mitsuba_dict": "._report._export",
     "to_mitsuba_xml": "._report._export",
     "to_plain_json": "._report._export",
+    "export": "._report._export_renderers",
+    "Deviation": "._report._targets",
+    "ExportRefused": "._report._targets",
+    "Target": "._report._targets",
+    "deviation": "._report._targets",
+    "to_target": "._report._targets",
     "d_beckmann": "._terms._beckmann",
     "fresnel": "._terms._fresnel",
     "fresnel_conductor": "._terms._fresnel_conductor",
@@ -142,11 +151,20 @@ if TYPE_CHECKING:
     from ._models._model import ModelError as ModelError
     from ._models._model import model as model
     from ._models._parameters import Parameter as Parameter
+    from ._models._renderers._gltf import gltf_brdf as gltf_brdf
+    from ._models._renderers._materialx import materialx_brdf as materialx_brdf
+    from ._models._renderers._principled import principled_brdf as principled_brdf
     from ._report._export import Departure as Departure
     from ._report._export import mitsuba_departure as mitsuba_departure
     from ._report._export import to_mitsuba_dict as to_mitsuba_dict
     from ._report._export import to_mitsuba_xml as to_mitsuba_xml
     from ._report._export import to_plain_json as to_plain_json
+    from ._report._export_renderers import export as export
+    from ._report._targets import Deviation as Deviation
+    from ._report._targets import ExportRefused as ExportRefused
+    from ._report._targets import Target as Target
+    from ._report._targets import deviation as deviation
+    from ._report._targets import to_target as to_target
     from ._terms._beckmann import d_beckmann as d_beckmann
     from ._terms._fresnel import fresnel as fresnel
     from ._terms._fresnel_conductor import fresnel_conductor as fresnel_conductor

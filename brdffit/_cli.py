@@ -121,15 +121,12 @@ def _cmd_fit(args) -> int:
     if args.json:
         _write_json(args.json, payload)
     if args.export:
-        from ._report._export import to_mitsuba_xml, to_plain_json
+        from ._report._export_renderers import export
 
-        if args.export.endswith(".xml"):
-            from ._data._io import write_atomic
-
-            write_atomic(args.export, to_mitsuba_xml(results[0]))
-            print(f"wrote {args.export}")
-        else:
-            _write_json(args.export, to_plain_json(results[0]))
+        dev = export(results[0], args.export, ms[0], scene)
+        print(f"wrote {args.export}" + (f": {dev.text}" if dev is not None else ""))
+        if dev is not None and args.json:
+            _write_json(args.json, {**payload, "export": dev.to_json()})
     if args.report:
         from ._report._pages import write_fit_report
 
@@ -175,6 +172,30 @@ def _cmd_select(args) -> int:
         evaluated = [row["model"] for row in selection.rows if row["status"] != "not evaluated"]
         comparison = compare(data, evaluated, fits=selection.fits, scene=selection.scene)
         print(f"report: {write_comparison_report(data, comparison, args.report)}")
+    return 0
+
+
+def _cmd_export(args) -> int:
+    import json
+
+    from ._data._io import load
+    from ._report._export_renderers import export, fit_from_json
+
+    try:
+        with open(args.fit, encoding="utf-8") as f:
+            payload = json.load(f)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{args.fit}: line {err.lineno}, column {err.colno}: not JSON ({err.msg})") from None
+    result = fit_from_json(payload)
+    data = args.data or (result.source if result.source and Path(result.source).is_file() else None)
+    m = load(data, columns=args.columns) if data else None
+    if m is not None and result.channels and m.channels and set(result.channels) != set(m.channels):
+        raise ValueError(f"{data}: its channels are not the fit's ({', '.join(result.channels)}); give the fitted file")
+    floor = (payload.get("visual") or {}).get("noise_floor")  # the fit's own bar
+    dev = export(result, args.out, m, floor=floor)
+    print(f"wrote {args.out}" + (f": {dev.text}" if dev is not None else ""))
+    if args.json and dev is not None:
+        _write_json(args.json, dev.to_json())
     return 0
 
 
@@ -281,7 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--resume", action="store_true", help="continue an interrupted MCMC run from its checkpoint")
     fitp.add_argument("--json", help="write the result as JSON here")
     fitp.add_argument("--report", help="write a report folder here")
-    fitp.add_argument("--export", help="renderer export: a .xml path writes a Mitsuba 3 BSDF, any other a plain JSON")
+    fitp.add_argument("--export", help="renderer export, by extension: .xml Mitsuba 3, .gltf glTF 2.0, .mtlx MaterialX, "
+                                       ".py a Blender script, .json plain JSON (docs/guide/export.md)")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
     _scene_options(fitp)
     _columns_option(fitp)
@@ -327,6 +349,15 @@ def build_parser() -> argparse.ArgumentParser:
     conv.add_argument("output", help="the output path: .csv (everything), .astm or .binary")
     _columns_option(conv)
     conv.set_defaults(func=_cmd_convert)
+
+    exp = sub.add_parser("export", help="write a fit JSON's material for a renderer, with its deviation from the fit",
+                         epilog="example: brdffit export out/fit.json out/material.gltf")
+    exp.add_argument("fit", help="a fit JSON (brdffit fit FILE --json FIT.json)")
+    exp.add_argument("out", help="by extension: .xml Mitsuba 3, .gltf glTF 2.0, .mtlx MaterialX, .py Blender, .json")
+    exp.add_argument("--data", help="the measurement file to judge the export against (default: the fit's source)")
+    exp.add_argument("--json", help="write the export's deviation and visual verdict as JSON")
+    _columns_option(exp)
+    exp.set_defaults(func=_cmd_export)
 
     bench = sub.add_parser("bench", help="measure speed against accuracy, brdffit against scipy, lmfit and NumPy",
                            epilog="example: brdffit bench --json out/bench.json --plot out/pareto")

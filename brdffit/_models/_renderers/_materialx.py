@@ -62,6 +62,18 @@ def g2_correlated(n_dot_l: Array, n_dot_v: Array, alpha: Array) -> Array:
     return 2.0 * n_dot_l * n_dot_v / (lambda_l * n_dot_v + lambda_v * n_dot_l)
 
 
+def compensation(n_dot_v: Array, alpha: Array, f0: Array) -> Array:
+    """mx_ggx_energy_compensation: 1 + F_avg (1 - E_ss) / E_ss."""
+    a, b = ggx_albedo_terms(n_dot_v, alpha)
+    return 1.0 + (f0 + (1.0 - f0) / 21.0) * (1.0 - (a + b)) / (a + b)
+
+
+def dielectric_throughput(n_dot_v: Array, alpha: Array, f0: Array, weight: Array) -> Array:
+    """What a dielectric_bsdf layer lets through to its base: 1 - weight E(N.V) comp."""
+    a, b = ggx_albedo_terms(n_dot_v, alpha)
+    return 1.0 - weight * (f0 * a + b) * compensation(n_dot_v, alpha, f0)
+
+
 def materialx_brdf(kind: str, p: Mapping[str, Array], geom: Geometry) -> Array:
     """The BRDF [1/sr] of the ``kind`` graph (:data:`KINDS`) for one channel's :data:`PARAMETERS`."""
     if kind not in KINDS:
@@ -74,10 +86,9 @@ def materialx_brdf(kind: str, p: Mapping[str, Array], geom: Geometry) -> Array:
     else:
         f0 = fresnel_conductor(1.0, p["n"], p["k"])
         f = fresnel_conductor(geom.e_dot_h, p["n"], p["k"])
-    a, b = ggx_albedo_terms(nv, alpha)
-    compensation = 1.0 + (f0 + (1.0 - f0) / 21.0) * (1.0 - (a + b)) / (a + b)
-    top = weight * d_ggx(geom.n_dot_h, alpha) * f * g2_correlated(nl, nv, alpha) * compensation / (4.0 * nl * nv)
+    comp = compensation(nv, alpha, f0)
+    top = weight * d_ggx(geom.n_dot_h, alpha) * f * g2_correlated(nl, nv, alpha) * comp / (4.0 * nl * nv)
     base = p.get("base_color", 0.0) / jnp.pi
     if kind == "conductor":
         return top + base
-    return top + (1.0 - weight * (f0 * a + b) * compensation) * base
+    return top + dielectric_throughput(nv, alpha, f0, weight) * base

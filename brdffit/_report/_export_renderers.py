@@ -1,0 +1,298 @@
+"""Writers (and readers, for the round trip) of a :class:`~brdffit._report._targets.Target` in the renderers' files.
+
+    .gltf  glTF 2.0, one material (pygltflib): pbrMetallicRoughness, KHR_materials_ior, KHR_materials_specular
+    .mtlx  MaterialX (the MaterialX package, checked by its own ``validate()``): pbrlib's low-level nodes
+    .py    a Blender script that builds a Principled BSDF (GGX distribution) from the values it carries
+
+Colours go to linear sRGB: R, G, B channels as they are, spectral channels integrated under D65 with the CIE 1931
+observer (brdffit._data._colour), one channel as a grey; the indices (n, k) of spectral channels are those of the
+channels nearest 630, 532 and 465 nm. Each file carries the export's deviation from the fit in words.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import math
+import os
+import tempfile
+
+import numpy as np
+
+from .._data._colour import RGB_LABELS, colour_kind, to_linear_srgb
+from ._targets import Deviation, Target
+
+COLOURS = ("base_color", "specular_color", "tint")  # integrated as spectra; everything else is sampled
+_RGB_WAVELENGTHS = (630.0, 532.0, 465.0)
+GENERATOR = "brdffit"
+
+
+def rgb(target: Target, name: str) -> list[float]:
+    """Parameter ``name`` of ``target`` as three linear-sRGB numbers."""
+    labels = target.channels
+    if labels == ("",):
+        return [float(target.per_channel[""][name])] * 3
+    kind = colour_kind(labels)
+    values = np.array([float(target.per_channel[c][name]) for c in labels])
+    if kind is None:
+        raise ValueError(f"channels {', '.join(labels)} have no colour: label them R, G, B or by wavelength in nm, or "
+                         "fit one channel (--channel)")
+    if kind == "rgb":
+        order = {c.upper(): v for c, v in zip(labels, values)}
+        return [float(order[c]) for c in RGB_LABELS]
+    if name in COLOURS:
+        return [float(v) for v in to_linear_srgb(values, labels)]
+    wavelengths = np.array([float(c) for c in labels])
+    return [float(values[np.argmin(np.abs(wavelengths - w))]) for w in _RGB_WAVELENGTHS]
+
+
+def scalar(target: Target, name: str) -> float:
+    """A parameter the target holds as one number (the same in every channel by construction)."""
+    return float(next(iter(target.per_channel.values()))[name])
+
+
+def _write_atomic(path: str, text: str) -> None:
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".brdffit-", suffix=os.path.splitext(path)[1])
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        os.unlink(tmp)
+        raise
+
+
+def _summary(dev: Deviation) -> dict:
+    out = {k: v for k, v in dev.to_json().items() if k != "visual"}
+    if dev.visual is not None:
+        out["visual"] = {"adequate": dev.visual.adequate, "p95": dev.visual.delta_e["p95"], "threshold": dev.visual.threshold}
+    return out
+
+
+# glTF 2.0
+
+def gltf_document(target: Target, dev: Deviation | None = None, name: str = "fitted"):
+    """A pygltflib ``GLTF2`` with one material; ``roughnessFactor`` = sqrt(alpha)."""
+    import pygltflib as gl
+
+    if target.renderer != "gltf":
+        raise ValueError(f"a glTF file takes the gltf target, not {target.renderer}")
+    base = [min(1.0, max(0.0, v)) for v in rgb(target, "base_color")] + [1.0]
+    pbr = gl.PbrMetallicRoughness(baseColorFactor=base, metallicFactor=scalar(target, "metallic"),
+                                  roughnessFactor=scalar(target, "roughness"))
+    extensions = {}
+    if target.kind == "dielectric":
+        extensions["KHR_materials_ior"] = {"ior": scalar(target, "ior")}
+        extensions["KHR_materials_specular"] = {"specularFactor": scalar(target, "specular"),
+                                                "specularColorFactor": rgb(target, "specular_color")}
+    extras = {"brdffit": _summary(dev)} if dev is not None else {}
+    material = gl.Material(name=name, pbrMetallicRoughness=pbr, extensions=extensions, extras=extras,
+                           doubleSided=False)
+    return gl.GLTF2(asset=gl.Asset(version="2.0", generator=GENERATOR), materials=[material],
+                    extensionsUsed=sorted(extensions))
+
+
+def write_gltf(path: str, target: Target, dev: Deviation | None = None) -> None:
+    doc = gltf_document(target, dev)
+    _write_atomic(path, doc.gltf_to_json())
+
+
+def read_gltf(path: str) -> dict:
+    """The material's values as a renderer reads them, alpha = roughnessFactor^2 applied once."""
+    import pygltflib as gl
+
+    mat = gl.GLTF2().load(path).materials[0]
+    pbr = mat.pbrMetallicRoughness
+    ext = mat.extensions or {}
+    out = {"base_color": list(pbr.baseColorFactor[:3]), "metallic": pbr.metallicFactor, "roughness": pbr.roughnessFactor,
+           "alpha": pbr.roughnessFactor ** 2}
+    if "KHR_materials_ior" in ext:
+        out["ior"] = ext["KHR_materials_ior"]["ior"]
+    if "KHR_materials_specular" in ext:
+        out["specular"] = ext["KHR_materials_specular"]["specularFactor"]
+        out["specular_color"] = list(ext["KHR_materials_specular"]["specularColorFactor"])
+    return out
+
+
+# MaterialX
+
+def _standard_libraries():
+    import MaterialX as mx
+
+    lib = mx.createDocument()
+    mx.loadLibraries(mx.getDefaultDataLibraryFolders(), mx.getDefaultDataSearchPath(), lib)
+    return lib
+
+
+def materialx_document(target: Target, dev: Deviation | None = None, name: str = "fitted"):
+    """A MaterialX document: surfacematerial <- surface <- layer(dielectric_bsdf, oren_nayar_diffuse_bsdf) or
+    add(conductor_bsdf, oren_nayar_diffuse_bsdf); roughness (alpha, alpha) as MaterialX takes it, no remapping."""
+    import MaterialX as mx
+
+    if target.renderer != "materialx":
+        raise ValueError(f"a MaterialX file takes the materialx target, not {target.renderer}")
+    doc = mx.createDocument()
+    doc.importLibrary(_standard_libraries())
+    alpha = scalar(target, "alpha")
+    diffuse = doc.addNode("oren_nayar_diffuse_bsdf", f"{name}_diffuse", "BSDF")
+    diffuse.setInputValue("color", mx.Color3(*rgb(target, "base_color")))
+    diffuse.setInputValue("roughness", 0.0)
+    if target.kind == "dielectric":
+        top = doc.addNode("dielectric_bsdf", f"{name}_specular", "BSDF")
+        top.setInputValue("tint", mx.Color3(*rgb(target, "tint")))
+        top.setInputValue("ior", scalar(target, "ior"))
+        both = doc.addNode("layer", f"{name}_layer", "BSDF")
+        both.setConnectedNode("top", top)
+        both.setConnectedNode("base", diffuse)
+    else:
+        top = doc.addNode("conductor_bsdf", f"{name}_specular", "BSDF")
+        top.setInputValue("ior", mx.Color3(*rgb(target, "n")))
+        top.setInputValue("extinction", mx.Color3(*rgb(target, "k")))
+        both = doc.addNode("add", f"{name}_add", "BSDF")
+        both.setConnectedNode("in1", top)
+        both.setConnectedNode("in2", diffuse)
+    top.setInputValue("weight", scalar(target, "weight"))
+    top.setInputValue("roughness", mx.Vector2(alpha, alpha))
+    surface = doc.addNode("surface", f"{name}_surface", "surfaceshader")
+    surface.setConnectedNode("bsdf", both)
+    material = doc.addMaterialNode(name, surface)
+    if dev is not None:
+        material.setDocString(dev.text)
+    return doc
+
+
+def write_materialx(path: str, target: Target, dev: Deviation | None = None) -> None:
+    import MaterialX as mx
+
+    doc = materialx_document(target, dev)
+    ok, why = doc.validate()
+    if not ok:
+        raise RuntimeError(f"the MaterialX document did not validate: {why}")
+    options = mx.XmlWriteOptions()
+    options.writeXIncludeEnable = False
+    options.elementPredicate = lambda elem: not elem.hasSourceUri()  # the document alone, not the libraries
+    _write_atomic(path, mx.writeToXmlString(doc, options))
+
+
+def read_materialx(path: str) -> tuple[dict, tuple[bool, str]]:
+    """(the nodes' values, MaterialX's own validation of the file with the standard libraries)."""
+    import MaterialX as mx
+
+    doc = mx.createDocument()
+    mx.readFromXmlFile(doc, path)
+    doc.importLibrary(_standard_libraries())
+    out = {}
+    for node in doc.getNodes():
+        for inp in node.getInputs():
+            v = inp.getValue()
+            if v is not None:
+                out[f"{node.getCategory()}.{inp.getName()}"] = list(v.asTuple()) if hasattr(v, "asTuple") else v
+    return out, doc.validate()
+
+
+# Blender
+
+_BLENDER_SCRIPT = '''"""Builds a Principled BSDF material fitted by brdffit. Run in Blender: blender --python {name}.py
+
+{note}
+"""
+import bpy
+
+MATERIAL = {values}
+
+
+def build(values=MATERIAL, name={name!r}):
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    bsdf = next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+    bsdf.distribution = "GGX"
+    bsdf.inputs["Base Color"].default_value = (*values["base_color"], 1.0)
+    bsdf.inputs["Metallic"].default_value = values["metallic"]
+    bsdf.inputs["Roughness"].default_value = values["roughness"]  # Blender's alpha = Roughness^2
+    bsdf.inputs["IOR"].default_value = values["ior"]
+    for socket, value in (("Coat Weight", 0.0), ("Sheen Weight", 0.0), ("Diffuse Roughness", 0.0)):
+        if socket in bsdf.inputs:
+            bsdf.inputs[socket].default_value = value
+    return mat
+
+
+if __name__ == "__main__":
+    build()
+'''
+
+
+def blender_values(target: Target) -> dict:
+    if target.renderer != "principled":
+        raise ValueError(f"a Blender script takes the principled target, not {target.renderer}")
+    return {"base_color": [min(1.0, max(0.0, v)) for v in rgb(target, "base_color")],
+            "metallic": scalar(target, "metallic"), "roughness": scalar(target, "roughness"), "ior": scalar(target, "eta")}
+
+
+def write_blender(path: str, target: Target, dev: Deviation | None = None) -> None:
+    name = os.path.splitext(os.path.basename(path))[0] or "fitted"
+    note = (dev.text if dev is not None else "").replace('"""', "'''")
+    values = json.dumps(blender_values(target), indent=4)
+    _write_atomic(path, _BLENDER_SCRIPT.format(name=name, note=note, values=values))
+
+
+def read_blender(path: str) -> dict:
+    """The values the script sets (its MATERIAL literal), alpha = Roughness^2 applied once."""
+    with open(path, encoding="utf-8") as f:
+        tree = ast.parse(f.read())
+    node = next(n for n in tree.body if isinstance(n, ast.Assign) and getattr(n.targets[0], "id", "") == "MATERIAL")
+    values = ast.literal_eval(node.value)
+    return values | {"alpha": values["roughness"] ** 2}
+
+
+WRITERS = {".gltf": ("gltf", write_gltf), ".mtlx": ("materialx", write_materialx), ".py": ("principled", write_blender)}
+EXTENSIONS = (".xml", ".json", *WRITERS)
+
+
+def export(result, path: str, m=None, scene=None, floor: dict | None = None) -> Deviation | None:
+    """Write ``result`` to ``path`` by its extension (:data:`EXTENSIONS`): Mitsuba 3 XML, plain JSON, glTF, MaterialX,
+    a Blender script. For the last three, the exported material's deviation from the fit at ``m``'s directions and
+    its visual verdict against ``m`` (returned, and written into the file)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext == ".xml":
+        from ._export import to_mitsuba_xml
+
+        _write_atomic(path, to_mitsuba_xml(result))
+        return None
+    if ext == ".json":
+        from .._fit._results import json_default
+        from ._export import to_plain_json
+
+        _write_atomic(path, json.dumps(to_plain_json(result), indent=2, default=json_default))
+        return None
+    if ext not in WRITERS:
+        raise ValueError(f"export to {path}: the extension picks the renderer, one of {', '.join(EXTENSIONS)}")
+    from ._targets import deviation, to_target
+
+    renderer, writer = WRITERS[ext]
+    target = to_target(result, renderer)
+    if not all(math.isfinite(float(v)) for p in target.per_channel.values() for v in p.values()):
+        raise ValueError(f"export to {path}: the fit has no finite parameters to export")
+    dev = deviation(result, target, m, scene, floor)
+    writer(path, target, dev)
+    return dev
+
+
+def fit_from_json(payload: dict):
+    """The parameters of a fit JSON (``brdffit fit --json``) as a FitResult that exports and predicts (its errors,
+    verdicts and noise model are not rebuilt)."""
+    from .._fit._results import FitResult, ParameterEstimate
+
+    try:
+        params = {k: float(v["value"]) for k, v in payload["params"].items()}
+        model = payload["model"]
+    except (KeyError, TypeError) as err:
+        raise ValueError(f"not a brdffit fit JSON (no {err} in it): write one with brdffit fit FILE --json FIT.json") from None
+    if any(not math.isfinite(v) for v in params.values()):
+        raise ValueError("the fit JSON has no finite value for some parameter: the fit failed, nothing to export")
+    return FitResult(model=model, method=payload.get("method", "lsq"), converged=bool(payload.get("converged", True)),
+                     message=payload.get("message", ""), estimates={k: ParameterEstimate(v) for k, v in params.items()},
+                     n_samples=int(payload.get("n_samples", 0)), residual=payload.get("residual", ""), rmse=math.nan,
+                     rmse_rel=math.nan, cost=math.nan, aic=math.nan, bic=math.nan, quantity=payload.get("quantity", "brdf"),
+                     source=payload.get("source", ""), channels=tuple(payload.get("channels", ())),
+                     components=payload.get("components", model), metadata=payload.get("metadata", {}))

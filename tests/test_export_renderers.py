@@ -1,0 +1,158 @@
+"""Exports to glTF, MaterialX and Blender: exact where the fit is the renderer's own model, the deviation stated
+otherwise, files that their own libraries read and validate, and the alpha mapping applied once."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import brdffit
+from brdffit._cli import main
+from brdffit._fit._results import FitResult, ParameterEstimate
+from brdffit._fit._visual import visual_verdict
+from brdffit._models._renderers._materialx import compensation
+from brdffit._report._export_renderers import export, fit_from_json, read_blender, read_gltf, read_materialx
+from brdffit._report._targets import ExportRefused, deviation, target_values, to_target
+from brdffit._terms._fresnel_conductor import fresnel_conductor
+
+pytest.importorskip("pygltflib")
+pytest.importorskip("MaterialX")
+
+
+def _angles(n=600, seed=3):
+    rng = np.random.default_rng(seed)
+    ti = rng.uniform(0, 85, n)
+    to = rng.uniform(0, 85, n)
+    return ti, np.zeros(n), to, rng.uniform(0, 360, n)
+
+
+def _result(components, params, channels=()):
+    return FitResult(model=components, method="lsq", converged=True, message="", n_samples=0, residual="",
+                     estimates={k: ParameterEstimate(v) for k, v in params.items()}, rmse=0.0, rmse_rel=0.0, cost=0.0,
+                     aic=0.0, bic=0.0, components=components, channels=channels)
+
+
+def _data(result, noise=0.01, seed=0):
+    angles = _angles()
+    m = brdffit.Measurements(*angles, np.ones(len(angles[0])))
+    value = np.asarray(result.predict(m))
+    value = value * (1 + noise * np.random.default_rng(seed).standard_normal(value.shape))
+    return brdffit.Measurements(*angles, value, sigma=noise * np.abs(value) + 1e-9)
+
+
+ALPHA = 0.3
+UNIT = 1 / (4 * math.pi * ALPHA**2)  # the ks whose lobe a renderer's Fresnel holds exactly (s = 1)
+
+
+@pytest.mark.parametrize("renderer,components,params", [
+    ("gltf", "trowbridge-reitz+smith-correlated+schlick", {"ks": UNIT, "c3": ALPHA, "n": 2.2}),
+    ("principled", "trowbridge-reitz+smith+fresnel", {"ks": UNIT, "c3": ALPHA, "n": 1.7}),
+])
+def test_a_fit_in_the_renderers_own_model_exports_exactly(renderer, components, params):
+    r = _result(components, params)
+    m = _data(r)
+    d = deviation(r, to_target(r, renderer), m)
+    assert d.p95 < 1e-10 and d.maximum < 1e-10
+    own = visual_verdict(m, r)
+    assert d.visual.delta_e["p95"] == pytest.approx(own.delta_e["p95"], rel=1e-8)
+
+
+def test_materialx_departs_from_the_fit_by_its_energy_compensation_alone():
+    params = {"ks": UNIT, "c3": ALPHA, "n": 0.2, "k": 3.6}
+    r = _result("trowbridge-reitz+smith-correlated+fresnel-conductor", params)
+    m = _data(r)
+    target = to_target(r, "materialx")
+    ratio = target_values(r, target, m) / np.asarray(r.predict(m))
+    expected = np.asarray(compensation(m.cos_theta_o, ALPHA, fresnel_conductor(1.0, 0.2, 3.6)))
+    np.testing.assert_allclose(ratio, expected, rtol=1e-10)
+    assert 0.05 < deviation(r, target, m).p95 < 0.3  # stated, and not zero (MaterialX albedo 0.88 at alpha 0.3)
+
+
+@pytest.fixture(scope="module")
+def ggx_fit():
+    """A fit of ggx data (a dielectric lobe of twice the renderers' amplitude over a diffuse base), with its verdict."""
+    truth = _result("ggx", {"kd": 0.4, "ks": 2 * UNIT, "c3": ALPHA, "n": 1.5})
+    m = _data(truth, noise=0.02)
+    return m, brdffit.fit(m, "ggx")
+
+
+@pytest.mark.parametrize("suffix,renderer", [(".gltf", "gltf"), (".mtlx", "materialx"), (".py", "principled")])
+def test_each_file_reads_back_the_exported_values_with_alpha_mapped_once(ggx_fit, tmp_path, suffix, renderer):
+    m, r = ggx_fit
+    path = str(tmp_path / f"material{suffix}")
+    dev = export(r, path, m)
+    assert dev.renderer == renderer and np.isfinite(dev.p95) and dev.visual is not None
+    assert "p95" in dev.text and "%" in dev.text
+    c3 = r.params["c3"]
+    if suffix == ".gltf":
+        back = read_gltf(path)
+        doc = json.loads(open(path).read())
+        assert set(doc["extensionsUsed"]) == {"KHR_materials_ior", "KHR_materials_specular"}
+        assert back["ior"] == pytest.approx(r.params["n"], rel=1e-12)
+        assert doc["materials"][0]["extras"]["brdffit"]["p95_relative"] == pytest.approx(dev.p95)
+    elif suffix == ".mtlx":
+        back, (ok, why) = read_materialx(path)
+        assert ok, why
+        back["alpha"] = back["dielectric_bsdf.roughness"][0]
+        assert back["dielectric_bsdf.roughness"][1] == pytest.approx(c3, rel=1e-5)
+        assert back["dielectric_bsdf.ior"] == pytest.approx(r.params["n"], rel=1e-5)
+    else:
+        back = read_blender(path)
+        compile(open(path).read(), path, "exec")
+    assert back["alpha"] == pytest.approx(c3, rel=1e-5)  # not c3^2, not sqrt(c3)
+
+
+def test_an_export_close_to_the_fit_keeps_the_fits_visual_verdict(ggx_fit):
+    m, r = ggx_fit
+    dev = deviation(r, to_target(r, "materialx"), m)
+    assert dev.p95 < 0.1
+    close = _result("trowbridge-reitz+smith-correlated+schlick", {"ks": UNIT, "c3": ALPHA, "n": 2.2})
+    data = _data(close)
+    fitted = brdffit.fit(data, "trowbridge-reitz+smith-correlated+schlick")
+    exact = deviation(fitted, to_target(fitted, "gltf"), data)
+    assert exact.p95 < 0.01
+    assert exact.visual.adequate == fitted.visual.adequate
+
+
+def test_what_a_target_cannot_hold_is_refused_in_words():
+    two = _result("lambert+trowbridge-reitz+smith+fresnel+trowbridge-reitz+smith+fresnel",
+                  {"kd": 0.3, "ks": 0.5, "c3": 0.3, "n": 1.5, "ks_2": 0.2, "c3_2": 0.05, "n_2": 1.5})
+    with pytest.raises(ExportRefused, match="2 specular lobes.*Mitsuba"):
+        to_target(two, "gltf")
+    aniso = _result("trowbridge-reitz-aniso+smith+fresnel", {"ks": 1.0, "c3_u": 0.2, "c3_v": 0.4, "n": 1.5})
+    with pytest.raises(ExportRefused, match="anisotropic"):
+        to_target(aniso, "materialx")
+    rgb = _result("ggx", {"kd[R]": 0.3, "kd[G]": 0.2, "kd[B]": 0.1, "ks[R]": 1.0, "ks[G]": 1.0, "ks[B]": 1.0,
+                          "c3[R]": 0.2, "c3[G]": 0.3, "c3[B]": 0.3, "n": 1.5}, channels=("R", "G", "B"))
+    with pytest.raises(ExportRefused, match="roughness varies per channel"):
+        to_target(rgb, "principled")
+
+
+def test_a_metal_exports_as_metallic_and_says_what_it_drops():
+    r = _result("ggx-conductor", {"ks": UNIT, "c3": ALPHA, "n": 0.2, "k": 3.6})
+    t = to_target(r, "gltf")
+    assert t.kind == "metal" and t.per_channel[""]["metallic"] == 1.0
+    assert t.per_channel[""]["base_color"] == pytest.approx(float(fresnel_conductor(1.0, 0.2, 3.6)))
+    assert any("Schlick" in loss for loss in t.losses)
+
+
+def test_cli_export_from_a_fit_json_and_its_errors(ggx_fit, tmp_path, capsys):
+    m, r = ggx_fit
+    data = tmp_path / "data.csv"
+    brdffit.save(m, str(data))
+    fit_json = tmp_path / "fit.json"
+    fit_json.write_text(json.dumps(r.to_json() | {"source": str(data)}, default=float))
+    assert fit_from_json(json.loads(fit_json.read_text())).params == pytest.approx(r.params)
+    out = tmp_path / "m.gltf"
+    assert main(["export", str(fit_json), str(out), "--json", str(tmp_path / "dev.json")]) == 0
+    dev = json.loads((tmp_path / "dev.json").read_text())
+    assert dev["renderer"] == "gltf" and dev["visual"]["adequate"] in (True, False) and dev["where"] == "the data's directions"
+    capsys.readouterr()
+    assert main(["export", str(fit_json), str(tmp_path / "m.obj")]) == 2
+    assert "the extension picks the renderer" in capsys.readouterr().err
+    assert not (tmp_path / "m.obj").exists()
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"model": "ggx",\n "params": }')
+    assert main(["export", str(bad), str(out)]) == 2
+    assert "line 2, column" in capsys.readouterr().err
