@@ -123,7 +123,7 @@ def _cmd_fit(args) -> int:
     if args.export:
         from ._report._export_renderers import export
 
-        dev = export(results[0], args.export, ms[0], scene)
+        dev = export(results[0], args.export, ms[0], scene, renderer=args.export_as)
         print(f"wrote {args.export}" + (f": {dev.text}" if dev is not None else ""))
         if dev is not None and args.json:
             _write_json(args.json, {**payload, "export": dev.to_json()})
@@ -192,7 +192,7 @@ def _cmd_export(args) -> int:
     if m is not None and result.channels and m.channels and set(result.channels) != set(m.channels):
         raise ValueError(f"{data}: its channels are not the fit's ({', '.join(result.channels)}); give the fitted file")
     floor = (payload.get("visual") or {}).get("noise_floor")  # the fit's own bar
-    dev = export(result, args.out, m, floor=floor)
+    dev = export(result, args.out, m, floor=floor, renderer=args.export_as)
     print(f"wrote {args.out}" + (f": {dev.text}" if dev is not None else ""))
     if args.json and dev is not None:
         _write_json(args.json, dev.to_json())
@@ -304,6 +304,8 @@ def build_parser() -> argparse.ArgumentParser:
     fitp.add_argument("--report", help="write a report folder here")
     fitp.add_argument("--export", help="renderer export, by extension: .xml Mitsuba 3, .gltf glTF 2.0, .mtlx MaterialX, "
                                        ".py a Blender script, .json plain JSON (docs/guide/export.md)")
+    fitp.add_argument("--export-as", choices=("openpbr",), help="write a .mtlx export as an OpenPBR open_pbr_surface "
+                                                                 "(default: MaterialX's low-level pbrlib nodes)")
     fitp.add_argument("--quiet", action="store_true", help="no progress bar")
     _scene_options(fitp)
     _columns_option(fitp)
@@ -356,6 +358,8 @@ def build_parser() -> argparse.ArgumentParser:
     exp.add_argument("out", help="by extension: .xml Mitsuba 3, .gltf glTF 2.0, .mtlx MaterialX, .py Blender, .json")
     exp.add_argument("--data", help="the measurement file to judge the export against (default: the fit's source)")
     exp.add_argument("--json", help="write the export's deviation and visual verdict as JSON")
+    exp.add_argument("--as", dest="export_as", choices=("openpbr",),
+                     help="write a .mtlx as an OpenPBR open_pbr_surface (default: MaterialX's low-level pbrlib nodes)")
     _columns_option(exp)
     exp.set_defaults(func=_cmd_export)
 

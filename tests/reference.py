@@ -135,3 +135,33 @@ def materialx_brdf(kind, nl, nv, nh, vh, p):
     top = q["weight"] * _d_ggx(nh, alpha) * f * g2 * comp / (4 * nl * nv)
     base = q["base_color"] / mp.pi
     return top + base if kind == "conductor" else top + (1 - q["weight"] * (f0 * a + b) * comp) * base
+
+
+def openpbr_brdf(nl, nv, nh, vh, p):
+    """OpenPBR's base and specular (MaterialX open_pbr_surface: no coat, fuzz, thin film, transmission) from the
+    cosines."""
+    q = {"base_weight": 1.0, "base_metalness": 0.0, "specular_weight": 1.0, "specular_color": 1.0,
+         "specular_ior": 1.5, **p}
+    q = {k: _m(v) for k, v in q.items()}
+    ior = q["specular_ior"]
+    f0 = min(max(q["specular_weight"] * ((ior - 1) / (ior + 1)) ** 2, mp.mpf(0)), mp.mpf("0.99999"))
+    eta = (1 + mp.sign(ior - 1) * mp.sqrt(f0)) / (1 - mp.sign(ior - 1) * mp.sqrt(f0))
+    alpha = q["specular_roughness"] ** 2
+    base = q["base_weight"] * q["base_color"]
+    dielectric = materialx_brdf("dielectric", nl, nv, nh, vh, {"base_color": base, "tint": q["specular_color"],
+                                                              "alpha": alpha, "ior": eta})
+    # the metal: F82-tint Fresnel (mx_fresnel_hoffman_schlick), energy-compensated like the conductor
+    mu82 = mp.mpf(1) / 7
+    a = (base + (1 - base) * (1 - mu82) ** 5) * (1 - q["specular_color"]) / (mu82 * (1 - mu82) ** 6)
+    x = _m(vh)
+    f = base + (1 - base) * (1 - x) ** 5 - a * x * (1 - x) ** 6
+    unit = materialx_brdf("conductor", nl, nv, nh, vh, {"alpha": alpha, "n": 0.0, "k": 1.0})  # F = 1, F0 = 1
+    nv_m = _m(nv)
+    basis = [1, nv_m, alpha, nv_m * alpha, nv_m**2, alpha**2, nv_m**2 * alpha, nv_m * alpha**2, nv_m**2 * alpha**2]
+    from brdffit._models._renderers._materialx import _ALBEDO_FIT
+
+    r = [mp.fsum(_m(c) * b for c, b in zip(_ALBEDO_FIT[:, j], basis)) for j in range(4)]
+    e_ss = sum(min(max(r[i] / r[i + 2], mp.mpf(0)), mp.mpf(1)) for i in (0, 1))
+    comp_unit, comp = 1 + (1 - e_ss) / e_ss, 1 + (base + (1 - base) / 21) * (1 - e_ss) / e_ss
+    metal = q["specular_weight"] * unit / comp_unit * comp * f
+    return (1 - q["base_metalness"]) * dielectric + q["base_metalness"] * metal

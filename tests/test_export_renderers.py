@@ -77,11 +77,12 @@ def ggx_fit():
     return m, brdffit.fit(m, "ggx")
 
 
-@pytest.mark.parametrize("suffix,renderer", [(".gltf", "gltf"), (".mtlx", "materialx"), (".py", "principled")])
+@pytest.mark.parametrize("suffix,renderer", [(".gltf", "gltf"), (".mtlx", "materialx"), (".mtlx", "openpbr"),
+                                             (".py", "principled")])
 def test_each_file_reads_back_the_exported_values_with_alpha_mapped_once(ggx_fit, tmp_path, suffix, renderer):
     m, r = ggx_fit
     path = str(tmp_path / f"material{suffix}")
-    dev = export(r, path, m)
+    dev = export(r, path, m, renderer=renderer)
     assert dev.renderer == renderer and np.isfinite(dev.p95) and dev.visual is not None
     assert "p95" in dev.text and "%" in dev.text
     c3 = r.params["c3"]
@@ -91,16 +92,22 @@ def test_each_file_reads_back_the_exported_values_with_alpha_mapped_once(ggx_fit
         assert set(doc["extensionsUsed"]) == {"KHR_materials_ior", "KHR_materials_specular"}
         assert back["ior"] == pytest.approx(r.params["n"], rel=1e-12)
         assert doc["materials"][0]["extras"]["brdffit"]["p95_relative"] == pytest.approx(dev.p95)
-    elif suffix == ".mtlx":
+    elif renderer == "materialx":
         back, (ok, why) = read_materialx(path)
         assert ok, why
         back["alpha"] = back["dielectric_bsdf.roughness"][0]
-        assert back["dielectric_bsdf.roughness"][1] == pytest.approx(c3, rel=1e-5)
-        assert back["dielectric_bsdf.ior"] == pytest.approx(r.params["n"], rel=1e-5)
+        assert back["dielectric_bsdf.roughness"][1] == back["alpha"]
+        assert back["dielectric_bsdf.ior"] == pytest.approx(r.params["n"], rel=1e-12)
+    elif renderer == "openpbr":
+        back, (ok, why) = read_materialx(path)
+        assert ok, why
+        assert '<open_pbr_surface name="fitted_surface"' in open(path).read()
+        back["alpha"] = back["open_pbr_surface.specular_roughness"] ** 2
+        assert back["open_pbr_surface.specular_ior"] == pytest.approx(r.params["n"], rel=1e-12)
     else:
         back = read_blender(path)
         compile(open(path).read(), path, "exec")
-    assert back["alpha"] == pytest.approx(c3, rel=1e-5)  # not c3^2, not sqrt(c3)
+    assert back["alpha"] == pytest.approx(c3, rel=1e-12)  # not c3^2, not sqrt(c3)
 
 
 def test_an_export_close_to_the_fit_keeps_the_fits_visual_verdict(ggx_fit):
@@ -135,6 +142,13 @@ def test_a_metal_exports_as_metallic_and_says_what_it_drops():
     assert t.kind == "metal" and t.per_channel[""]["metallic"] == 1.0
     assert t.per_channel[""]["base_color"] == pytest.approx(float(fresnel_conductor(1.0, 0.2, 3.6)))
     assert any("Schlick" in loss for loss in t.losses)
+    o = to_target(r, "openpbr")
+    assert o.per_channel[""]["base_metalness"] == 1.0 and any("F82" in loss for loss in o.losses)
+    # the F82-tint metal equals the exact conductor at normal incidence: along the normal, only the energy
+    # compensation separates OpenPBR from the fit
+    g = brdffit.Geometry.from_degrees(np.array([0.0]), 0.0, np.array([0.0]), 0.0)
+    ratio = o.brdf("", g)[0] / float(np.asarray(r.predict(brdffit.Measurements([0.0], [0.0], [0.0], [0.0], [1.0])))[0])
+    assert ratio == pytest.approx(float(compensation(1.0, ALPHA, fresnel_conductor(1.0, 0.2, 3.6))), rel=1e-10)
 
 
 def test_cli_export_from_a_fit_json_and_its_errors(ggx_fit, tmp_path, capsys):

@@ -8,6 +8,7 @@ import reference as ref
 import brdffit
 from brdffit._models._renderers._gltf import gltf_brdf
 from brdffit._models._renderers._materialx import materialx_brdf
+from brdffit._models._renderers._openpbr import f82_tint_fresnel, openpbr_brdf, tint_of_conductor
 from brdffit._models._renderers._principled import principled_brdf
 from brdffit._terms._geometry import Geometry
 
@@ -54,12 +55,39 @@ def test_materialx_graphs_equal_the_reference_glsl_at_50_digits(kind, p):
     assert _relative_error(materialx_brdf(kind, p, GEOMETRY), exact) < 1e-10
 
 
+OPENPBR_CASES = [
+    {"base_color": 0.6, "specular_roughness": 0.5},
+    {"base_color": 0.2, "specular_roughness": 0.1, "specular_ior": 1.8, "specular_weight": 0.6, "specular_color": 1.4},
+    {"base_color": 0.9, "specular_roughness": 0.4, "base_metalness": 1.0, "specular_color": 0.8},
+    {"base_color": 0.5, "specular_roughness": 0.95, "base_metalness": 0.3, "specular_weight": 0.7, "base_weight": 0.8},
+]
+
+
+@pytest.mark.parametrize("p", OPENPBR_CASES)
+def test_openpbr_equals_its_reference_graph_at_50_digits(p):
+    exact = [ref.openpbr_brdf(*c, p) for c in _cosines(GEOMETRY)]
+    assert _relative_error(openpbr_brdf(p, GEOMETRY), exact) < 1e-10
+
+
+@pytest.mark.parametrize("n,k", [(0.2, 3.6), (1.4, 7.0), (2.9, 3.0)])  # silver-, aluminium-, iron-like
+def test_the_f82_tint_is_exact_at_normal_incidence_and_82_degrees_only(n, k):
+    from brdffit._terms._fresnel_conductor import fresnel_conductor
+
+    f0 = float(fresnel_conductor(1.0, n, k))
+    tint = tint_of_conductor(fresnel_conductor(1 / 7, n, k), f0)
+    for mu in (1.0, 1 / 7):
+        assert float(f82_tint_fresnel(mu, f0, tint)) == pytest.approx(float(fresnel_conductor(mu, n, k)), rel=1e-12)
+    mu = np.linspace(0.02, 0.98, 49)
+    assert np.max(np.abs(np.asarray(f82_tint_fresnel(mu, f0, tint)) / np.asarray(fresnel_conductor(mu, n, k)) - 1)) > 1e-4
+
+
 def test_renderer_brdfs_have_finite_gradients_at_the_extremes():
     import jax
 
     g = Geometry.from_degrees(np.array([0.0, 89.99, 45.0]), 0.0, np.array([0.0, 89.99, 45.0]), 180.0)
     for f, p in [(gltf_brdf, {"base_color": 0.5, "roughness": 0.02}), (principled_brdf, {"base_color": 0.5, "roughness": 0.02}),
-                 (lambda q, geo: materialx_brdf("dielectric", q, geo), {"base_color": 0.5, "alpha": 0.001, "ior": 1.5})]:
+                 (lambda q, geo: materialx_brdf("dielectric", q, geo), {"base_color": 0.5, "alpha": 0.001, "ior": 1.5}),
+                 (openpbr_brdf, {"base_color": 0.5, "specular_roughness": 0.03, "base_metalness": 0.5})]:
         grads = jax.jacfwd(lambda q: f(q, g))(p)
         assert all(np.all(np.isfinite(np.asarray(v))) for v in grads.values())
         assert np.all(np.isfinite(np.asarray(f(p, g)))) and np.all(np.asarray(f(p, g)) > 0)

@@ -125,35 +125,70 @@ def _standard_libraries():
     return lib
 
 
-def materialx_document(target: Target, dev: Deviation | None = None, name: str = "fitted"):
-    """A MaterialX document: surfacematerial <- surface <- layer(dielectric_bsdf, oren_nayar_diffuse_bsdf) or
-    add(conductor_bsdf, oren_nayar_diffuse_bsdf); roughness (alpha, alpha) as MaterialX takes it, no remapping."""
+def _set(node, name: str, value, kind: str | None = None) -> None:
+    """An input at full precision (MaterialX writes its values with 6 significant digits by default)."""
+    if isinstance(value, (list, tuple)):
+        kind = kind or "color3"
+        text = ", ".join(repr(float(v)) for v in value)
+    else:
+        kind, text = "float", repr(float(value))
+    node.setInputValue(name, text, kind)
+
+
+def _open_pbr_document(target: Target, dev: Deviation | None, name: str):
+    """surfacematerial <- open_pbr_surface; specular_roughness = sqrt(alpha)."""
     import MaterialX as mx
 
+    doc = mx.createDocument()
+    doc.importLibrary(_standard_libraries())
+    shader = doc.addNode("open_pbr_surface", f"{name}_surface", "surfaceshader")
+    for key in ("base_color", "specular_color"):
+        _set(shader, key, rgb(target, key))
+    for key in ("base_metalness", "specular_weight", "specular_roughness"):
+        _set(shader, key, scalar(target, key))
+    if target.kind == "dielectric":
+        _set(shader, "specular_ior", scalar(target, "specular_ior"))
+    _set(shader, "base_weight", 1.0)
+    _set(shader, "base_diffuse_roughness", 0.0)
+    _set(shader, "coat_weight", 0.0)
+    material = doc.addMaterialNode(name, shader)
+    if dev is not None:
+        material.setDocString(dev.text)
+    return doc
+
+
+def materialx_document(target: Target, dev: Deviation | None = None, name: str = "fitted"):
+    """A MaterialX document: for the openpbr target surfacematerial <- open_pbr_surface; for the materialx target
+    surfacematerial <- surface <- layer(dielectric_bsdf, oren_nayar_diffuse_bsdf) or add(conductor_bsdf,
+    oren_nayar_diffuse_bsdf), roughness (alpha, alpha) as MaterialX takes it, no remapping."""
+    import MaterialX as mx
+
+    if target.renderer == "openpbr":
+        return _open_pbr_document(target, dev, name)
     if target.renderer != "materialx":
-        raise ValueError(f"a MaterialX file takes the materialx target, not {target.renderer}")
+        raise ValueError(f"a MaterialX file takes the materialx or openpbr target, not {target.renderer}")
     doc = mx.createDocument()
     doc.importLibrary(_standard_libraries())
     alpha = scalar(target, "alpha")
     diffuse = doc.addNode("oren_nayar_diffuse_bsdf", f"{name}_diffuse", "BSDF")
-    diffuse.setInputValue("color", mx.Color3(*rgb(target, "base_color")))
-    diffuse.setInputValue("roughness", 0.0)
+    _set(diffuse, "color", rgb(target, "base_color"))
+    _set(diffuse, "roughness", 0.0)
     if target.kind == "dielectric":
         top = doc.addNode("dielectric_bsdf", f"{name}_specular", "BSDF")
-        top.setInputValue("tint", mx.Color3(*rgb(target, "tint")))
-        top.setInputValue("ior", scalar(target, "ior"))
+        _set(top, "tint", rgb(target, "tint"))
+        _set(top, "ior", scalar(target, "ior"))
         both = doc.addNode("layer", f"{name}_layer", "BSDF")
         both.setConnectedNode("top", top)
         both.setConnectedNode("base", diffuse)
     else:
         top = doc.addNode("conductor_bsdf", f"{name}_specular", "BSDF")
-        top.setInputValue("ior", mx.Color3(*rgb(target, "n")))
-        top.setInputValue("extinction", mx.Color3(*rgb(target, "k")))
+        _set(top, "ior", rgb(target, "n"))
+        _set(top, "extinction", rgb(target, "k"))
         both = doc.addNode("add", f"{name}_add", "BSDF")
         both.setConnectedNode("in1", top)
         both.setConnectedNode("in2", diffuse)
-    top.setInputValue("weight", scalar(target, "weight"))
-    top.setInputValue("roughness", mx.Vector2(alpha, alpha))
+    _set(top, "weight", scalar(target, "weight"))
+    _set(top, "roughness", [alpha, alpha], "vector2")
     surface = doc.addNode("surface", f"{name}_surface", "surfaceshader")
     surface.setConnectedNode("bsdf", both)
     material = doc.addMaterialNode(name, surface)
@@ -185,9 +220,10 @@ def read_materialx(path: str) -> tuple[dict, tuple[bool, str]]:
     out = {}
     for node in doc.getNodes():
         for inp in node.getInputs():
-            v = inp.getValue()
-            if v is not None:
-                out[f"{node.getCategory()}.{inp.getName()}"] = list(v.asTuple()) if hasattr(v, "asTuple") else v
+            text = inp.getValueString()
+            if text and inp.getType() in ("float", "color3", "vector2"):  # as written, not through float32
+                values = [float(x) for x in text.split(",")]
+                out[f"{node.getCategory()}.{inp.getName()}"] = values if inp.getType() != "float" else values[0]
     return out, doc.validate()
 
 
@@ -249,10 +285,12 @@ WRITERS = {".gltf": ("gltf", write_gltf), ".mtlx": ("materialx", write_materialx
 EXTENSIONS = (".xml", ".json", *WRITERS)
 
 
-def export(result, path: str, m=None, scene=None, floor: dict | None = None) -> Deviation | None:
+def export(result, path: str, m=None, scene=None, floor: dict | None = None, renderer: str | None = None
+           ) -> Deviation | None:
     """Write ``result`` to ``path`` by its extension (:data:`EXTENSIONS`): Mitsuba 3 XML, plain JSON, glTF, MaterialX,
     a Blender script. For the last three, the exported material's deviation from the fit at ``m``'s directions and
-    its visual verdict against ``m`` (returned, and written into the file)."""
+    its visual verdict against ``m`` (returned, and written into the file). ``renderer`` 'openpbr' writes a
+    ``.mtlx`` as an ``open_pbr_surface`` (the default there is pbrlib's low-level nodes)."""
     ext = os.path.splitext(path)[1].lower()
     if ext == ".xml":
         from ._export import to_mitsuba_xml
@@ -269,8 +307,11 @@ def export(result, path: str, m=None, scene=None, floor: dict | None = None) -> 
         raise ValueError(f"export to {path}: the extension picks the renderer, one of {', '.join(EXTENSIONS)}")
     from ._targets import deviation, to_target
 
-    renderer, writer = WRITERS[ext]
-    target = to_target(result, renderer)
+    default, writer = WRITERS[ext]
+    if renderer not in (None, default) and not (ext == ".mtlx" and renderer == "openpbr"):
+        raise ValueError(f"export to {path}: a {ext} file holds the {default} material"
+                         f"{' or openpbr' if ext == '.mtlx' else ''}, not {renderer}")
+    target = to_target(result, renderer or default)
     if not all(math.isfinite(float(v)) for p in target.per_channel.values() for v in p.values()):
         raise ValueError(f"export to {path}: the fit has no finite parameters to export")
     dev = deviation(result, target, m, scene, floor)

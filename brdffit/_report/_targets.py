@@ -35,14 +35,16 @@ from .._models._model import model as make_model
 from .._models._renderers._common import f0_of_ior, ior_of_f0
 from .._models._renderers._gltf import gltf_brdf
 from .._models._renderers._materialx import dielectric_throughput, materialx_brdf
+from .._models._renderers._openpbr import modulated_ior, openpbr_brdf, tint_of_conductor
 from .._models._renderers._principled import principled_brdf
 from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
 
-RENDERERS = ("gltf", "principled", "materialx")
-_SHADOWING = {"gltf": "smith-correlated", "principled": "smith", "materialx": "smith-correlated"}
+RENDERERS = ("gltf", "principled", "materialx", "openpbr")
+_SHADOWING = {"gltf": "smith-correlated", "principled": "smith", "materialx": "smith-correlated",
+              "openpbr": "smith-correlated"}
 ROUGHNESS_MAP = {"gltf": "alpha = roughness^2", "principled": "alpha = roughness^2",
-                 "materialx": "alpha passed as the roughness (no remapping)"}
+                 "materialx": "alpha passed as the roughness (no remapping)", "openpbr": "alpha = specular_roughness^2"}
 
 
 class ExportRefused(ValueError):
@@ -69,6 +71,8 @@ class Target:
             return np.asarray(gltf_brdf(p, geom))
         if self.renderer == "principled":
             return np.asarray(principled_brdf(p, geom))
+        if self.renderer == "openpbr":
+            return np.asarray(openpbr_brdf(p, geom))
         return np.asarray(materialx_brdf("dielectric" if self.kind == "dielectric" else "conductor", p, geom))
 
 
@@ -162,7 +166,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
     losses = list(src.losses)
     labels = tuple(src.kd)
     s0 = {c: src.scale[c] * src.f0[c] for c in labels}  # the lobe's reflectance at normal incidence
-    if src.metal and any(v > 0 for v in src.kd.values()) and renderer != "materialx":
+    if src.metal and any(v > 0 for v in src.kd.values()) and renderer not in ("materialx",):
         losses.append(f"the diffuse term (kd up to {max(src.kd.values()):.3g}) dropped: a metal has none in {renderer}")
     if renderer == "gltf":
         roughness = math.sqrt(src.alpha)
@@ -202,6 +206,29 @@ def to_target(result: FitResult, renderer: str) -> Target:
             base = _clipped(dict(src.kd), 1.0, "base_color", losses)
             losses.append("Burley's diffuse (darker at grazing, retro-reflective when rough) in place of Lambert")
             per = {c: {"base_color": base[c], "metallic": 0.0, "roughness": roughness, "eta": eta} for c in labels}
+    elif renderer == "openpbr":
+        roughness = math.sqrt(src.alpha)
+        if src.metal:
+            weight = min(1.0, float(np.mean(list(src.scale.values()))))
+            base = _clipped({c: s0[c] / weight if weight > 0 else 0.0 for c in labels}, 1.0, "base_color (F0)", losses)
+            tint = {c: float(tint_of_conductor(fresnel_conductor(1.0 / 7.0, src.n[c], src.k[c]), base[c])) for c in labels}
+            losses.append("the F82-tint Fresnel in place of the exact (n, k): equal at 0 and 82 degrees only")
+            per = {c: {"base_color": base[c], "base_metalness": 1.0, "specular_weight": weight, "specular_color": tint[c],
+                       "specular_roughness": roughness} for c in labels}
+        else:
+            weight = min(1.0, max(src.scale.values()))
+            tint = {c: src.scale[c] / weight if weight > 0 else 1.0 for c in labels}
+            ior = float(modulated_ior(src.n[labels[0]], weight))
+            through = {c: float(dielectric_throughput(1.0, src.alpha, f0_of_ior(ior), 1.0)) for c in labels}
+            per = {c: {"base_color": src.kd[c] / through[c], "base_metalness": 0.0, "specular_weight": weight,
+                       "specular_color": tint[c], "specular_roughness": roughness, "specular_ior": src.n[c]}
+                   for c in labels}
+            if len({src.n[c] for c in labels}) > 1:
+                losses.append("the index per channel averaged: specular_ior is one number")
+                mean_n = float(np.mean([src.n[c] for c in labels]))
+                per = {c: {**p, "specular_ior": mean_n} for c, p in per.items()}
+            losses.append("the diffuse under the specular layer's directional albedo in place of a plain sum")
+        losses.append("energy compensation for multiple scattering added (Turquin 2019)")
     else:
         if src.metal:
             weight = float(np.mean(list(src.scale.values())))
