@@ -76,6 +76,13 @@ HEAVY = {
       for case in ("None-members0", "log-members1")),
     "test_lsq.py::test_fixed_parameters_and_bounds",
     "test_explorer.py::test_a_posterior_fit_gives_the_curve_a_band_of_draws",
+    "test_export_renderers.py::test_a_renderer_preset_recovers_its_parameters_from_the_specifications_brdf[gltf-truth0]",
+    "test_export_renderers.py::test_a_renderer_preset_recovers_its_parameters_from_the_specifications_brdf[openpbr-truth1]",
+    "test_export_renderers.py::test_principled_recovers_mitsubas_parameters_and_exports_back_to_it_exactly",
+    *(f"test_export_renderers.py::test_real_files_state_a_deviation_for_every_target[{name}]" for name in (
+        "alta_cea_retro_3M_yellow.dat", "cornell_garnet_red.astm", "cornell_krylon_blue.astm",
+        "rgl_golden_paper_pgII.txt", "rgl_satin_rosaline_rgb.bsdf", "rgl_vch_golden_yellow_rgb.bsdf",
+        "zemax_radiant_imaging_sphere.bsdf")),
 }
 
 

@@ -170,3 +170,82 @@ def test_cli_export_from_a_fit_json_and_its_errors(ggx_fit, tmp_path, capsys):
     bad.write_text('{"model": "ggx",\n "params": }')
     assert main(["export", str(bad), str(out)]) == 2
     assert "line 2, column" in capsys.readouterr().err
+
+
+def _rgb_measurements(brdf, truth, colours=(0.7, 0.4, 0.15), noise=0.01, seed=1, n=900):
+    """R, G, B data from a renderer's own BRDF with multiplicative noise (no sigma: the default path)."""
+    rng = np.random.default_rng(seed)
+    ti, to, po = rng.uniform(0, 80, n), rng.uniform(0, 85, n), rng.uniform(0, 360, n)
+    g = brdffit.Geometry.from_degrees(ti, 0.0, to, po)
+    rows = [np.asarray(brdf({**truth, "base_color": c}, g)) * (1 + noise * rng.standard_normal(n)) for c in colours]
+    return brdffit.Measurements(np.tile(ti, 3), np.zeros(3 * n), np.tile(to, 3), np.tile(po, 3), np.concatenate(rows),
+                                channel=np.repeat(list("RGB"), n))
+
+
+@pytest.mark.parametrize("preset,truth", [
+    ("gltf", {"roughness": 0.4, "ior": 1.7}),
+    ("openpbr", {"specular_roughness": 0.35, "specular_ior": 1.45, "specular_color": 0.8}),
+])
+def test_a_renderer_preset_recovers_its_parameters_from_the_specifications_brdf(preset, truth):
+    from brdffit._models._renderers._gltf import gltf_brdf
+    from brdffit._models._renderers._openpbr import openpbr_brdf
+
+    brdf = {"gltf": gltf_brdf, "openpbr": openpbr_brdf}[preset]
+    m = _rgb_measurements(brdf, truth)
+    r = brdffit.fit(m, preset)
+    assert r.converged
+    for c, colour in zip("RGB", (0.7, 0.4, 0.15)):
+        assert r.params[f"base_color[{c}]"] == pytest.approx(colour, rel=0.02)
+    for k, v in truth.items():
+        if k == "specular_color":
+            assert all(r.params[f"specular_color[{c}]"] == pytest.approx(v, rel=0.02) for c in "RGB")
+        else:
+            assert r.params[k] == pytest.approx(v, rel=0.02)
+    target = to_target(r, preset)
+    assert target.losses == () and deviation(r, target, m).maximum < 1e-12  # exact by construction
+
+
+def test_principled_recovers_mitsubas_parameters_and_exports_back_to_it_exactly():
+    from mitsuba_reference import evaluate, hemisphere, mitsuba
+
+    mi = mitsuba()
+    truth = {"base_color": 0.6, "roughness": 0.45, "eta": 1.6}
+    angles = hemisphere(theta_i=(10.0, 30.0, 50.0, 70.0), theta_o_step=5.0, phi_o_step=20.0)
+    bsdf = mi.load_dict({"type": "principled", "base_color": {"type": "rgb", "value": [0.6] * 3}, "roughness": 0.45,
+                         "eta": 1.6})
+    value = evaluate(bsdf, *angles)
+    value = value * (1 + 0.01 * np.random.default_rng(0).standard_normal(value.shape))
+    m = brdffit.Measurements(*angles, value)
+    r = brdffit.fit(m, "principled")
+    for k, v in truth.items():
+        assert r.params[k] == pytest.approx(v, rel=0.02)
+    exported = mi.load_dict(brdffit.to_mitsuba_dict(r))
+    back = evaluate(exported, *angles)
+    np.testing.assert_allclose(back, np.asarray(r.predict(m)), rtol=1e-4)
+    assert brdffit.mitsuba_departure(r).exact
+    assert to_target(r, "principled").losses == ()
+    assert any("converted from the principled preset" in loss for loss in to_target(r, "gltf").losses)
+
+
+REAL_FILES = ("alta_cea_retro_3M_yellow.dat", "cornell_garnet_red.astm", "cornell_krylon_blue.astm",
+              "rgl_golden_paper_pgII.txt", "rgl_satin_rosaline_rgb.bsdf", "rgl_vch_golden_yellow_rgb.bsdf",
+              "zemax_radiant_imaging_sphere.bsdf")
+
+
+@pytest.mark.parametrize("name", REAL_FILES)
+def test_real_files_state_a_deviation_for_every_target(name, tmp_path):
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "shared" / "realdata" / name
+    if not path.exists():
+        pytest.skip(f"{path} is not here")
+    m = brdffit.load(path)
+    r = brdffit.fit(m, "blinn")
+    for suffix, renderer in ((".gltf", "gltf"), (".mtlx", "materialx"), (".mtlx", "openpbr"), (".py", "principled")):
+        out = tmp_path / f"{renderer}{suffix}"
+        dev = export(r, str(out), m, renderer=renderer)
+        assert out.exists() and np.isfinite(dev.p95) and dev.n_samples > 0
+        assert dev.visual is not None and dev.visual.threshold == pytest.approx(r.visual.threshold)  # the fit's own bar
+        assert f"{renderer}: " in dev.text and "% from the fit at the data's directions" in dev.text
+        if suffix == ".mtlx":
+            assert read_materialx(str(out))[1][0]

@@ -20,7 +20,7 @@ import numpy as np
 
 from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from .._data._measurements import Measurements
-from .._models._model import Model
+from .._models._model import OFFSET, Model
 from .._models._parameters import lobe_base
 from .._terms._geometry import Geometry
 from ._linear import _bounded_linear_lsq, _bounded_lsq_from_gram, _per_channel_with_shared_lsq
@@ -129,7 +129,8 @@ def _grid_basis(spec: Spec, grid: ChannelGrid, params):
     """(D, k): the free linear parameters' basis once per direction, and the fixed ones' sum (D,)."""
     index = jnp.zeros(grid.geometry.n_dot_l.shape, jnp.int32)
     basis = spec.model.linear_basis(spec.channels.per_sample(params, index), grid.geometry, spec.quantity)
-    offset = sum((params[n] * basis[n] for n in basis if n in spec.fixed), jnp.zeros_like(index, basis["ks"].dtype))
+    dtype = next(iter(basis.values())).dtype
+    offset = sum((params[n] * basis[n] for n in basis if n in spec.fixed), basis.get(OFFSET, jnp.zeros_like(index, dtype)))
     return jnp.stack([basis[n] for n, _, _ in spec.linear], axis=1), offset
 
 
@@ -181,7 +182,7 @@ def project_natural(spec: Spec, data: Data, geom, fixed, params, grid: ChannelGr
     if grid is not None:
         return _project_on_grid(spec, data, grid, params)
     basis = linear_basis_at(spec, data, geom, params)
-    offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), jnp.zeros_like(data.y))
+    offset = sum((fixed[n] * basis[n] for n in basis if n in fixed), basis.get(OFFSET, jnp.zeros_like(data.y)))
     w = data.weight / data.linear_divisor
     names = [n for n, _, _ in spec.linear]
     if not names:

@@ -34,6 +34,7 @@ from .._terms._v_groove import g_over_cosines, g_v_groove
 from ._parameters import C2, C3, C3_U, C3_V, KD, KS, N_CONDUCTOR, SHININESS, K, M, N, Parameter
 
 Params = Mapping[str, Array]
+OFFSET = "offset"  # a linear_basis key: the part of the value with no free amplitude (brdffit._models._presets)
 
 
 class ModelError(ValueError):
@@ -375,7 +376,7 @@ class Model(eqx.Module):
 
     def evaluate(self, params: Params, geom: Geometry, quantity: str = "brdf") -> Array:
         basis = self.linear_basis(params, geom, quantity)
-        return sum(params[k] * b for k, b in basis.items())
+        return sum(params[k] * b if k != OFFSET else b for k, b in basis.items())
 
     def brdf(self, params: Params, geom: Geometry) -> Array:
         """f(L, E) in 1/sr."""
@@ -387,7 +388,8 @@ class Model(eqx.Module):
 
 
 def _valid_names() -> str:
-    return f"presets: {', '.join(PRESETS)}; components: {', '.join(COMPONENTS)}"
+    return (f"presets: {', '.join(PRESETS)}; renderer presets: principled, gltf, openpbr; "
+            f"components: {', '.join(COMPONENTS)}")
 
 
 def model(spec: str | Model) -> Model:
@@ -405,6 +407,13 @@ def model(spec: str | Model) -> Model:
 @functools.lru_cache(maxsize=256)
 def _parse(spec: str) -> Model:  # models are immutable: one per name
     text = spec.strip().lower()
+    from ._presets import RENDERER_PRESETS  # they build on this module
+
+    if text in RENDERER_PRESETS:
+        return RENDERER_PRESETS[text]()
+    if any(part.strip() in RENDERER_PRESETS for part in text.split("+")):
+        raise ModelError(f"model {spec!r}: a renderer preset ({', '.join(RENDERER_PRESETS)}) is a whole BRDF and "
+                         "takes no other components")
     names = [s.strip() for s in "+".join(PRESETS.get(part.strip(), part.strip()) for part in text.split("+")).split("+")]
     for nm in names:
         if nm not in COMPONENTS:

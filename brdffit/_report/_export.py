@@ -84,6 +84,9 @@ def _index(lobe: Lobe, p: dict[str, float]) -> tuple[float, float]:
 
 
 def _check_exportable(m: Model) -> None:
+    if getattr(m, "preset", None) is not None:
+        raise ValueError(f"Mitsuba export of the {m.preset} preset: Mitsuba 3 has none; export it with its own "
+                         "renderer's extension (.gltf for gltf, .mtlx with --as openpbr for openpbr), or fit principled")
     for lobe in m.lobes:
         if lobe.distribution.name not in _MITSUBA_DISTRIBUTIONS:
             raise ValueError(f"Mitsuba export needs microfacet lobes ({', '.join(_MITSUBA_DISTRIBUTIONS)}); "
@@ -95,6 +98,9 @@ def to_mitsuba_dict(result: FitResult) -> dict:
 
     Per-channel fits export 'srgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
     m = make_model(result.components or result.model)
+    if getattr(m, "preset", None) == "principled":  # Mitsuba's own principled BSDF: exact by construction
+        return {"type": "principled", "base_color": _texture(result, lambda p: p["base_color"]),
+                "roughness": _shared(result, "roughness"), "eta": _shared(result, "eta"), "metallic": 0.0}
     _check_exportable(m)
     parts_count = (m.diffuse is not None) + len(m.lobes)
     parts = []
@@ -147,6 +153,9 @@ def mitsuba_departure(result: FitResult) -> Departure:
     """How far Mitsuba 3 evaluating the export of ``result`` departs from brdffit's model, at a few in-plane
     directions (a V-groove or Schlick model has no exact Mitsuba twin), and the Smith model to fit instead."""
     m = make_model(result.components or result.model)
+    if getattr(m, "preset", None) == "principled":
+        return Departure(True, tuple((a, b, 0.0) for a, b in MIRROR_PAIRS), 0.0,
+                         "exact: a fit of Mitsuba 3's own principled BSDF")
     _check_exportable(m)
     twin = mitsuba_equivalent(m)
     if twin == m:

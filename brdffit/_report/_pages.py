@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import html
 import json
+import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -190,6 +191,7 @@ def write_fit_report(m, result, folder) -> Path:
         _visual_section(page, result.visual, figs)
     if result.channels:
         _channels_section(page, result, figs)
+    _exports_section(page, m, result)
     page.heading("Rendered")
     page.figure(_plots.render_spheres({result.model: result}, figs / "spheres"),
                 "a sphere of the fitted material lit from the camera (0°) and from the side (80°), as in Blinn's "
@@ -214,6 +216,35 @@ def write_fit_report(m, result, folder) -> Path:
     write_atomic(folder / "fit.json", result.to_json_text())
     _explorer(page, m, [result])
     return page.write()
+
+
+EXPORT_TARGETS = (("gltf", ".gltf"), ("materialx", ".mtlx"), ("openpbr", ".mtlx --export-as openpbr"),
+                  ("principled", ".py (Blender), or .xml for Mitsuba's principled"))
+
+
+def _exports_section(page: Page, m, result) -> None:
+    """For your renderer: each target's export of this fit, what it cannot hold, and whether the difference shows."""
+    from ._targets import ROUGHNESS_MAP, ExportRefused, deviation, to_target
+
+    if not all(math.isfinite(v) for v in result.params.values()):
+        return
+    rows = [["target", "write with", "roughness", "what the target cannot hold", "p95 relative difference from the fit",
+             "p95 ΔE_ITP against the data"]]
+    for renderer, how in EXPORT_TARGETS:
+        try:
+            dev = deviation(result, to_target(result, renderer), m)
+        except (ExportRefused, ValueError) as err:
+            rows.append([renderer, how, ROUGHNESS_MAP[renderer], f"refused: {err}", "—", "—"])
+            continue
+        shown = "—" if dev.visual is None else (f"{dev.visual.delta_e['p95']:.3g} "
+                                                f"({'not visible' if dev.visual.adequate else 'visible'})")
+        rows.append([renderer, how, ROUGHNESS_MAP[renderer], "; ".join(dev.losses) or "nothing (exact)",
+                     f"{100 * dev.p95:.3g} %", shown])
+    page.heading("For your renderer: the exports and what they lose")
+    own = "" if result.visual is None else f" The fit's own p95 ΔE_ITP is {result.visual.delta_e['p95']:.3g}."
+    page.text("Each target's own BRDF evaluated at the data's directions against the fit, and its ΔE_ITP against the "
+              f"data on the fit's bar (`brdffit fit FILE --export OUT` writes one; docs/guide/export.md).{own}")
+    page.table(rows)
 
 
 def _explorer(page: Page, m, results) -> None:

@@ -32,6 +32,7 @@ from .._models._model import (
     TrowbridgeReitzAniso,
 )
 from .._models._model import model as make_model
+from .._models._presets import RendererPreset
 from .._models._renderers._common import f0_of_ior, ior_of_f0
 from .._models._renderers._gltf import gltf_brdf
 from .._models._renderers._materialx import dielectric_throughput, materialx_brdf
@@ -115,8 +116,34 @@ class _Source:
     losses: tuple[str, ...]
 
 
+_INDEX = {"principled": "eta", "gltf": "ior", "openpbr": "specular_ior"}
+_ROUGHNESS = {"principled": "roughness", "gltf": "roughness", "openpbr": "specular_roughness"}
+
+
+def _preset_source(preset: RendererPreset, per: dict[str, dict[str, float]]) -> _Source:
+    """A renderer preset's fit in the terms every target is made from (another renderer's preset converts)."""
+    name = preset.preset
+    alpha = float(next(iter(per.values()))[_ROUGHNESS[name]]) ** 2
+    n = {c: float(p[_INDEX[name]]) for c, p in per.items()}
+    kd = {c: float(p["base_color"]) for c, p in per.items()}
+    scale = {c: float(p.get("specular_color", 1.0)) for c, p in per.items()}
+    f0 = {c: float(f0_of_ior(v)) for c, v in n.items()}
+    return _Source(alpha, False, kd, scale, f0, n, {c: 0.0 for c in per}, (f"converted from the {name} preset",))
+
+
+def _exact_target(preset: RendererPreset, per: dict[str, dict[str, float]]) -> Target:
+    """A fit in a renderer's preset, in that renderer's parameters: the same numbers."""
+    fixed = {"principled": {"metallic": 0.0}, "gltf": {"metallic": 0.0, "specular": 1.0, "specular_color": 1.0},
+             "openpbr": {"base_metalness": 0.0, "specular_weight": 1.0}}[preset.preset]
+    return Target(preset.preset, "dielectric", {c: {**{k: float(v) for k, v in p.items()}, **fixed} for c, p in per.items()},
+                  ())
+
+
 def _source(result: FitResult, renderer: str) -> _Source:
     m: Model = make_model(result.components or result.model)
+    if isinstance(m, RendererPreset):
+        labels = tuple(result.channels) or ("",)
+        return _preset_source(m, {c: result.channel_params(c) if c else result.params for c in labels})
     if len(m.lobes) > 1:
         raise ExportRefused(f"{renderer}: {len(m.lobes)} specular lobes, and the target holds one; the Mitsuba export "
                             "(.xml) holds several, or fit one lobe")
@@ -162,6 +189,10 @@ def to_target(result: FitResult, renderer: str) -> Target:
     """``result`` in ``renderer``'s parameters (:data:`RENDERERS`); :class:`ExportRefused` where it cannot hold it."""
     if renderer not in RENDERERS:
         raise ValueError(f"renderer {renderer!r}: one of {', '.join(RENDERERS)}")
+    m = make_model(result.components or result.model)
+    if isinstance(m, RendererPreset) and m.preset == renderer:
+        labels = tuple(result.channels) or ("",)
+        return _exact_target(m, {c: result.channel_params(c) if c else result.params for c in labels})
     src = _source(result, renderer)
     losses = list(src.losses)
     labels = tuple(src.kd)

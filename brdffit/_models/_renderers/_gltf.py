@@ -44,18 +44,26 @@ def visibility(n_dot_l: Array, n_dot_v: Array, alpha: Array) -> Array:
     return jnp.where(positive, 0.5 / jnp.where(positive, total, 1.0), 0.0)
 
 
-def gltf_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
-    """The glTF 2.0 BRDF [1/sr] of one channel; ``p`` holds :data:`PARAMETERS` (missing ones: :data:`DEFAULTS`)."""
+def gltf_dielectric_parts(p: Mapping[str, Array], geom: Geometry) -> tuple[Array, Array]:
+    """The dielectric BRDF as (its factor per unit base_color, its specular lobe): (1 - specular max(F_d)) / pi and
+    specular F_d D V [1/sr]."""
     q = {**DEFAULTS, **p}
     q.setdefault("specular_color_max", q["specular_color"])
     alpha = q["roughness"] ** 2
     w = schlick_weight(jnp.abs(geom.e_dot_h))
-    specular_lobe = d_ggx(geom.n_dot_h, alpha) * visibility(geom.n_dot_l, geom.n_dot_e, alpha)
-    base = q["base_color"]
-    f_metal = (base + (1.0 - base) * w) * specular_lobe
+    lobe = d_ggx(geom.n_dot_h, alpha) * visibility(geom.n_dot_l, geom.n_dot_e, alpha)
     f0 = jnp.minimum(f0_of_ior(q["ior"]) * q["specular_color"], 1.0)
-    fresnel = f0 + (1.0 - f0) * w
     f0_max = jnp.minimum(f0_of_ior(q["ior"]) * q["specular_color_max"], 1.0)
-    fresnel_max = f0_max + (1.0 - f0_max) * w
-    f_dielectric = (1.0 - q["specular"] * fresnel_max) * base / jnp.pi + q["specular"] * fresnel * specular_lobe
-    return (1.0 - q["metallic"]) * f_dielectric + q["metallic"] * f_metal
+    fresnel, fresnel_max = f0 + (1.0 - f0) * w, f0_max + (1.0 - f0_max) * w
+    return (1.0 - q["specular"] * fresnel_max) / jnp.pi, q["specular"] * fresnel * lobe
+
+
+def gltf_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
+    """The glTF 2.0 BRDF [1/sr] of one channel; ``p`` holds :data:`PARAMETERS` (missing ones: :data:`DEFAULTS`)."""
+    q = {**DEFAULTS, **p}
+    alpha = q["roughness"] ** 2
+    base = q["base_color"]
+    w = schlick_weight(jnp.abs(geom.e_dot_h))
+    f_metal = (base + (1.0 - base) * w) * d_ggx(geom.n_dot_h, alpha) * visibility(geom.n_dot_l, geom.n_dot_e, alpha)
+    diffuse, specular = gltf_dielectric_parts(q, geom)
+    return (1.0 - q["metallic"]) * (diffuse * base + specular) + q["metallic"] * f_metal

@@ -28,9 +28,10 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 from jax import Array
 
+from ..._terms._fresnel import fresnel
 from ..._terms._geometry import Geometry
 from ._common import d_ggx, f0_of_ior, schlick_weight
-from ._materialx import compensation, g2_correlated, materialx_brdf
+from ._materialx import compensation, dielectric_throughput, g2_correlated
 
 PARAMETERS = ("base_weight", "base_color", "base_metalness", "specular_weight", "specular_color",
               "specular_roughness", "specular_ior")
@@ -59,13 +60,26 @@ def tint_of_conductor(f_at_82: Array, f0: Array) -> Array:
     return f_at_82 / (f0 + (1.0 - f0) * (1.0 - _MU_82) ** 5)
 
 
+def openpbr_dielectric_parts(p: Mapping[str, Array], geom: Geometry) -> tuple[Array, Array]:
+    """The dielectric base as (its factor per unit base_color, its specular layer per unit specular_color):
+    base_weight throughput(N.V) / pi and D F(eta') G2 comp / (4 N.L N.V) [1/sr]."""
+    q = {**DEFAULTS, **p}
+    alpha = q["specular_roughness"] ** 2
+    ior = modulated_ior(q["specular_ior"], q["specular_weight"])
+    f0 = f0_of_ior(ior)
+    nl, nv = geom.n_dot_l, geom.n_dot_e
+    top = d_ggx(geom.n_dot_h, alpha) * fresnel(geom.e_dot_h, ior) * g2_correlated(nl, nv, alpha) * compensation(
+        nv, alpha, f0) / (4.0 * nl * nv)
+    return q["base_weight"] * dielectric_throughput(nv, alpha, f0, 1.0) / jnp.pi, top
+
+
 def openpbr_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
     """OpenPBR's base and specular BRDF [1/sr] of one channel; ``p`` holds :data:`PARAMETERS`."""
     q = {**DEFAULTS, **p}
     alpha = q["specular_roughness"] ** 2
     base = q["base_weight"] * q["base_color"]
-    dielectric = materialx_brdf("dielectric", {"base_color": base, "tint": q["specular_color"], "alpha": alpha,
-                                              "ior": modulated_ior(q["specular_ior"], q["specular_weight"])}, geom)
+    diffuse, top = openpbr_dielectric_parts(q, geom)
+    dielectric = diffuse * q["base_color"] + top * q["specular_color"]
     nl, nv = geom.n_dot_l, geom.n_dot_e
     f = f82_tint_fresnel(geom.e_dot_h, base, q["specular_color"])
     metal = (q["specular_weight"] * d_ggx(geom.n_dot_h, alpha) * f * g2_correlated(nl, nv, alpha)

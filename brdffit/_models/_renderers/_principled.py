@@ -38,8 +38,15 @@ def eta_of_specular(specular: Array) -> Array:
     return 2.0 / (1.0 - jnp.sqrt(0.08 * specular)) - 1.0
 
 
-def principled_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
-    """Mitsuba 3 ``principled``'s BRDF [1/sr] of one channel; ``p`` holds :data:`PARAMETERS`."""
+def burley_diffuse(roughness: Array, geom: Geometry) -> Array:
+    """Burley's diffuse factor f_diff + f_retro (1 for Lambert): the BRDF is base_color / pi times it."""
+    f_l, f_v = schlick_weight(geom.n_dot_l), schlick_weight(geom.n_dot_e)
+    retro = 2.0 * roughness * geom.e_dot_h ** 2
+    return (1.0 - 0.5 * f_l) * (1.0 - 0.5 * f_v) + retro * (f_l + f_v + f_l * f_v * (retro - 1.0))
+
+
+def principled_specular(p: Mapping[str, Array], geom: Geometry) -> Array:
+    """The specular lobe F D G / (4 N.L N.V) [1/sr]."""
     q = {**DEFAULTS, **p}
     roughness, metallic, base = q["roughness"], q["metallic"], q["base_color"]
     alpha = jnp.maximum(ALPHA_MIN, roughness * roughness)
@@ -48,8 +55,11 @@ def principled_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
                                 a2 * sin_squared(geom.n_dot_e), "trowbridge-reitz", False)
     w_h = schlick_weight(geom.e_dot_h)
     f = (1.0 - metallic) * fresnel(geom.e_dot_h, q["eta"]) + metallic * (base + (1.0 - base) * w_h)
-    specular = f * d_ggx(geom.n_dot_h, alpha) * g_over / 4.0
-    f_l, f_v = schlick_weight(geom.n_dot_l), schlick_weight(geom.n_dot_e)
-    retro = 2.0 * roughness * geom.e_dot_h ** 2
-    diffuse = (1.0 - 0.5 * f_l) * (1.0 - 0.5 * f_v) + retro * (f_l + f_v + f_l * f_v * (retro - 1.0))
-    return (1.0 - metallic) * base / jnp.pi * diffuse + specular
+    return f * d_ggx(geom.n_dot_h, alpha) * g_over / 4.0
+
+
+def principled_brdf(p: Mapping[str, Array], geom: Geometry) -> Array:
+    """Mitsuba 3 ``principled``'s BRDF [1/sr] of one channel; ``p`` holds :data:`PARAMETERS`."""
+    q = {**DEFAULTS, **p}
+    diffuse = (1.0 - q["metallic"]) * q["base_color"] / jnp.pi * burley_diffuse(q["roughness"], geom)
+    return diffuse + principled_specular(q, geom)
