@@ -33,7 +33,10 @@ def test_worker_threads_give_the_same_fits_as_one():
     three = brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model", workers=3)
     assert [r.source for r in three] == [r.source for r in one]
     for a, b in zip(three, one):
-        assert a.params == b.params and a.message == b.message  # each problem's solve is its own
+        # each problem's solve is its own; the host's stacked algebra (the noise profile, the errors) runs over a
+        # group, and NumPy's kernels round a group of another size differently in the last bits
+        assert a.message == b.message
+        assert all(abs(a.params[k] - b.params[k]) <= 1e-12 * abs(b.params[k]) for k in b.params)
         # the errors are stacked over a group (brdffit._fit._stacked): another group, other roundings
         assert all(abs(a.stderr[k] - b.stderr[k]) <= 1e-12 * abs(b.stderr[k]) for k in b.stderr)
 
