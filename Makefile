@@ -3,7 +3,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-stamp
 
-.PHONY: setup demo test test-heavy quick lint bench clean docs
+.PHONY: setup demo test test-heavy quick lint bench clean docs blender
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -12,6 +12,13 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 setup: $(STAMP)
+
+# Blender as a Python module, for the test that runs an exported .py script in Blender; its own environment,
+# since the bpy wheel pins numpy < 2
+BLENDER_VENV ?= .venv-blender
+blender:
+	test -x $(BLENDER_VENV)/bin/python || python3 -m venv $(BLENDER_VENV)
+	$(BLENDER_VENV)/bin/python -m pip install -q 'bpy>=4.2,<6'
 
 demo: $(STAMP)
 	$(VENV)/bin/brdffit demo --out out/demo
@@ -38,4 +45,4 @@ bench: $(STAMP)
 	$(VENV)/bin/brdffit bench --json out/bench.json
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) $(BLENDER_VENV) out

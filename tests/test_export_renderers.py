@@ -249,3 +249,42 @@ def test_real_files_state_a_deviation_for_every_target(name, tmp_path):
         assert f"{renderer}: " in dev.text and "% from the fit at the data's directions" in dev.text
         if suffix == ".mtlx":
             assert read_materialx(str(out))[1][0]
+
+
+def _blender_python():
+    import os
+    from pathlib import Path
+
+    path = Path(os.environ.get("BRDFFIT_BLENDER_PYTHON", Path(__file__).resolve().parents[1] / ".venv-blender/bin/python"))
+    return str(path) if path.exists() else None
+
+
+_READ_BACK = """
+import json, runpy, sys
+ns = runpy.run_path(sys.argv[1], run_name="brdffit_test")
+mat = ns["build"]()
+b = next(n for n in mat.node_tree.nodes if n.type == "BSDF_PRINCIPLED")
+print(json.dumps({"distribution": b.distribution, "base_color": list(b.inputs["Base Color"].default_value)[:3],
+                  "metallic": b.inputs["Metallic"].default_value, "roughness": b.inputs["Roughness"].default_value,
+                  "ior": b.inputs["IOR"].default_value}))
+"""
+
+
+def test_the_blender_script_builds_the_material_in_blender(ggx_fit, tmp_path):
+    import subprocess
+
+    python = _blender_python()
+    if python is None:
+        pytest.skip("no Blender Python module (make blender installs the bpy wheel in .venv-blender)")
+    m, r = ggx_fit
+    path = tmp_path / "material.py"
+    export(r, str(path), m)
+    run = subprocess.run([python, "-c", _READ_BACK, str(path)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    node = json.loads(run.stdout.strip().splitlines()[-1])
+    want = read_blender(str(path))
+    assert node["distribution"] == "GGX"
+    for key in ("metallic", "roughness", "ior"):
+        assert node[key] == pytest.approx(want[key], rel=1e-6)  # Blender keeps float32
+    assert node["base_color"] == pytest.approx(want["base_color"], rel=1e-6)
+    assert node["roughness"] ** 2 == pytest.approx(r.params["c3"], rel=1e-6)  # Blender's alpha is the fitted c3
