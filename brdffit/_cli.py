@@ -76,6 +76,10 @@ def _write_json(path: str, payload) -> None:
 
 
 def _cmd_fit(args) -> int:
+    if args.export:  # before the fit: a wrong extension should not cost one
+        from ._report._export_renderers import check_export_path
+
+        check_export_path(args.export, args.export_as)
     from ._data._io import load
     from ._fit._api import fit, with_energy, with_visual
     from ._fit._lsq import fit_many

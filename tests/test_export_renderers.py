@@ -136,8 +136,14 @@ def test_what_a_target_cannot_hold_is_refused_in_words():
         to_target(rgb, "principled")
 
 
-def test_a_metal_exports_as_metallic_and_says_what_it_drops():
+def test_a_metal_exports_as_metallic_and_says_what_it_drops(tmp_path):
     r = _result("ggx-conductor", {"ks": UNIT, "c3": ALPHA, "n": 0.2, "k": 3.6})
+    path = str(tmp_path / "metal.mtlx")
+    export(r, path)  # no data: the deviation over a hemisphere grid
+    back, (ok, why) = read_materialx(path)
+    assert ok, why
+    assert back["conductor_bsdf.ior"] == [0.2] * 3 and back["conductor_bsdf.extinction"] == [3.6] * 3
+    assert back["conductor_bsdf.roughness"] == [ALPHA, ALPHA]
     t = to_target(r, "gltf")
     assert t.kind == "metal" and t.per_channel[""]["metallic"] == 1.0
     assert t.per_channel[""]["base_color"] == pytest.approx(float(fresnel_conductor(1.0, 0.2, 3.6)))

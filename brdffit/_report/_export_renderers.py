@@ -15,12 +15,12 @@ import ast
 import json
 import math
 import os
-import tempfile
+from typing import TYPE_CHECKING
 
-import numpy as np
+from .._files import write_atomic
 
-from .._data._colour import RGB_LABELS, colour_kind, to_linear_srgb
-from ._targets import Deviation, Target
+if TYPE_CHECKING:  # the command line checks an export's path before it imports JAX and colour-science
+    from ._targets import Deviation, Target
 
 COLOURS = ("base_color", "specular_color", "tint")  # integrated as spectra; everything else is sampled
 _RGB_WAVELENGTHS = (630.0, 532.0, 465.0)
@@ -29,6 +29,10 @@ GENERATOR = "brdffit"
 
 def rgb(target: Target, name: str) -> list[float]:
     """Parameter ``name`` of ``target`` as three linear-sRGB numbers."""
+    import numpy as np
+
+    from .._data._colour import RGB_LABELS, colour_kind, to_linear_srgb
+
     labels = target.channels
     if labels == ("",):
         return [float(target.per_channel[""][name])] * 3
@@ -49,18 +53,6 @@ def rgb(target: Target, name: str) -> list[float]:
 def scalar(target: Target, name: str) -> float:
     """A parameter the target holds as one number (the same in every channel by construction)."""
     return float(next(iter(target.per_channel.values()))[name])
-
-
-def _write_atomic(path: str, text: str) -> None:
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".brdffit-", suffix=os.path.splitext(path)[1])
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        os.unlink(tmp)
-        raise
 
 
 def _summary(dev: Deviation) -> dict:
@@ -95,7 +87,7 @@ def gltf_document(target: Target, dev: Deviation | None = None, name: str = "fit
 
 def write_gltf(path: str, target: Target, dev: Deviation | None = None) -> None:
     doc = gltf_document(target, dev)
-    _write_atomic(path, doc.gltf_to_json())
+    write_atomic(path, doc.gltf_to_json())
 
 
 def read_gltf(path: str) -> dict:
@@ -173,20 +165,19 @@ def materialx_document(target: Target, dev: Deviation | None = None, name: str =
     diffuse = doc.addNode("oren_nayar_diffuse_bsdf", f"{name}_diffuse", "BSDF")
     _set(diffuse, "color", rgb(target, "base_color"))
     _set(diffuse, "roughness", 0.0)
+    # the specular node, its coloured inputs, and how it meets the diffuse (a layer over it, or a sum)
     if target.kind == "dielectric":
-        top = doc.addNode("dielectric_bsdf", f"{name}_specular", "BSDF")
-        _set(top, "tint", rgb(target, "tint"))
-        _set(top, "ior", scalar(target, "ior"))
-        both = doc.addNode("layer", f"{name}_layer", "BSDF")
-        both.setConnectedNode("top", top)
-        both.setConnectedNode("base", diffuse)
+        node, inputs, combine, slots = ("dielectric_bsdf", {"tint": rgb(target, "tint"), "ior": scalar(target, "ior")},
+                                        "layer", ("top", "base"))
     else:
-        top = doc.addNode("conductor_bsdf", f"{name}_specular", "BSDF")
-        _set(top, "ior", rgb(target, "n"))
-        _set(top, "extinction", rgb(target, "k"))
-        both = doc.addNode("add", f"{name}_add", "BSDF")
-        both.setConnectedNode("in1", top)
-        both.setConnectedNode("in2", diffuse)
+        node, inputs, combine, slots = ("conductor_bsdf", {"ior": rgb(target, "n"), "extinction": rgb(target, "k")},
+                                        "add", ("in1", "in2"))
+    top = doc.addNode(node, f"{name}_specular", "BSDF")
+    for key, value in inputs.items():
+        _set(top, key, value)
+    both = doc.addNode(combine, f"{name}_{combine}", "BSDF")
+    both.setConnectedNode(slots[0], top)
+    both.setConnectedNode(slots[1], diffuse)
     _set(top, "weight", scalar(target, "weight"))
     _set(top, "roughness", [alpha, alpha], "vector2")
     surface = doc.addNode("surface", f"{name}_surface", "surfaceshader")
@@ -207,7 +198,7 @@ def write_materialx(path: str, target: Target, dev: Deviation | None = None) -> 
     options = mx.XmlWriteOptions()
     options.writeXIncludeEnable = False
     options.elementPredicate = lambda elem: not elem.hasSourceUri()  # the document alone, not the libraries
-    _write_atomic(path, mx.writeToXmlString(doc, options))
+    write_atomic(path, mx.writeToXmlString(doc, options))
 
 
 def read_materialx(path: str) -> tuple[dict, tuple[bool, str]]:
@@ -269,7 +260,7 @@ def write_blender(path: str, target: Target, dev: Deviation | None = None) -> No
     name = os.path.splitext(os.path.basename(path))[0] or "fitted"
     note = (dev.text if dev is not None else "").replace('"""', "'''")
     values = json.dumps(blender_values(target), indent=4)
-    _write_atomic(path, _BLENDER_SCRIPT.format(name=name, note=note, values=values))
+    write_atomic(path, _BLENDER_SCRIPT.format(name=name, note=note, values=values))
 
 
 def read_blender(path: str) -> dict:
@@ -285,32 +276,39 @@ WRITERS = {".gltf": ("gltf", write_gltf), ".mtlx": ("materialx", write_materialx
 EXTENSIONS = (".xml", ".json", *WRITERS)
 
 
+def check_export_path(path: str, renderer: str | None = None) -> str:
+    """The export's extension, or a ValueError naming the ones there are (and which renderer each holds)."""
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in EXTENSIONS:
+        raise ValueError(f"export to {path}: the extension picks the renderer, one of {', '.join(EXTENSIONS)}")
+    default = WRITERS[ext][0] if ext in WRITERS else None
+    if renderer not in (None, default) and not (ext == ".mtlx" and renderer == "openpbr"):
+        raise ValueError(f"export to {path}: a {ext} file holds the {default or ext[1:]} material"
+                         f"{' or openpbr' if ext == '.mtlx' else ''}, not {renderer}")
+    return ext
+
+
 def export(result, path: str, m=None, scene=None, floor: dict | None = None, renderer: str | None = None
            ) -> Deviation | None:
     """Write ``result`` to ``path`` by its extension (:data:`EXTENSIONS`): Mitsuba 3 XML, plain JSON, glTF, MaterialX,
     a Blender script. For the last three, the exported material's deviation from the fit at ``m``'s directions and
     its visual verdict against ``m`` (returned, and written into the file). ``renderer`` 'openpbr' writes a
     ``.mtlx`` as an ``open_pbr_surface`` (the default there is pbrlib's low-level nodes)."""
-    ext = os.path.splitext(path)[1].lower()
+    ext = check_export_path(path, renderer)
     if ext == ".xml":
         from ._export import to_mitsuba_xml
 
-        _write_atomic(path, to_mitsuba_xml(result))
+        write_atomic(path, to_mitsuba_xml(result))
         return None
     if ext == ".json":
         from .._fit._results import json_default
         from ._export import to_plain_json
 
-        _write_atomic(path, json.dumps(to_plain_json(result), indent=2, default=json_default))
+        write_atomic(path, json.dumps(to_plain_json(result), indent=2, default=json_default))
         return None
-    if ext not in WRITERS:
-        raise ValueError(f"export to {path}: the extension picks the renderer, one of {', '.join(EXTENSIONS)}")
     from ._targets import deviation, to_target
 
     default, writer = WRITERS[ext]
-    if renderer not in (None, default) and not (ext == ".mtlx" and renderer == "openpbr"):
-        raise ValueError(f"export to {path}: a {ext} file holds the {default} material"
-                         f"{' or openpbr' if ext == '.mtlx' else ''}, not {renderer}")
     target = to_target(result, renderer or default)
     if not all(math.isfinite(float(v)) for p in target.per_channel.values() for v in p.values()):
         raise ValueError(f"export to {path}: the fit has no finite parameters to export")
