@@ -294,3 +294,15 @@ def test_the_blender_script_builds_the_material_in_blender(ggx_fit, tmp_path):
         assert node[key] == pytest.approx(want[key], rel=1e-6)  # Blender keeps float32
     assert node["base_color"] == pytest.approx(want["base_color"], rel=1e-6)
     assert node["roughness"] ** 2 == pytest.approx(r.params["c3"], rel=1e-6)  # Blender's alpha is the fitted c3
+
+
+def test_every_renderer_preset_parameter_has_a_posterior_prior_within_its_bounds():
+    from brdffit._fit._priors import priors_for
+    from brdffit._models._presets import RENDERER_PRESETS
+
+    for name in RENDERER_PRESETS:
+        m = brdffit.model(name)
+        params = {p.name: p for p in m.parameters}
+        priors = priors_for(m.param_names, None, params)
+        for k, prior in priors.items():
+            assert params[k].lower <= prior.lower < prior.upper <= max(params[k].upper, 1e4)

@@ -28,16 +28,18 @@ from ._renderers._gltf import gltf_dielectric_parts
 from ._renderers._openpbr import openpbr_dielectric_parts
 from ._renderers._principled import burley_diffuse, principled_specular
 
-BASE_COLOR = Parameter("base_color", 0.0, 1.0, 0.5, "the renderer's base colour (diffuse albedo), 0..1", linear=True)
+BASE_COLOR = Parameter("base_color", 0.0, 1.0, 0.5, "the renderer's base colour (diffuse albedo), 0..1", linear=True,
+                       prior=("uniform", 0.0, 1.0))
 SPECULAR_COLOR = Parameter("specular_color", 0.0, math.inf, 1.0, "OpenPBR specular_color: the specular layer's tint",
-                           linear=True)
+                           linear=True, prior=("log-uniform", 1e-4, 1e3))
 ROUGHNESS = Parameter("roughness", 0.0, 1.0, 0.5, "the renderer's roughness: GGX alpha = roughness^2", open_lower=True,
-                      starts=(0.15, 0.25, 0.4, 0.55, 0.7, 0.85, 0.95))
+                      starts=(0.15, 0.25, 0.4, 0.55, 0.7, 0.85, 0.95), prior=("uniform", 1e-2, 1.0))
 SPECULAR_ROUGHNESS = dataclasses.replace(ROUGHNESS, name="specular_roughness",
                                          description="OpenPBR specular_roughness: GGX alpha = specular_roughness^2")
-ETA = dataclasses.replace(N, name="eta", description="Mitsuba principled's eta = Blender's IOR")
-IOR = dataclasses.replace(N, name="ior", description="KHR_materials_ior's ior")
-SPECULAR_IOR = dataclasses.replace(N, name="specular_ior", description="OpenPBR specular_ior")
+_INDEX_PRIOR = ("reflectance", 1.001, 1e4)  # as n's
+ETA = dataclasses.replace(N, name="eta", description="Mitsuba principled's eta = Blender's IOR", prior=_INDEX_PRIOR)
+IOR = dataclasses.replace(N, name="ior", description="KHR_materials_ior's ior", prior=_INDEX_PRIOR)
+SPECULAR_IOR = dataclasses.replace(N, name="specular_ior", description="OpenPBR specular_ior", prior=_INDEX_PRIOR)
 
 
 class RendererPreset(Model):
