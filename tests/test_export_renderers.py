@@ -92,6 +92,15 @@ def test_each_file_reads_back_the_exported_values_with_alpha_mapped_once(ggx_fit
         assert set(doc["extensionsUsed"]) == {"KHR_materials_ior", "KHR_materials_specular"}
         assert back["ior"] == pytest.approx(r.params["n"], rel=1e-12)
         assert doc["materials"][0]["extras"]["brdffit"]["p95_relative"] == pytest.approx(dev.p95)
+        from pygltflib import GLTF2
+        from pygltflib.validator import validate
+
+        validate(GLTF2().load(path))  # pygltflib's validator, on the file as written
+        pbr = doc["materials"][0]["pbrMetallicRoughness"]  # the schema's ranges
+        assert all(0 <= v <= 1 for v in pbr["baseColorFactor"]) and 0 <= pbr["roughnessFactor"] <= 1
+        spec = doc["materials"][0]["extensions"]["KHR_materials_specular"]
+        assert 0 <= spec["specularFactor"] <= 1 and min(spec["specularColorFactor"]) >= 0
+        assert doc["materials"][0]["extensions"]["KHR_materials_ior"]["ior"] >= 1
     elif renderer == "materialx":
         back, (ok, why) = read_materialx(path)
         assert ok, why

@@ -109,7 +109,7 @@ def _mitsuba_principled(p):
 def test_principled_equals_mitsuba_at_every_angle(p):
     from mitsuba_reference import evaluate
 
-    t = np.array([0.0, 10.0, 30.0, 50.0, 70.0, 80.0, 87.0])
+    t = np.array([0.0, 10.0, 30.0, 50.0, 70.0, 80.0, 87.0, 89.5])
     ti, to, po = (a.ravel() for a in np.meshgrid(t, t, np.array([0.0, 45.0, 135.0, 180.0]), indexing="ij"))
     theirs = evaluate(_mitsuba_principled(p), ti, np.zeros_like(ti), to, po)
     ours = np.asarray(principled_brdf(p, brdffit.Geometry.from_degrees(ti, 0.0, to, po)))

@@ -86,7 +86,10 @@ def gltf_document(target: Target, dev: Deviation | None = None, name: str = "fit
 
 
 def write_gltf(path: str, target: Target, dev: Deviation | None = None) -> None:
+    from pygltflib.validator import validate
+
     doc = gltf_document(target, dev)
+    validate(doc)  # pygltflib's own checks raise on an invalid document
     write_atomic(path, doc.gltf_to_json())
 
 
