@@ -125,7 +125,12 @@ SLOW = {
     "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
-                 "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak")
+                 "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak",
+                 # fits and visual verdicts of a few seconds each, and Blender's start-up
+                 "test_export_renderers.py::test_each_file_reads_back", "test_export_renderers.py::test_an_export_close",
+                 "test_export_renderers.py::test_cli_export", "test_export_renderers.py::test_the_blender_script",
+                 "test_export_renderers.py::test_a_fit_in_the_renderers_own_model",
+                 "test_renderers.py::test_renderer_brdfs_have_finite_gradients")
 
 
 def pytest_collection_modifyitems(config, items):
