@@ -388,7 +388,9 @@ class Model(eqx.Module):
 
 
 def _valid_names() -> str:
-    return (f"presets: {', '.join(PRESETS)}; renderer presets: principled, gltf, openpbr; "
+    from ._presets import RENDERER_PRESETS  # they build on this module
+
+    return (f"presets: {', '.join(PRESETS)}; renderer presets: {', '.join(RENDERER_PRESETS)}; "
             f"components: {', '.join(COMPONENTS)}")
 
 

@@ -146,6 +146,14 @@ class Departure:
     text: str
 
 
+def hemisphere_grid() -> tuple[np.ndarray, ...]:
+    """(theta_i, phi_i, theta_o, phi_o) in degrees: every incidence and view from 2.5 to 82.5 degrees in 5-degree
+    steps, the view's azimuth all round in 15-degree steps; where an export is judged without data."""
+    t = np.arange(2.5, 85.1, 5.0)
+    a, b, c = (x.ravel() for x in np.meshgrid(t, t, np.arange(0.0, 360.0, 15.0), indexing="ij"))
+    return a, np.zeros_like(a), b, c
+
+
 MIRROR_PAIRS = ((10.0, 10.0), (30.0, 30.0), (60.0, 60.0), (70.0, 80.0), (80.0, 85.0))
 
 
@@ -165,8 +173,7 @@ def mitsuba_departure(result: FitResult) -> Departure:
     ti, to = (np.array(x) for x in zip(*MIRROR_PAIRS))
     g = Geometry.from_degrees(ti, 0.0, to, 180.0)
     ratio = np.asarray(twin.brdf(p, g)) / np.asarray(m.brdf(p, g)) - 1
-    t = np.arange(2.5, 85.1, 5.0)
-    a, b, c = np.meshgrid(t, t, np.arange(0.0, 360.0, 15.0), indexing="ij")
+    a, _, b, c = hemisphere_grid()
     hemi = Geometry.from_degrees(a, 0.0, b, c)
     fitted = np.asarray(m.brdf(p, hemi))
     spread = np.abs(np.asarray(twin.brdf(p, hemi))[fitted > 0] / fitted[fitted > 0] - 1)

@@ -67,7 +67,16 @@ class Target:
         return tuple(self.per_channel)
 
     def brdf(self, label: str, geom: Geometry) -> np.ndarray:
-        p = {k: float(v) for k, v in self.per_channel[label].items()}
+        """The material's BRDF in channel ``label`` at ``geom``."""
+        return self._evaluate({k: float(v) for k, v in self.per_channel[label].items()}, geom)
+
+    def brdf_at(self, channel: np.ndarray, geom: Geometry) -> np.ndarray:
+        """The BRDF at each direction of ``geom`` in the channel of index ``channel`` there (one evaluation)."""
+        names = next(iter(self.per_channel.values()))
+        table = {k: np.array([float(p[k]) for p in self.per_channel.values()]) for k in names}
+        return self._evaluate({k: v[channel] for k, v in table.items()}, geom)
+
+    def _evaluate(self, p: dict, geom: Geometry) -> np.ndarray:
         if self.renderer == "gltf":
             return np.asarray(gltf_brdf(p, geom))
         if self.renderer == "principled":
@@ -185,6 +194,28 @@ def _clipped(values: dict[str, float], upper: float, what: str, losses: list) ->
     return {c: min(v, upper) for c, v in values.items()}
 
 
+def _weight_and_tint(src: _Source) -> tuple[float, dict[str, float]]:
+    """The lobe's amplitude s as a weight of at most 1 and a tint per channel (s = weight x tint)."""
+    weight = min(1.0, max(src.scale.values()))
+    return weight, {c: s / weight if weight > 0 else 1.0 for c, s in src.scale.items()}
+
+
+def _one_index(per: dict[str, dict], key: str, what: str, losses: list) -> dict[str, dict]:
+    """``per`` with the index ``key`` one number (the mean) where the fit has one per channel."""
+    values = {p[key] for p in per.values()}
+    if len(values) == 1:
+        return per
+    losses.append(f"the index per channel averaged: {what} is one number")
+    mean = float(np.mean([p[key] for p in per.values()]))
+    return {c: {**p, key: mean} for c, p in per.items()}
+
+
+def _metal_base(s0: dict[str, float], losses: list) -> dict[str, float]:
+    """A Schlick metal's base colour: the lobe's reflectance at normal incidence, at most 1."""
+    losses.append("Schlick's Fresnel from F0 = base_color in place of the exact conductor Fresnel")
+    return _clipped(s0, 1.0, "base_color (the metal's F0)", losses)
+
+
 def to_target(result: FitResult, renderer: str) -> Target:
     """``result`` in ``renderer``'s parameters (:data:`RENDERERS`); :class:`ExportRefused` where it cannot hold it."""
     if renderer not in RENDERERS:
@@ -199,15 +230,13 @@ def to_target(result: FitResult, renderer: str) -> Target:
     s0 = {c: src.scale[c] * src.f0[c] for c in labels}  # the lobe's reflectance at normal incidence
     if src.metal and any(v > 0 for v in src.kd.values()) and renderer not in ("materialx",):
         losses.append(f"the diffuse term (kd up to {max(src.kd.values()):.3g}) dropped: a metal has none in {renderer}")
+    roughness = math.sqrt(src.alpha)  # what glTF, principled and OpenPBR take (alpha = roughness^2)
     if renderer == "gltf":
-        roughness = math.sqrt(src.alpha)
         if src.metal:
-            base = _clipped(s0, 1.0, "base_color (the metal's F0)", losses)
-            losses.append("Schlick's Fresnel from F0 = base_color in place of the exact conductor Fresnel")
+            base = _metal_base(s0, losses)
             per = {c: {"base_color": base[c], "metallic": 1.0, "roughness": roughness} for c in labels}
         else:
-            weight = min(1.0, max(src.scale.values()))
-            colour = {c: src.scale[c] / weight if weight > 0 else 1.0 for c in labels}
+            weight, colour = _weight_and_tint(src)
             colour_max = max(colour.values())
             f0_max = min(1.0, float(f0_of_ior(src.n[labels[0]])) * colour_max)
             base = _clipped({c: src.kd[c] / (1.0 - weight * f0_max) for c in labels}, 1.0, "base_color", losses)
@@ -216,29 +245,23 @@ def to_target(result: FitResult, renderer: str) -> Target:
                 losses.append(f"the highlight's grazing reflectance held at 1 (the fit's is {max(src.scale.values()):.3g})")
             per = {c: {"base_color": base[c], "metallic": 0.0, "roughness": roughness, "ior": src.n[c],
                        "specular": weight, "specular_color": colour[c], "specular_color_max": colour_max} for c in labels}
-            if len({src.n[c] for c in labels}) > 1:
-                losses.append("the index per channel averaged: KHR_materials_ior is one number")
-                mean_n = float(np.mean([src.n[c] for c in labels]))
-                per = {c: {**p, "ior": mean_n} for c, p in per.items()}
+            per = _one_index(per, "ior", "KHR_materials_ior", losses)
     elif renderer == "principled":
-        roughness = math.sqrt(src.alpha)
         if src.metal:
-            base = _clipped(s0, 1.0, "base_color (the metal's F0)", losses)
-            losses.append("Schlick's Fresnel from F0 = base_color in place of the exact conductor Fresnel")
+            base = _metal_base(s0, losses)
             per = {c: {"base_color": base[c], "metallic": 1.0, "roughness": roughness, "eta": 1.5} for c in labels}
         else:
             f0 = min(float(np.mean(list(s0.values()))), 0.999)
+            eta = float(ior_of_f0(max(f0, 1e-8)))
             if len(set(s0.values())) > 1:
                 losses.append("the highlight's colour averaged: principled's specular is one number")
             if abs(max(src.scale.values()) - 1.0) > 1e-3:
-                losses.append(f"the highlight's amplitude held by the index (eta {ior_of_f0(max(f0, 1e-8)):.4g} for the "
+                losses.append(f"the highlight's amplitude held by the index (eta {eta:.4g} for the "
                               f"fit's n {src.n[labels[0]]:.4g}), so its grazing reflectance is 1")
-            eta = float(ior_of_f0(max(f0, 1e-8)))
             base = _clipped(dict(src.kd), 1.0, "base_color", losses)
             losses.append("Burley's diffuse (darker at grazing, retro-reflective when rough) in place of Lambert")
             per = {c: {"base_color": base[c], "metallic": 0.0, "roughness": roughness, "eta": eta} for c in labels}
     elif renderer == "openpbr":
-        roughness = math.sqrt(src.alpha)
         if src.metal:
             weight = min(1.0, float(np.mean(list(src.scale.values()))))
             base = _clipped({c: s0[c] / weight if weight > 0 else 0.0 for c in labels}, 1.0, "base_color (F0)", losses)
@@ -247,17 +270,13 @@ def to_target(result: FitResult, renderer: str) -> Target:
             per = {c: {"base_color": base[c], "base_metalness": 1.0, "specular_weight": weight, "specular_color": tint[c],
                        "specular_roughness": roughness} for c in labels}
         else:
-            weight = min(1.0, max(src.scale.values()))
-            tint = {c: src.scale[c] / weight if weight > 0 else 1.0 for c in labels}
+            weight, tint = _weight_and_tint(src)
             ior = float(modulated_ior(src.n[labels[0]], weight))
             through = {c: float(dielectric_throughput(1.0, src.alpha, f0_of_ior(ior), 1.0)) for c in labels}
             per = {c: {"base_color": src.kd[c] / through[c], "base_metalness": 0.0, "specular_weight": weight,
                        "specular_color": tint[c], "specular_roughness": roughness, "specular_ior": src.n[c]}
                    for c in labels}
-            if len({src.n[c] for c in labels}) > 1:
-                losses.append("the index per channel averaged: specular_ior is one number")
-                mean_n = float(np.mean([src.n[c] for c in labels]))
-                per = {c: {**p, "specular_ior": mean_n} for c, p in per.items()}
+            per = _one_index(per, "specular_ior", "specular_ior", losses)
             losses.append("the diffuse under the specular layer's directional albedo in place of a plain sum")
         losses.append("energy compensation for multiple scattering added (Turquin 2019)")
     else:
@@ -268,8 +287,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
             per = {c: {"base_color": src.kd[c], "weight": weight, "n": src.n[c], "k": src.k[c], "alpha": src.alpha}
                    for c in labels}
         else:
-            weight = min(1.0, max(src.scale.values()))
-            tint = {c: src.scale[c] / weight if weight > 0 else 1.0 for c in labels}
+            weight, tint = _weight_and_tint(src)
             through = {c: float(dielectric_throughput(1.0, src.alpha, f0_of_ior(src.n[c]), weight)) for c in labels}
             per = {c: {"base_color": src.kd[c] / through[c], "weight": weight, "tint": tint[c], "ior": src.n[c],
                        "alpha": src.alpha} for c in labels}
@@ -295,8 +313,7 @@ class Deviation:
     @property
     def text(self) -> str:
         what = "; ".join(self.losses) if self.losses else "nothing lost"
-        shown = ("" if self.visual is None else
-                 ", visible" if not self.visual.adequate else ", not visible")
+        shown = ""
         if self.visual is not None and self.visual.adequate:
             shown = f", not visible (p95 ΔE_ITP {self.visual.delta_e['p95']:.2g} <= {self.visual.threshold:.2g})"
         elif self.visual is not None:
@@ -326,20 +343,9 @@ class _Exported:
         return self._predictions
 
 
-def _hemisphere() -> tuple[np.ndarray, ...]:
-    t = np.arange(2.5, 85.1, 5.0)
-    a, b, c = (x.ravel() for x in np.meshgrid(t, t, np.arange(0.0, 360.0, 15.0), indexing="ij"))
-    return a, np.zeros_like(a), b, c
-
-
 def target_values(result: FitResult, target: Target, m) -> np.ndarray:
     """The exported material at every sample of ``m``, in the fit's quantity (each sample in its own channel)."""
-    geom_all = Geometry.from_degrees(m.theta_i, m.phi_i, m.theta_o, m.phi_o)
-    out = np.empty(len(m))
-    chan = result.channel_index(m)
-    for i, label in enumerate(target.channels):
-        values = target.brdf(label, geom_all)
-        out[chan == i] = values[chan == i]
+    out = target.brdf_at(result.channel_index(m), Geometry.from_degrees(m.theta_i, m.phi_i, m.theta_o, m.phi_o))
     return out * m.cos_theta_i if result.quantity == "intensity" else out
 
 
@@ -349,10 +355,11 @@ def deviation(result: FitResult, target: Target, m=None, scene=None, floor: dict
     noise floor when ``result`` does not carry its verdict, e.g. read back from a fit JSON)."""
     from .._data._measurements import Measurements
     from .._fit._visual import visual_verdict
+    from ._export import hemisphere_grid
 
     where = "the data's directions"
     if m is None:
-        angles = _hemisphere()
+        angles = hemisphere_grid()
         labels = target.channels
         reps = [np.full(len(angles[0]), c) for c in labels]
         tiled = [np.tile(a, len(labels)) for a in angles]
