@@ -31,7 +31,7 @@ def rgb(target: Target, name: str) -> list[float]:
     """Parameter ``name`` of ``target`` as three linear-sRGB numbers."""
     import numpy as np
 
-    from .._data._colour import RGB_LABELS, colour_kind, to_linear_srgb
+    from .._data._colour import colour_kind, to_linear_srgb
 
     labels = target.channels
     if labels == ("",):
@@ -41,10 +41,7 @@ def rgb(target: Target, name: str) -> list[float]:
     if kind is None:
         raise ValueError(f"channels {', '.join(labels)} have no colour: label them R, G, B or by wavelength in nm, or "
                          "fit one channel (--channel)")
-    if kind == "rgb":
-        order = {c.upper(): v for c, v in zip(labels, values)}
-        return [float(order[c]) for c in RGB_LABELS]
-    if name in COLOURS:
+    if kind == "rgb" or name in COLOURS:  # R, G, B put in order; a spectrum integrated
         return [float(v) for v in to_linear_srgb(values, labels)]
     wavelengths = np.array([float(c) for c in labels])
     return [float(values[np.argmin(np.abs(wavelengths - w))]) for w in _RGB_WAVELENGTHS]

@@ -33,13 +33,13 @@ from .._models._model import (
 )
 from .._models._model import model as make_model
 from .._models._presets import RendererPreset
-from .._models._renderers._common import f0_of_ior, ior_of_f0
 from .._models._renderers._gltf import gltf_brdf
 from .._models._renderers._materialx import dielectric_throughput, materialx_brdf
 from .._models._renderers._openpbr import modulated_ior, openpbr_brdf, tint_of_conductor
 from .._models._renderers._principled import principled_brdf
 from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
+from .._terms._schlick import index_from_reflectance, normal_reflectance
 
 RENDERERS = ("gltf", "principled", "materialx", "openpbr")
 _SHADOWING = {"gltf": "smith-correlated", "principled": "smith", "materialx": "smith-correlated",
@@ -136,7 +136,7 @@ def _preset_source(preset: RendererPreset, per: dict[str, dict[str, float]]) -> 
     n = {c: float(p[_INDEX[name]]) for c, p in per.items()}
     kd = {c: float(p["base_color"]) for c, p in per.items()}
     scale = {c: float(p.get("specular_color", 1.0)) for c, p in per.items()}
-    f0 = {c: float(f0_of_ior(v)) for c, v in n.items()}
+    f0 = {c: float(normal_reflectance(v)) for c, v in n.items()}
     return _Source(alpha, False, kd, scale, f0, n, {c: 0.0 for c in per}, (f"converted from the {name} preset",))
 
 
@@ -171,7 +171,7 @@ def _source(result: FitResult, renderer: str) -> _Source:
         metal = fr is None or isinstance(fr, FresnelConductor)
         n = {c: (float(p["n"]) if fr is not None else 0.0) for c, p in per.items()}
         k = {c: (float(p["k"]) if isinstance(fr, FresnelConductor) else (1.0 if fr is None else 0.0)) for c, p in per.items()}
-        f0 = {c: float(fresnel_conductor(1.0, n[c], k[c])) if metal else float(f0_of_ior(n[c])) for c in labels}
+        f0 = {c: float(fresnel_conductor(1.0, n[c], k[c])) if metal else float(normal_reflectance(n[c])) for c in labels}
         scale = {c: 4.0 * math.pi * alpha * alpha * float(p["ks"]) for c, p in per.items()}
         if fr is not None and fr.name == "schlick" and renderer != "gltf":
             losses.append("the exact Fresnel in place of the fit's Schlick approximation")
@@ -238,7 +238,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
         else:
             weight, colour = _weight_and_tint(src)
             colour_max = max(colour.values())
-            f0_max = min(1.0, float(f0_of_ior(src.n[labels[0]])) * colour_max)
+            f0_max = min(1.0, float(normal_reflectance(src.n[labels[0]])) * colour_max)
             base = _clipped({c: src.kd[c] / (1.0 - weight * f0_max) for c in labels}, 1.0, "base_color", losses)
             losses.append("Schlick's Fresnel in place of the exact one")
             if max(src.scale.values()) > 1.0:
@@ -252,7 +252,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
             per = {c: {"base_color": base[c], "metallic": 1.0, "roughness": roughness, "eta": 1.5} for c in labels}
         else:
             f0 = min(float(np.mean(list(s0.values()))), 0.999)
-            eta = float(ior_of_f0(max(f0, 1e-8)))
+            eta = float(index_from_reflectance(max(f0, 1e-8)))
             if len(set(s0.values())) > 1:
                 losses.append("the highlight's colour averaged: principled's specular is one number")
             if abs(max(src.scale.values()) - 1.0) > 1e-3:
@@ -272,7 +272,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
         else:
             weight, tint = _weight_and_tint(src)
             ior = float(modulated_ior(src.n[labels[0]], weight))
-            through = {c: float(dielectric_throughput(1.0, src.alpha, f0_of_ior(ior), 1.0)) for c in labels}
+            through = {c: float(dielectric_throughput(1.0, src.alpha, normal_reflectance(ior), 1.0)) for c in labels}
             per = {c: {"base_color": src.kd[c] / through[c], "base_metalness": 0.0, "specular_weight": weight,
                        "specular_color": tint[c], "specular_roughness": roughness, "specular_ior": src.n[c]}
                    for c in labels}
@@ -288,7 +288,7 @@ def to_target(result: FitResult, renderer: str) -> Target:
                    for c in labels}
         else:
             weight, tint = _weight_and_tint(src)
-            through = {c: float(dielectric_throughput(1.0, src.alpha, f0_of_ior(src.n[c]), weight)) for c in labels}
+            through = {c: float(dielectric_throughput(1.0, src.alpha, normal_reflectance(src.n[c]), weight)) for c in labels}
             per = {c: {"base_color": src.kd[c] / through[c], "weight": weight, "tint": tint[c], "ior": src.n[c],
                        "alpha": src.alpha} for c in labels}
             losses.append("the diffuse under the coat's directional albedo (layer) in place of a plain sum")

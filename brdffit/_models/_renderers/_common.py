@@ -1,4 +1,5 @@
-"""What the renderers' BRDFs share: the normalized GGX distribution and Schlick's weight."""
+"""What the renderers' BRDFs share: the normalized GGX distribution and Schlick's weight (F0 of an index:
+brdffit._terms._schlick.normal_reflectance)."""
 
 from __future__ import annotations
 
@@ -23,14 +24,3 @@ def schlick_weight(cos: Array) -> Array:
     """(1 - cos)^5, clipped to [0, 1]."""
     m = jnp.clip(1.0 - cos, 0.0, 1.0)
     return (m * m) * (m * m) * m
-
-
-def f0_of_ior(ior: Array) -> Array:
-    """((ior - 1) / (ior + 1))^2: a dielectric's reflectance at normal incidence."""
-    return ((ior - 1.0) / (ior + 1.0)) ** 2
-
-
-def ior_of_f0(f0: Array) -> Array:
-    """The inverse of :func:`f0_of_ior`: (1 + sqrt F0) / (1 - sqrt F0) (F0 < 1)."""
-    s = jnp.sqrt(f0)
-    return (1.0 + s) / (1.0 - s)

@@ -28,7 +28,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from ..._terms._geometry import Geometry
-from ._common import d_ggx, f0_of_ior, schlick_weight
+from ..._terms._schlick import normal_reflectance
+from ._common import d_ggx, schlick_weight
 
 PARAMETERS = ("base_color", "metallic", "roughness", "ior", "specular", "specular_color", "specular_color_max")
 DEFAULTS = {"metallic": 0.0, "ior": 1.5, "specular": 1.0, "specular_color": 1.0}
@@ -52,8 +53,8 @@ def gltf_dielectric_parts(p: Mapping[str, Array], geom: Geometry) -> tuple[Array
     alpha = q["roughness"] ** 2
     w = schlick_weight(jnp.abs(geom.e_dot_h))
     lobe = d_ggx(geom.n_dot_h, alpha) * visibility(geom.n_dot_l, geom.n_dot_e, alpha)
-    f0 = jnp.minimum(f0_of_ior(q["ior"]) * q["specular_color"], 1.0)
-    f0_max = jnp.minimum(f0_of_ior(q["ior"]) * q["specular_color_max"], 1.0)
+    f0 = jnp.minimum(normal_reflectance(q["ior"]) * q["specular_color"], 1.0)
+    f0_max = jnp.minimum(normal_reflectance(q["ior"]) * q["specular_color_max"], 1.0)
     fresnel, fresnel_max = f0 + (1.0 - f0) * w, f0_max + (1.0 - f0_max) * w
     return (1.0 - q["specular"] * fresnel_max) / jnp.pi, q["specular"] * fresnel * lobe
 

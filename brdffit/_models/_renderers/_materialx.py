@@ -32,7 +32,8 @@ from jax import Array
 from ..._terms._fresnel import fresnel
 from ..._terms._fresnel_conductor import fresnel_conductor
 from ..._terms._geometry import Geometry
-from ._common import d_ggx, f0_of_ior
+from ..._terms._schlick import normal_reflectance
+from ._common import d_ggx
 
 KINDS = ("dielectric", "conductor")
 PARAMETERS = {"dielectric": ("base_color", "weight", "tint", "ior", "alpha"),
@@ -81,7 +82,7 @@ def materialx_brdf(kind: str, p: Mapping[str, Array], geom: Geometry) -> Array:
     alpha, weight = p["alpha"], p.get("weight", 1.0)
     nl, nv = geom.n_dot_l, geom.n_dot_e
     if kind == "dielectric":
-        f0 = f0_of_ior(p["ior"])
+        f0 = normal_reflectance(p["ior"])
         f = fresnel(geom.e_dot_h, p["ior"]) * p.get("tint", 1.0)
     else:
         f0 = fresnel_conductor(1.0, p["n"], p["k"])

@@ -30,7 +30,8 @@ from jax import Array
 
 from ..._terms._fresnel import fresnel
 from ..._terms._geometry import Geometry
-from ._common import d_ggx, f0_of_ior, schlick_weight
+from ..._terms._schlick import normal_reflectance
+from ._common import d_ggx, schlick_weight
 from ._materialx import compensation, dielectric_throughput, g2_correlated
 
 PARAMETERS = ("base_weight", "base_color", "base_metalness", "specular_weight", "specular_color",
@@ -42,7 +43,7 @@ _MU_82 = 1.0 / 7.0
 
 def modulated_ior(ior: Array, weight: Array) -> Array:
     """The index whose F0 is specular_weight times the index's own (OpenPBR's specular_weight)."""
-    f0 = jnp.clip(weight * f0_of_ior(ior), 0.0, 0.99999)
+    f0 = jnp.clip(weight * normal_reflectance(ior), 0.0, 0.99999)
     s = jnp.sign(ior - 1.0) * jnp.sqrt(f0)
     return (1.0 + s) / (1.0 - s)
 
@@ -66,7 +67,7 @@ def openpbr_dielectric_parts(p: Mapping[str, Array], geom: Geometry) -> tuple[Ar
     q = {**DEFAULTS, **p}
     alpha = q["specular_roughness"] ** 2
     ior = modulated_ior(q["specular_ior"], q["specular_weight"])
-    f0 = f0_of_ior(ior)
+    f0 = normal_reflectance(ior)
     nl, nv = geom.n_dot_l, geom.n_dot_e
     top = d_ggx(geom.n_dot_h, alpha) * fresnel(geom.e_dot_h, ior) * g2_correlated(nl, nv, alpha) * compensation(
         nv, alpha, f0) / (4.0 * nl * nv)
