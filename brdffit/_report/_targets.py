@@ -273,7 +273,8 @@ def to_target(result: FitResult, renderer: str) -> Target:
             weight, tint = _weight_and_tint(src)
             ior = float(modulated_ior(src.n[labels[0]], weight))
             through = {c: float(dielectric_throughput(1.0, src.alpha, normal_reflectance(ior), 1.0)) for c in labels}
-            per = {c: {"base_color": src.kd[c] / through[c], "base_metalness": 0.0, "specular_weight": weight,
+            base = _clipped({c: src.kd[c] / through[c] for c in labels}, 1.0, "base_color", losses)
+            per = {c: {"base_color": base[c], "base_metalness": 0.0, "specular_weight": weight,
                        "specular_color": tint[c], "specular_roughness": roughness, "specular_ior": src.n[c]}
                    for c in labels}
             per = _one_index(per, "specular_ior", "specular_ior", losses)
