@@ -1,4 +1,5 @@
-"""Colour of per-channel reflectance with colour-science: CIE XYZ and sRGB for swatches and renders.
+"""Colour of per-channel reflectance: CIE XYZ and sRGB for swatches and renders, with colour-science's tables
+(kept between processes: brdffit._data._colour_tables).
 
 Spectral channels (labels that are wavelengths in nm) are integrated with the
 CIE 1931 2-degree standard observer under CIE illuminant D65 (ASTM E308-style
@@ -15,13 +16,14 @@ References:
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 
 import numpy as np
 
-OBSERVER = "CIE 1931 2 Degree Standard Observer"
-ILLUMINANT = "D65"
+from ._colour_tables import ILLUMINANT as ILLUMINANT
+from ._colour_tables import OBSERVER as OBSERVER
+from ._colour_tables import constants, srgb_encode, xyz_weights
+
 RGB_LABELS = ("R", "G", "B")
 
 
@@ -36,25 +38,6 @@ def colour_kind(labels: Sequence[str]) -> str | None:
     return "spectral" if len(wl) >= 2 and all(300 <= w <= 900 for w in wl) else None
 
 
-@functools.lru_cache(maxsize=32)
-def _xyz_weights(wavelengths: tuple[float, ...]) -> np.ndarray:
-    """(C, 3): XYZ = reflectance_per_channel @ W. XYZ is linear in the reflectance, so the weights are the
-    XYZ of each channel's interpolation basis function (1 at its wavelength, 0 at the others)."""
-    import colour
-
-    cmfs = colour.MSDS_CMFS[OBSERVER]
-    illuminant = colour.SDS_ILLUMINANTS[ILLUMINANT]
-    grid = np.arange(360.0, 781.0)
-    wl = np.asarray(wavelengths)
-    order = np.argsort(wl)
-    weights = np.zeros((len(wl), 3))
-    for c in range(len(wl)):
-        basis = np.interp(grid, wl[order], (np.arange(len(wl)) == c)[order].astype(float))
-        sd = colour.SpectralDistribution(dict(zip(grid, basis)))
-        weights[c] = colour.sd_to_XYZ(sd, cmfs, illuminant, method="Integration") / 100.0
-    return weights
-
-
 def _rgb_order(labels: Sequence[str]) -> list[int]:
     upper = [str(c).upper() for c in labels]
     return [upper.index(c) for c in RGB_LABELS]
@@ -62,32 +45,26 @@ def _rgb_order(labels: Sequence[str]) -> list[int]:
 
 def to_xyz(values: np.ndarray, labels: Sequence[str]) -> np.ndarray:
     """CIE XYZ (Y = 1 for a perfect white) of reflectance values (..., C) in the channels ``labels``."""
-    import colour
-
     values = np.asarray(values, dtype=float)
     kind = colour_kind(labels)
     if kind == "spectral":
-        return values @ _xyz_weights(tuple(float(c) for c in labels))
+        return values @ xyz_weights(tuple(float(c) for c in labels))
     if kind == "rgb":
-        return colour.RGB_to_XYZ(values[..., _rgb_order(labels)], colour.RGB_COLOURSPACES["sRGB"])
+        return values[..., _rgb_order(labels)] @ constants()["srgb_rgb_to_xyz"].T
     raise ValueError(f"channels {', '.join(labels)} have no colour: label them R, G, B or by wavelength in nm")
 
 
 def to_linear_srgb(values: np.ndarray, labels: Sequence[str]) -> np.ndarray:
     """Linear sRGB (..., 3); may fall outside [0, 1] for out-of-gamut or over-bright colours."""
-    import colour
-
     values = np.asarray(values, dtype=float)
     if colour_kind(labels) == "rgb":
         return values[..., _rgb_order(labels)]
-    return colour.XYZ_to_RGB(to_xyz(values, labels), colour.RGB_COLOURSPACES["sRGB"])
+    return to_xyz(values, labels) @ constants()["srgb_xyz_to_rgb"].T
 
 
 def encode_srgb(linear: np.ndarray) -> np.ndarray:
     """Display sRGB in [0, 1]: clipped to the gamut, then the sRGB transfer function."""
-    import colour
-
-    return np.asarray(colour.cctf_encoding(np.clip(linear, 0.0, 1.0), function="sRGB"))
+    return np.asarray(srgb_encode(np.asarray(linear, dtype=float)))
 
 
 def hex_colour(linear: np.ndarray) -> str:

@@ -32,12 +32,14 @@ from typing import Any
 import numpy as np
 
 from .._data._colour import colour_kind, to_xyz
+from .._data._colour_tables import PEAK as PEAK
+from .._data._colour_tables import delta_e_itp as itp_difference
+from .._data._colour_tables import pq_encode, xyz_ictcp
 from .._data._measurements import Measurements
 from .._data._scene import Scene
 
 JND = 1.0
 REFERENCE_WHITE = 203.0  # cd/m², ITU-R BT.2408
-PEAK = 10000.0  # cd/m², the PQ peak
 NOISE_COPIES = 16
 MIRROR_CONE = 10.0  # degrees from the mirror direction that count as "near the highlight"
 
@@ -99,35 +101,26 @@ def _matrix(values: np.ndarray, index: np.ndarray, channel: np.ndarray, n_dir: i
 
 def radiance_ictcp(brdf: np.ndarray, labels: tuple[str, ...], cos_theta_i: np.ndarray) -> np.ndarray:
     """ICtCp (D, K, 3) of the radiance of BRDF values (D, C): K = 1 for colour channels, K = C greys otherwise."""
-    import colour
-
     kind = colour_kind(labels) if len(labels) > 1 else None
     if kind is None:
         return _grey_ictcp(REFERENCE_WHITE * math.pi * cos_theta_i[:, None] * brdf)
     xyz = REFERENCE_WHITE * math.pi * cos_theta_i[:, None, None] * to_xyz(brdf, labels)[:, None, :]
-    rgb = colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["ITU-R BT.2020"])
-    return colour.RGB_to_ICtCp(np.maximum(rgb, 0.0), L_p=PEAK)
+    return xyz_ictcp(xyz)
 
 
 def _grey_ictcp(luminance: np.ndarray) -> np.ndarray:
     """ICtCp (..., 3) of greys of D65's chromaticity with these luminances (cd/m²). BT.2020's white is D65, so such a
     grey is R = G = B = Y; every row of ICtCp's RGB -> LMS matrix sums to 1, so L = M = S = Y, and the LMS' -> ICtCp
     matrix takes (p, p, p) to (p, 0, 0): the PQ of the luminance alone, a third of the colour conversion's work
-    (16 noisy copies of a 2000-direction file: 14 -> 2.5 ms). Equal to colour's whole path to 1e-13
+    (16 noisy copies of a 2000-direction file: 14 -> 2.5 ms). Equal to colour-science's whole path to 1e-13
     (tests/test_visual.py)."""
-    import colour
-    from colour.utilities import domain_range_scale
-
-    with domain_range_scale("ignore"):
-        intensity = colour.models.eotf_inverse_ST2084(np.maximum(luminance, 0.0), L_p=PEAK)
+    intensity = pq_encode(np.maximum(luminance, 0.0))
     return np.stack([intensity, np.zeros_like(intensity), np.zeros_like(intensity)], axis=-1)
 
 
 def delta_e_itp(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """ΔE_ITP between ICtCp arrays (..., K, 3), the largest over K (the greys of non-colour channels)."""
-    import colour
-
-    return np.max(np.atleast_1d(colour.delta_E(a, b, method="ITP")).reshape(a.shape[:-1]), axis=-1)
+    return np.max(np.atleast_1d(itp_difference(a, b)).reshape(a.shape[:-1]), axis=-1)
 
 
 def _fibonacci_hemisphere(n: int) -> np.ndarray:
