@@ -11,7 +11,6 @@ so that ``brdffit --help`` and argument errors answer without importing JAX.
 import os as _os
 import sys as _sys
 from importlib import import_module as _import_module
-from importlib import metadata as _metadata
 from typing import TYPE_CHECKING
 
 if "jax" in _sys.modules:  # imported before brdffit: switch it on now
@@ -19,10 +18,7 @@ if "jax" in _sys.modules:  # imported before brdffit: switch it on now
 else:  # JAX reads this when it is first imported, which brdffit's modules do
     _os.environ["JAX_ENABLE_X64"] = "1"
 
-try:
-    __version__ = _metadata.version("brdffit")  # one place: pyproject.toml
-except _metadata.PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
+from ._version import __version__ as __version__
 
 _EXPORTS = {
     "Comparison": "._analysis._compare",
@@ -42,12 +38,12 @@ _EXPORTS = {
     "Region": "._data._scene",
     "Scene": "._data._scene",
     "SceneError": "._data._scene",
-    "Visual": "._fit._visual",
-    "visual_verdict": "._fit._visual",
-    "fit": "._fit._api",
-    "fit_many": "._fit._lsq",
-    "de_moves": "._fit._mcmc",
-    "fit_mcmc": "._fit._mcmc",
+    "Visual": "._judge._visual",
+    "visual_verdict": "._judge._visual",
+    "fit": "._judge._api",
+    "fit_many": "._judge._lsq",
+    "de_moves": "._judge._mcmc",
+    "fit_mcmc": "._judge._mcmc",
     "DEFAULT_PRIORS": "._fit._priors",
     "Prior": "._fit._priors",
     "Diagnostics": "._fit._results",
@@ -62,7 +58,7 @@ _EXPORTS = {
     "PRESETS": "._models._model",
     "Model": "._models._model",
     "ModelError": "._models._model",
-    "model": "._models._model",
+    "model": "._models._names",
     "Parameter": "._models._parameters",
     "gltf_brdf": "._models._renderers._gltf",
     "materialx_brdf": "._models._renderers._materialx",
@@ -129,10 +125,6 @@ if TYPE_CHECKING:
     from ._data._scene import Scene as Scene
     from ._data._scene import SceneError as SceneError
     from ._data._synth import synthesize as synthesize
-    from ._fit._api import fit as fit
-    from ._fit._lsq import fit_many as fit_many
-    from ._fit._mcmc import de_moves as de_moves
-    from ._fit._mcmc import fit_mcmc as fit_mcmc
     from ._fit._priors import DEFAULT_PRIORS as DEFAULT_PRIORS
     from ._fit._priors import Prior as Prior
     from ._fit._results import Diagnostics as Diagnostics
@@ -140,8 +132,12 @@ if TYPE_CHECKING:
     from ._fit._results import FitResult as FitResult
     from ._fit._results import ParameterEstimate as ParameterEstimate
     from ._fit._results import Posterior as Posterior
-    from ._fit._visual import Visual as Visual
-    from ._fit._visual import visual_verdict as visual_verdict
+    from ._judge._api import fit as fit
+    from ._judge._lsq import fit_many as fit_many
+    from ._judge._mcmc import de_moves as de_moves
+    from ._judge._mcmc import fit_mcmc as fit_mcmc
+    from ._judge._visual import Visual as Visual
+    from ._judge._visual import visual_verdict as visual_verdict
     from ._models._family import Family as Family
     from ._models._family import families as families
     from ._models._family import family_of as family_of
@@ -149,7 +145,7 @@ if TYPE_CHECKING:
     from ._models._model import PRESETS as PRESETS
     from ._models._model import Model as Model
     from ._models._model import ModelError as ModelError
-    from ._models._model import model as model
+    from ._models._names import model as model
     from ._models._parameters import Parameter as Parameter
     from ._models._renderers._gltf import gltf_brdf as gltf_brdf
     from ._models._renderers._materialx import materialx_brdf as materialx_brdf

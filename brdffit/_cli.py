@@ -8,7 +8,7 @@ from pathlib import Path
 
 # brdffit._fit._residuals.KINDS, spelled out so that parsing the arguments imports nothing (a test checks they agree)
 RESIDUAL_KINDS = ("floor-proportional", "absolute", "relative", "log", "e1", "e2", "ngan")
-UNCERTAINTY_METHODS = ("sandwich", "jackknife", "bootstrap", "model")  # brdffit._fit._uncertainty.METHODS
+UNCERTAINTY_METHODS = ("sandwich", "jackknife", "bootstrap", "model")  # brdffit._fit._sandwich.METHODS
 
 
 def _cmd_demo(args) -> int:
@@ -81,8 +81,8 @@ def _cmd_fit(args) -> int:
 
         check_export_path(args.export, args.export_as)
     from ._data._io import load
-    from ._fit._api import fit, with_energy, with_visual
-    from ._fit._lsq import fit_many
+    from ._judge._api import fit, with_energy, with_visual
+    from ._judge._lsq import fit_many
 
     _enable_compilation_cache()
     fixed = _parse_fix(args.fix)
@@ -93,13 +93,13 @@ def _cmd_fit(args) -> int:
     if args.channel is not None:
         ms = [m.of_channel(args.channel) for m in ms]
     if scene is not None:
-        from ._fit._api import in_scene
+        from ._judge._api import in_scene
 
         ms = [in_scene(m, scene) for m in ms]
     per_channel = tuple(x.strip() for x in args.per_channel.split(",") if x.strip())
     options = dict(residual=args.residual, fixed=fixed, cosine_weight=args.cosine_weight, per_channel=per_channel)
     if args.method == "mcmc":
-        from ._fit._mcmc import fit_mcmc
+        from ._judge._mcmc import fit_mcmc
 
         if args.uncertainty != "sandwich":
             raise ValueError("--uncertainty applies to --method lsq; an MCMC posterior is widened to the sandwich "

@@ -13,8 +13,8 @@ from ._data._io import load, write_atomic
 def run_demo(data_dir: str | Path, out: str | Path, quick: bool = False, say=print) -> Path:
     from ._analysis._compare import compare
     from ._analysis._select import select
-    from ._fit._api import fit
-    from ._fit._mcmc import fit_mcmc
+    from ._judge._api import fit
+    from ._judge._mcmc import fit_mcmc
     from ._report._pages import write_comparison_report, write_fit_report
     from ._report._plots import render_spheres, seed_comparison
 

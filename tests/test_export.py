@@ -80,13 +80,13 @@ def test_mitsuba_evaluates_close_to_the_fit(mgo_fit):
 
 
 def test_rendered_spheres_show_the_highlight_where_h_equals_n(mgo_fit, tmp_path):
-    from brdffit._report import _plots
+    from brdffit._report import _plots, _spheres
 
     mod = brdffit.model("blinn")
-    img = _plots.sphere_image(mod, mgo_fit.params, 0.0, size=101)
+    img = _spheres.sphere_image(mod, mgo_fit.params, 0.0, size=101)
     assert img.shape == (101, 101) and np.all(np.isfinite(img)) and img[0, 0] == 0.0
     assert np.unravel_index(np.argmax(img), img.shape) == (50, 50)  # lit from the camera: peak at the centre
-    side = _plots.sphere_image(mod, mgo_fit.params, 80.0, size=101)
+    side = _spheres.sphere_image(mod, mgo_fit.params, 80.0, size=101)
     assert np.all(side[:, :30] == 0.0)  # the half facing away from a grazing light is dark
     iy, ix = np.unravel_index(np.argmax(side), side.shape)
     assert ix > 50  # the highlight moves towards the light, where H = N (x = sin 40 deg of the radius)

@@ -10,7 +10,7 @@ import pytest
 import brdffit
 from brdffit._cli import main
 from brdffit._fit._results import FitResult, ParameterEstimate
-from brdffit._fit._visual import visual_verdict
+from brdffit._judge._visual import visual_verdict
 from brdffit._models._renderers._materialx import compensation
 from brdffit._report._export_renderers import export, fit_from_json, read_blender, read_gltf, read_materialx
 from brdffit._report._targets import ExportRefused, deviation, target_values, to_target

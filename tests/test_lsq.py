@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import brdffit
+from brdffit._fit._assemble import TSQR_ROWS, _covariance, _triangular_factor
 from brdffit._fit._linear import _bounded_linear_lsq
-from brdffit._fit._lsq import TSQR_ROWS, _covariance, _triangular_factor
 
 pytestmark = pytest.mark.slow  # the quick loop: pytest -m "not slow"
 

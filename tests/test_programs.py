@@ -121,7 +121,7 @@ def test_stable_text_names_default_fields_that_a_repr_leaves_out():
 
     from brdffit._data._synth import synthesize
     from brdffit._fit._objective import _make_spec, channels_of
-    from brdffit._models._model import model
+    from brdffit._models._names import model
 
     m = synthesize("aluminium", model="blinn", pattern="in-plane", samples=200, seed=0)
     spec = _make_spec(model("blinn"), "absolute", "brdf", {}, {}, 200, 1e-10, 3, channels_of([m]))

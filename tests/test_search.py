@@ -63,7 +63,7 @@ def test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_opt
                            model="blinn").replace(sigma=None)
     r = brdffit.fit(m, "blinn", visual=False, uncertainty="model")
     assert "pass 1 searched again" in r.message and "the continuation's optimum stood" in r.message
-    from brdffit._fit import _noise_passes
+    from brdffit._judge import _noise_passes
 
     # the same fit never searching again: the search must not leave the fit less likely than that
     monkeypatch.setattr(_noise_passes, "_moved", lambda spec, before, after, ns: np.zeros(len(after), dtype=bool))

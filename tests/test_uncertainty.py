@@ -1,4 +1,5 @@
-"""Error bars that hold when the model is wrong (brdffit._fit._uncertainty, ._resample; docs/conventions.md §5b).
+"""Error bars that hold when the model is wrong (brdffit._fit._sandwich, brdffit._judge: _uncertainty, _resample;
+docs/conventions.md §5b).
 
 The sandwich's algebra against its definitions (the exact delete-one-cluster jackknife of a linear fit, HC3,
 CR2's matrix square root), the clusters, the rule that states them, the correct-model agreement with scipy's
@@ -13,7 +14,7 @@ import pytest
 
 import brdffit
 from brdffit._cli import UNCERTAINTY_METHODS, main
-from brdffit._fit._uncertainty import (
+from brdffit._fit._sandwich import (
     METHODS,
     Clusters,
     Uncertainty,
@@ -21,9 +22,9 @@ from brdffit._fit._uncertainty import (
     clusters_of,
     cr2_covariance,
     cr3_covariance,
-    decide,
     t_quantile_975,
 )
+from brdffit._judge._uncertainty import decide
 
 
 def _clusters(labels: np.ndarray) -> Clusters:
@@ -256,7 +257,7 @@ def test_one_sample_clusters_take_the_sherman_morrison_path_with_the_same_steps(
     """Every sample its own cluster: the delete-one steps from the leverages alone equal the general path's (an
     eigendecomposition of each cluster's information removed), and a sample that alone determines a parameter
     still makes that parameter blind (the general path, which names it)."""
-    from brdffit._fit import _uncertainty as unc
+    from brdffit._fit import _sandwich as unc
 
     rng = np.random.default_rng(3)
     x = rng.normal(size=(60, 3)) * np.array([1e-3, 1.0, 1e3])
@@ -278,9 +279,9 @@ def test_one_sample_clusters_take_the_sherman_morrison_path_with_the_same_steps(
 def test_stacked_sandwiches_equal_each_problem_s_own():
     """A batch's stacked covariances (brdffit._fit._stacked) against the per-problem path, problem by problem: one
     with several samples a cluster and one whose single sample determines a parameter get None (the general path)."""
-    from brdffit._fit._lsq import _covariance
+    from brdffit._fit._assemble import _covariance
+    from brdffit._fit._sandwich import cr3_steps, jackknife_covariance
     from brdffit._fit._stacked import stacked_sandwiches
-    from brdffit._fit._uncertainty import cr3_steps, jackknife_covariance
 
     rng = np.random.default_rng(5)
     jacs, rs, counts, scales, cls = [], [], [], [], []

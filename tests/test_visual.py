@@ -11,7 +11,7 @@ import pytest
 
 import brdffit
 from brdffit._data._scene import Scene, SceneError
-from brdffit._fit._visual import JND, solid_angle_weights, visual_verdict, weighted_quantile
+from brdffit._judge._visual import JND, solid_angle_weights, visual_verdict, weighted_quantile
 
 TWO_LOBES = "lambert+trowbridge-reitz+smith+fresnel+trowbridge-reitz+smith+fresnel"
 
@@ -23,7 +23,7 @@ def _no_sigma(m):
 def test_the_reference_white_is_203_nits_and_one_jnd_is_about_one():
     import colour
 
-    from brdffit._fit._visual import delta_e_itp, radiance_ictcp
+    from brdffit._judge._visual import delta_e_itp, radiance_ictcp
 
     white = radiance_ictcp(np.array([[1 / math.pi]]), ("",), np.array([1.0]))
     xyz = colour.ICtCp_to_XYZ(white[0, 0])
@@ -208,7 +208,7 @@ def test_greys_take_the_pq_of_their_luminance_as_colour_s_whole_path_does():
     (XYZ -> BT.2020 RGB -> LMS -> PQ -> ICtCp) gives too, to rounding; so do their ΔE_ITP."""
     import colour
 
-    from brdffit._fit._visual import PEAK, REFERENCE_WHITE, delta_e_itp, radiance_ictcp
+    from brdffit._judge._visual import PEAK, REFERENCE_WHITE, delta_e_itp, radiance_ictcp
 
     rng = np.random.default_rng(0)
     brdf, cos_i = 10 ** rng.uniform(-6, 2, (3000, 2)), rng.uniform(0.01, 1, 3000)

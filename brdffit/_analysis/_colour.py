@@ -13,7 +13,7 @@ def fit_colours(r) -> dict | None:
     directional-hemispherical albedo at normal incidence (diffuse plus specular, brdffit._albedo), each as
     CIE XYZ, linear sRGB and a display hex code, with whether it lies inside the sRGB gamut."""
     from .._models._energy import directional_albedo
-    from .._models._model import model
+    from .._models._names import model
 
     if not r.channels or colour_kind(r.channels) is None:
         return None

@@ -12,11 +12,11 @@ import numpy as np
 
 from .._data._measurements import ANGLE_TOLERANCE, Measurements
 from .._data._scene import Scene
-from .._fit._api import fit, in_scene
 from .._fit._results import FitResult, evaluate_brdf
+from .._judge._api import fit, in_scene
 from .._models._energy import IMPLAUSIBLE
 from .._models._family import families
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from .._programs import kept
 from .._terms._geometry import Geometry
 

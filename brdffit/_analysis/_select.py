@@ -3,7 +3,7 @@ variants, the cheapest (by operation count, then parameter count) that is good e
 angular domain.
 
 Good enough, by ``criterion``: 'visual' (the default), visually adequate — its misfit's p95 ΔE_ITP is within
-one JND or the measurement's own noise floor (brdffit._fit._visual); 'statistical', its unexplained fraction
+one JND or the measurement's own noise floor (brdffit._judge._visual); 'statistical', its unexplained fraction
 rms(y - f) / rms(y) in the instrument's units (a constant noise floor there: BRDF x cos(theta_o)) within a
 tolerance of the best candidate's. The cost is XLA's operation count of the candidate's BRDF
 (brdffit._analysis._compare.evaluation_cost_flops): the same file always gives the same selection and table."""
@@ -16,12 +16,12 @@ import math
 
 from .._data._measurements import Measurements
 from .._data._scene import Scene
-from .._fit._adequacy import TRY_SECOND_LOBE
-from .._fit._api import fit, in_scene, with_energy, with_visual
 from .._fit._results import FitResult
+from .._judge._adequacy import TRY_SECOND_LOBE
+from .._judge._api import fit, in_scene, with_energy, with_visual
 from .._models._family import families
 from .._models._model import COMPONENTS, PRESETS, Distribution
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from ._compare import evaluation_cost_flops
 
 CRITERIA = ("visual", "statistical")

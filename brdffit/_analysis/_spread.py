@@ -14,9 +14,9 @@ from collections.abc import Sequence
 
 from .._data._channels import base_name
 from .._data._measurements import Measurements
-from .._fit._lsq import fit_many
 from .._fit._residuals import NOISE_MODEL
 from .._fit._results import FitResult
+from .._judge._lsq import fit_many
 from .._models._parameters import lobe_base
 
 KINDS = ("absolute", "e1", "e2")  # besides the fit's own; E1/E2 of Low et al. 2012

@@ -12,9 +12,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import __version__
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from .._terms._geometry import Geometry
+from .._version import __version__
 from ._materials import material as material_card
 from ._measurements import Measurements
 

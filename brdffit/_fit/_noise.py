@@ -50,7 +50,7 @@ class NoiseModel:
     proportional: tuple[float, ...]
     passes: int = 0
     settled: bool = True
-    applied: bool = True  # False: estimated, but the reported fit is unweighted (brdffit._fit._noise_passes)
+    applied: bool = True  # False: estimated, but the reported fit is unweighted (brdffit._judge._noise_passes)
 
     def sigma(self, f: np.ndarray, s: np.ndarray, index: np.ndarray) -> np.ndarray:
         a, b = np.asarray(self.floor)[index], np.asarray(self.proportional)[index]

@@ -2,8 +2,8 @@
 
 Nonlinear parameters (roughness, n) live in an unconstrained space (brdffit._fit._transforms); kd and ks
 enter linearly and are solved exactly, within their bounds, for every trial of the nonlinear ones
-(variable projection, Golub & Pereyra 1973; brdffit._fit._linear). Least squares (brdffit._fit._lsq) and
-MCMC (brdffit._fit._mcmc) both build on this module, neither on the other.
+(variable projection, Golub & Pereyra 1973; brdffit._fit._linear). Least squares (brdffit._fit._assemble, brdffit._judge._lsq) and
+MCMC (brdffit._judge._mcmc) both build on this module, neither on the other.
 """
 
 from __future__ import annotations

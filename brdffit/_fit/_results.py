@@ -16,6 +16,8 @@ from .._models._parameters import lobe_base
 from .._programs import program
 from .._terms._geometry import Geometry
 
+BASINS_NEAR = 0.05  # a thorough search lists the basins within 5 % of the best cost (brdffit._judge._basins)
+
 
 @program(lambda mod, params, geom: 0)
 def evaluate_brdf(mod, params, geom):
@@ -144,11 +146,11 @@ class FitResult:
     continuation: str = ""  # the solver that finished the fit ('GaussNewton', or LM after a GN failure)
     posterior: Posterior | None = None  # MCMC only
     energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
-    uncertainty: Any = None  # brdffit._fit._uncertainty.Uncertainty: how the stated errors were made
+    uncertainty: Any = None  # brdffit._fit._sandwich.Uncertainty: how the stated errors were made
     relative_meaningful: bool = True  # positive data within four decades: the relative RMSE is worth stating
     search: str = "grid"  # how the starts were searched (brdffit.fit_many's ``search``)
-    basins: tuple = ()  # search="thorough": the basins within 5 % of the best cost (brdffit._fit._basins)
-    visual: Any = None  # brdffit._fit._visual.Visual: whether the misfit is visible (fit() computes it)
+    basins: tuple = ()  # search="thorough": the basins within 5 % of the best cost (brdffit._judge._basins)
+    visual: Any = None  # brdffit._judge._visual.Visual: whether the misfit is visible (fit() computes it)
 
     @property
     def params(self) -> dict[str, float]:
@@ -183,7 +185,7 @@ class FitResult:
 
     def predict(self, m) -> np.ndarray:
         """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""
-        from .._models._model import model
+        from .._models._names import model
 
         mod = model(self.components or self.model)
         params = {k: np.asarray(v, dtype=float) for k, v in self.sample_params(m).items()}
@@ -261,14 +263,28 @@ class FitResult:
             keys = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
             lines.append(f"  {self.uncertainty.describe(keys)}")
         if self.search == "thorough":
-            from ._basins import describe
-
             nonlinear = tuple(k for k in self.estimates if lobe_base(base_name(k)) not in ("kd", "ks"))
-            lines.append(f"  {describe(self.basins, nonlinear)}")
+            lines.append(f"  {describe_basins(self.basins, nonlinear)}")
         if self.energy is not None and self.energy.plausible:
             lines.append(f"  {self.energy.verdict()}")
         lines += [f"  note: {w}" for w in self.warnings]
         return "\n".join(lines)
+
+
+def describe_basins(found: tuple[dict, ...], nonlinear: tuple[str, ...]) -> str:
+    """One line for the summary: the basins, each by its nonlinear parameters and its cost against the fit's."""
+    if not found:
+        return "thorough search: no other optimum within 5 % of the best cost"
+    parts = []
+    for b in found:
+        ps = ", ".join(f"{k} {b['params'][k]:.4g}" for k in nonlinear if k in b["params"])
+        tag = " (the fit's)" if b["is_fit"] else ""
+        parts.append(f"{ps}: cost {100 * b['cost_vs_fit']:+.2f} %{tag}")
+    head = (f"thorough search: {len(found)} basin{'s' if len(found) > 1 else ''} within {100 * BASINS_NEAR:g} % of the best "
+            "cost")
+    lower = [b for b in found if not b["is_fit"] and b["cost_vs_fit"] < -1e-9]
+    tail = ("; a lower one than the fit's exists: refit with --fix on its parameters to take it" if lower else "")
+    return f"{head} — " + "; ".join(parts) + tail
 
 
 def json_default(o):

@@ -3,7 +3,7 @@ every problem of a batch in a few NumPy calls, instead of a few dozen calls a pr
 
 It covers the common case of a batch: every parameter determined, and every sample its own cluster (scattered
 incidences). There CR3's delete-one steps and CR2's adjustment follow from the leverages alone
-(Sherman-Morrison: brdffit._fit._uncertainty.sherman_morrison_steps). A problem outside it gets None, and
+(Sherman-Morrison: brdffit._fit._sandwich.sherman_morrison_steps). A problem outside it gets None, and
 ``_lsq._result`` computes its own (the general path, which also says which parameters a cluster leaves blind).
 """
 
@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ._uncertainty import LEVERAGE_LIMIT, Clusters, sherman_morrison_steps
+from ._sandwich import LEVERAGE_LIMIT, Clusters, sherman_morrison_steps
 
 TSQR_ROWS = 2048  # rows of each block of the tall-skinny QR (measured best of 1024-8192 on 44609 x 64)
 

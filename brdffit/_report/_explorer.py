@@ -20,8 +20,8 @@ import numpy as np
 
 from .._data._io import write_atomic
 from .._fit._results import evaluate_brdf, json_default
-from .._fit._visual import incidence_keys
-from .._models._model import model as make_model
+from .._judge._visual import incidence_keys
+from .._models._names import model as make_model
 from .._terms._geometry import Geometry
 
 MAX_POINTS_3D = 3000  # per incidence and channel in the 3-D view
@@ -37,7 +37,7 @@ def _round(a, digits: int = 5) -> list:
 
 
 def _noise(m, r):
-    from .._fit._visual import noise_sigma_of
+    from .._judge._visual import noise_sigma_of
 
     if m.sigma is not None:
         return m.sigma

@@ -28,7 +28,7 @@ import numpy as np
 from .._data._colour import colour_kind
 from .._fit._results import FitResult
 from .._models._model import Beckmann, Distribution, FresnelConductor, Lobe, Model, Smith, TrowbridgeReitzAniso
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from .._terms._geometry import Geometry
 
 _MITSUBA_DISTRIBUTIONS = {"trowbridge-reitz": "ggx", "trowbridge-reitz-aniso": "ggx", "beckmann": "beckmann"}

@@ -13,8 +13,10 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from .._data._measurements import ANGLE_TOLERANCE  # noqa: E402
-from .._models._model import Model, model  # noqa: E402
+from .._models._model import Model  # noqa: E402
+from .._models._names import model  # noqa: E402
 from .._terms._geometry import Geometry  # noqa: E402
+from ._spheres import sphere_image, sphere_rgb  # noqa: E402
 
 STYLE = {"figure.dpi": 110, "axes.grid": True, "grid.alpha": 0.3, "font.size": 9, "legend.fontsize": 8}
 COLOURS = {"phong": "tab:orange", "blinn-phong": "tab:green", "torrance-sparrow": "tab:purple", "blinn": "tab:blue"}
@@ -311,46 +313,6 @@ def residuals_by_incidence(m, results, path) -> list[Path]:
         axes[0][0].set_ylabel("(data - model) / data")
         axes[0][-1].legend()
         return save(fig, path)
-
-
-def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float, size: int = 160) -> np.ndarray:
-    """Radiance of a unit sphere of the material, orthographic view along -z, light in the x-z plane.
-
-    ``light_angle_deg`` is the light's angle from the viewing direction: 0 lights it
-    perpendicularly (from the camera), ~80 tangentially (grazing from the side). Pixels off
-    the sphere or facing away from the light are 0. Value per pixel: brdf (N.L), per unit irradiance.
-    """
-    u = (np.arange(size) + 0.5) / size * 2 - 1
-    x, y = np.meshgrid(u, -u)
-    inside = x * x + y * y < 1
-    z = np.sqrt(np.clip(1 - x * x - y * y, 0, 1))
-    a = math.radians(light_angle_deg)
-    light = np.array([math.sin(a), 0.0, math.cos(a)])
-    normal = np.stack([x, y, z], axis=-1)
-    # a tangent frame per pixel: t horizontal (an anisotropic lobe's x axis, brushed left to right), b = n x t
-    t = np.stack([z, np.zeros_like(z), -x], axis=-1)
-    t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
-    b = np.cross(normal, t)
-
-    def local(v):
-        return np.stack([t @ v, b @ v, normal @ v], axis=-1)
-
-    lit = inside & (normal @ light > 0) & (z > 0)
-    geom = Geometry.from_vectors(np.where(lit[..., None], local(light), [0.0, 0.0, 1.0]),
-                                 np.where(lit[..., None], local(np.array([0.0, 0.0, 1.0])), [0.0, 0.0, 1.0]))
-    return np.where(lit, np.asarray(mod.intensity(params, geom)), 0.0)
-
-
-def sphere_rgb(r, light_angle_deg: float, size: int = 160) -> np.ndarray:
-    """A sphere of a fit with R, G, B or spectral channels in display sRGB (H, W, 3): one image per channel,
-    converted with colour-science (brdffit._colour), exposed so the brightest 0.5 % of the lit sphere clips."""
-    from .._data._colour import encode_srgb, to_linear_srgb, to_xyz
-
-    mod = model(r.components or r.model)
-    stack = np.stack([sphere_image(mod, r.channel_params(c), light_angle_deg, size) for c in r.channels], axis=-1)
-    y = to_xyz(stack, r.channels)[..., 1]
-    scale = np.percentile(y[y > 0], 99.5) if np.any(y > 0) else 1.0
-    return encode_srgb(to_linear_srgb(stack, r.channels) / scale)
 
 
 def render_spheres(results, path, angles: Sequence[float] = (0.0, 80.0)) -> list[Path]:

@@ -31,7 +31,7 @@ from .._models._model import (
     PhongLobe,
     TrowbridgeReitzAniso,
 )
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from .._models._presets import RendererPreset
 from .._models._renderers._gltf import gltf_brdf
 from .._models._renderers._materialx import dielectric_throughput, materialx_brdf
@@ -307,7 +307,7 @@ class Deviation:
     maximum: float
     n_samples: int
     where: str  # 'the data's directions' or the grid used without data
-    visual: object | None  # brdffit._fit._visual.Visual of the exported material against the data
+    visual: object | None  # brdffit._judge._visual.Visual of the exported material against the data
     losses: tuple[str, ...]
     fit_visual: object | None = None  # the fit's own, for comparison
 
@@ -355,7 +355,7 @@ def deviation(result: FitResult, target: Target, m=None, scene=None, floor: dict
     visual verdict), and its visual verdict against ``m`` on the same bar as the fit's own (``floor``: that bar's
     noise floor when ``result`` does not carry its verdict, e.g. read back from a fit JSON)."""
     from .._data._measurements import Measurements
-    from .._fit._visual import visual_verdict
+    from .._judge._visual import visual_verdict
     from ._export import hemisphere_grid
 
     where = "the data's directions"

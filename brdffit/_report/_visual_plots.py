@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._fit._visual import incidence_keys
+from .._judge._visual import incidence_keys
 from ._plots import save
 
 MAX_PANELS = 8

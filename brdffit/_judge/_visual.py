@@ -225,7 +225,7 @@ def scale_of(m: Measurements, r) -> dict[str, Any]:
     energy = getattr(r, "energy", None)
     if energy is None and "uncalibrated" in units:  # select's and fit_many's fits skip it: the same scale as fit's
         from .._models._energy import energy as albedo_of
-        from .._models._model import model as make_model
+        from .._models._names import model as make_model
 
         per = {c: r.channel_params(c) for c in r.channels} if r.channels else {"": r.params}
         energy = albedo_of(make_model(r.components or r.model), per)
@@ -302,7 +302,7 @@ def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.nd
     the data counts its misfit as noise: its noise model would hide the misfit it should reveal."""
     if m.sigma is not None:
         return m.sigma, "the file's sigma"
-    from ._noise import floor_scale, neighbour_noise
+    from .._fit._noise import floor_scale, neighbour_noise
 
     s = floor_scale(m, r.quantity)
     index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)

@@ -1,7 +1,7 @@
 """Resampled error bars: the delete-one-cluster jackknife and the cluster (pairs) bootstrap, every refit of
 every problem run as one batch through ``fit_many`` (the refits are independent problems).
 
-The clusters are those of the sandwich (brdffit._fit._uncertainty.clusters_of): the incidence directions.
+The clusters are those of the sandwich (brdffit._fit._sandwich.clusters_of): the incidence directions.
 Jackknife: V = (G - 1)/G sum_g (theta_(g) - mean)^2 over the G fits that each leave one cluster out
 (Efron & Stein 1981; for few clusters it is the exact form that CR3 linearises). Bootstrap: the standard
 deviation over fits to G clusters drawn with replacement (Cameron, Gelbach & Miller 2008). Both are stated
@@ -23,8 +23,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .._data._measurements import Measurements
-from ._results import FitResult
-from ._uncertainty import LEVERAGE_REFIT, Uncertainty, apply, clusters_of, jackknife_covariance
+from .._fit._results import FitResult
+from .._fit._sandwich import LEVERAGE_REFIT, Uncertainty, clusters_of, jackknife_covariance
+from ._uncertainty import apply
 
 REFIT_BATCH_ELEMENTS = 20_000_000  # samples x parameters of one chunk of refits (the Jacobians' memory, ~160 MB)
 

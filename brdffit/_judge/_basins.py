@@ -16,12 +16,12 @@ from collections.abc import Mapping
 import numpy as np
 
 from .._data._measurements import Measurements
-from ._batch import _run_batch, batch_width
-from ._objective import Spec
-from ._solve import Search, _start_grid
+from .._fit._batch import _run_batch, batch_width
+from .._fit._objective import Spec
+from .._fit._results import BASINS_NEAR as NEAR
+from .._fit._solve import Search, _start_grid
 
 MAX_STARTS = 64
-NEAR = 0.05  # basins within 5 % of the best cost are listed
 SAME_BASIN = 3.0  # optima whose nonlinear parameters all lie within 3 of the fit's standard errors: one basin
 
 
@@ -29,7 +29,7 @@ def weighted_for_fit(m: Measurements, r) -> Measurements:
     """``m`` with the weights ``r`` was fitted under: the file's sigma, or the noise model's estimate."""
     if r.noise is None:
         return m
-    from ._noise import noise_sigma
+    from .._fit._noise import noise_sigma
 
     return m.replace(sigma=noise_sigma(m, r))
 
@@ -99,22 +99,6 @@ def basins(spec: Spec, m: Measurements, r, fixed: Mapping[str, float], cosine_we
     return tuple({"cost": cost, "cost_vs_fit": gap(cost),
                   "params": {k: float(v) for k, v in zip(names, est)}, "is_fit": same(est[nonlinear], own)}
                  for cost, est in groups)
-
-
-def describe(found: tuple[dict, ...], nonlinear: tuple[str, ...]) -> str:
-    """One line for the summary: the basins, each by its nonlinear parameters and its cost against the fit's."""
-    if not found:
-        return "thorough search: no other optimum within 5 % of the best cost"
-    parts = []
-    for b in found:
-        ps = ", ".join(f"{k} {b['params'][k]:.4g}" for k in nonlinear if k in b["params"])
-        tag = " (the fit's)" if b["is_fit"] else ""
-        parts.append(f"{ps}: cost {100 * b['cost_vs_fit']:+.2f} %{tag}")
-    head = (f"thorough search: {len(found)} basin{'s' if len(found) > 1 else ''} within {100 * NEAR:g} % of the best "
-            "cost")
-    lower = [b for b in found if not b["is_fit"] and b["cost_vs_fit"] < -1e-9]
-    tail = ("; a lower one than the fit's exists: refit with --fix on its parameters to take it" if lower else "")
-    return f"{head} — " + "; ".join(parts) + tail
 
 
 def _mapped_error(tr, value: float, se) -> float:

@@ -23,10 +23,10 @@ import numpy as np
 
 from .._data._channels import base_name
 from .._data._measurements import Measurements
+from .._fit._noise import estimate as estimate_noise
+from .._fit._noise import floor_scale
+from .._fit._results import FitResult
 from .._models._parameters import KD, KS, Parameter, lobe_base
-from ._noise import estimate as estimate_noise
-from ._noise import floor_scale
-from ._results import FitResult
 
 TRY_SECOND_LOBE = "try a second lobe"  # select() reads this: the verdict that makes it try two lobes
 

@@ -15,16 +15,16 @@ from collections.abc import Sequence
 import numpy as np
 
 from .._data._measurements import Measurements
+from .._fit._assemble import _layout, _result, _results, unexplained_fraction
+from .._fit._batch import _run_batch, optimum_as_starts
+from .._fit._family import Route
+from .._fit._noise import MAX_PASSES, NoiseModel, estimate_batch, floor_scale, log_likelihood_terms
+from .._fit._objective import Spec
+from .._fit._residuals import NOISE_MODEL
+from .._fit._results import FitResult
+from .._fit._solve import Solution
+from .._fit._stacked import stacked_standard_errors
 from ._adequacy import judge
-from ._batch import _run_batch, optimum_as_starts
-from ._family import Route
-from ._lsq import _layout, _result, _results, unexplained_fraction
-from ._noise import MAX_PASSES, NoiseModel, estimate_batch, floor_scale, log_likelihood_terms
-from ._objective import Spec
-from ._residuals import NOISE_MODEL
-from ._results import FitResult
-from ._solve import Solution
-from ._stacked import stacked_standard_errors
 
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SIGNAL_LOST = 2.0  # ... and an adequate one if it leaves half of its misfit (the weights took the signal for noise)

@@ -6,12 +6,12 @@ import math
 
 from .._data._measurements import Measurements
 from .._data._scene import Scene
+from .._fit._results import FitResult
 from .._models._energy import energy
 from .._models._model import Model
-from .._models._model import model as make_model
+from .._models._names import model as make_model
 from ._lsq import fit_many
 from ._mcmc import fit_mcmc
-from ._results import FitResult
 from ._visual import visual_verdict
 
 METHODS = {"lsq": lambda m, model, **o: fit_many([m], model, **o)[0], "mcmc": fit_mcmc}
@@ -58,7 +58,7 @@ def in_scene(m: Measurements, scene: Scene) -> Measurements:
 
 
 def with_visual(m: Measurements, r: FitResult, scene: Scene | None = None, floor: dict | None = None) -> FitResult:
-    """``r`` with its visual verdict on ``m`` within ``scene`` (brdffit._fit._visual; ``floor``: a noise floor to
+    """``r`` with its visual verdict on ``m`` within ``scene`` (brdffit._judge._visual; ``floor``: a noise floor to
     judge it against, e.g. the best candidate's, instead of its own)."""
     return r.replace(visual=visual_verdict(m, r, scene, floor=floor))
 
