@@ -1,7 +1,9 @@
 """The speed-for-accuracy benchmarks behind ``brdffit bench``: brdffit against its peers in one run.
 
 Every timing is after compilation (compile time reported apart), with
-``block_until_ready`` inside brdffit's calls, the median of repeats. Peers
+``block_until_ready`` inside brdffit's calls, the median of repeats. The ratios
+that the targets are stated in (sections ``peers``, ``cli``, ``realdata``) are
+medians of interleaved repeats with their range (bench/interleaved.py). Peers
 (scipy, lmfit) are optional: a section whose peer is missing says so.
 """
 
@@ -21,6 +23,7 @@ from pathlib import Path
 import numpy as np
 import numpy_reference as ref  # bench/ is on sys.path (brdffit._cli._load_bench, tests/conftest.py)
 from family_bench import bench_family
+from interleaved import bench_cli, bench_peers, bench_realdata
 
 from brdffit import fit, fit_many, synthesize
 
@@ -450,7 +453,8 @@ def bench_cli_cache(repeats: int = 3) -> list[dict]:
     return rows
 
 
-SECTIONS = ("single_fit", "sizes", "batched", "model_choice", "family", "throughput", "mcmc", "chain_length", "cli")
+SECTIONS = ("peers", "single_fit", "sizes", "batched", "model_choice", "family", "throughput", "mcmc", "chain_length", "cli",
+            "cli_cache", "realdata")
 
 
 def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
@@ -468,11 +472,14 @@ def run(quick: bool = False, only: tuple[str, ...] = SECTIONS) -> dict:
         "throughput": lambda: bench_throughput(20000 if quick else 1_000_000, 3 if quick else 15),
         "mcmc": lambda: bench_mcmc(300, walker_counts=(32,)) if quick else bench_mcmc(3000),
         "chain_length": lambda: bench_chain_length((250,) if quick else (500, 1000, 2000, 5000), 500 if quick else 40000),
-        "cli": bench_cli_cache,
+        "cli": bench_cli,
+        "cli_cache": bench_cli_cache,
+        "peers": lambda: bench_peers(quick),
+        "realdata": bench_realdata,
     }
     out = {"machine": machine(), "quick": quick}
     for name in SECTIONS:
-        if name in only and not (quick and name == "cli"):  # two fresh processes: too slow for the smoke test
+        if name in only and not (quick and name in ("cli", "cli_cache", "realdata")):  # fresh processes: too slow
             out[name] = sections[name]()
     return out
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 
-GROUPS = (("Data: reading, writing, synthesizing", "_data"), ("Fitting", "_fit"),
+GROUPS = (("Data: reading, writing, synthesizing", "_data"), ("Fitting and judging", ("_judge", "_fit")),
           ("Comparing and selecting models", "_analysis"), ("Models", "_models"), ("Terms", "_terms"),
           ("Reports and renderer export", "_report"))
 

@@ -1,0 +1,151 @@
+"""Ratios as medians of interleaved repeats: brdffit and its peer run in turn (A, B, A, B, A, B), in the same process
+or in fresh processes side by side, so that a load that comes and goes on a shared machine hits both alike. Each
+ratio is the median over the rounds of that round's ratio, with its range (the spread) beside it.
+
+Sections: ``peers`` (one default fit and ``fit_many`` without sigma against scipy's trf), ``cli`` (fresh
+processes against JAX's own start-up), ``realdata`` (the real spectral files: fit, select, MCMC, cold and warm).
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REALDATA = ROOT.parent / "shared" / "realdata"
+SPECTRAL_FILES = ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_paper_pgII.txt")
+
+
+def interleaved(cases: Mapping[str, Callable[[], object]], repeats: int = 3) -> dict[str, list[float]]:
+    """Each case's wall times over ``repeats`` rounds, every round running every case once, in turn."""
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(repeats):
+        for k, fn in cases.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return times
+
+
+def ratio(numerator: list[float], denominator: list[float]) -> dict[str, float]:
+    """The median over rounds of numerator / denominator, and the smallest and largest of those ratios."""
+    per_round = [a / b for a, b in zip(numerator, denominator)]
+    return {"median": statistics.median(per_round), "low": min(per_round), "high": max(per_round)}
+
+
+def _row(case: str, times: list[float], **ratios: dict[str, float]) -> dict:
+    row = {"case": case, "seconds": statistics.median(times), "repeats": len(times)}
+    for name, r in ratios.items():
+        row[name] = r["median"]
+        row[f"{name}_range"] = f"{r['low']:.3g}-{r['high']:.3g}"
+    return row
+
+
+def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
+    """One default fit (no sigma) and the same without its judgments' extras, and fit_many without sigma, each
+    against scipy's trf on the same data, interleaved."""
+    import numpy as np
+    from brdffit_bench import _problems, _scipy_fit
+
+    from brdffit import fit, fit_many, synthesize
+
+    m = synthesize("mgo", pattern="hemisphere", samples=500 if quick else 2000, seed=100)
+    bare = m.replace(sigma=None)
+    cases = {"default": lambda: fit(bare, "blinn"), "no_visual": lambda: fit(bare, "blinn", visual=False),
+             "scipy": lambda: _scipy_fit(m, "trf")}
+    for fn in cases.values():
+        fn()  # compiled first
+    t = interleaved(cases, repeats)
+    rows = [_row(f"brdffit fit, no sigma, default ({len(m)} samples)", t["default"],
+                 x_scipy_trf_time=ratio(t["default"], t["scipy"])),
+            _row(f"brdffit fit, no sigma, visual=False ({len(m)} samples)", t["no_visual"],
+                 x_scipy_trf_time=ratio(t["no_visual"], t["scipy"])),
+            _row(f"scipy least_squares trf ({len(m)} samples, one start)", t["scipy"])]
+    count, scipy_count = (64, 16) if quick else (2000, 200)
+    problems = [x.replace(sigma=None) for x in _problems(count)]
+    sub = _problems(scipy_count)
+    fit_many(problems[:64], "blinn")  # compiled first
+    t = interleaved({"fit_many": lambda: fit_many(problems, "blinn"),
+                     "scipy": lambda: [_scipy_fit(x, "trf") for x in sub]}, repeats)
+    per_problem = [a / count for a in t["fit_many"]]
+    scipy_per = [b / scipy_count for b in t["scipy"]]
+    speedup = ratio(scipy_per, per_problem)
+    rows += [_row(f"brdffit fit_many, no sigma, {count} problems x 200 samples", t["fit_many"], x_scipy_loop=speedup),
+             _row(f"scipy trf loop, {scipy_count} problems x 200 samples", t["scipy"])]
+    rows[-2]["per_problem_ms"] = float(np.median(per_problem)) * 1e3
+    rows[-1]["per_problem_ms"] = float(np.median(scipy_per)) * 1e3
+    return rows
+
+
+def _process(argv: list[str], env: Mapping[str, str]) -> Callable[[], None]:
+    return lambda: subprocess.run(argv, check=True, env=dict(env), capture_output=True)
+
+
+def bench_cli(repeats: int = 3) -> list[dict]:
+    """Fresh processes, in turn: JAX's start-up (import jax and one tiny computation), warm ``brdffit fit`` and
+    ``brdffit select`` of the 2000-sample file without sigma; and cold (empty caches) once each, after the rounds."""
+    data = ROOT / "data_synthetic" / "mgo_blinn_hemisphere.csv"
+    py = sys.executable
+    jax_floor = [py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"]
+    fit_cmd = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
+    select_cmd = [py, "-m", "brdffit._cli", "select", str(data)]
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
+        for cmd in (fit_cmd, select_cmd):
+            _process(cmd, env)()  # the warm rounds' caches filled
+        t = interleaved({"jax": _process(jax_floor, env), "fit": _process(fit_cmd, env),
+                         "select": _process(select_cmd, env)}, repeats)
+        cold = {}
+        for name, cmd in (("fit", fit_cmd), ("select", select_cmd)):
+            with tempfile.TemporaryDirectory() as empty:
+                t0 = time.perf_counter()
+                _process(cmd, dict(os.environ, BRDFFIT_CACHE_DIR=empty))()
+                cold[name] = time.perf_counter() - t0
+    floor = statistics.median(t["jax"])
+    return [_row("JAX start-up (import jax + one tiny computation)", t["jax"]),
+            _row(f"brdffit fit {data.name} --model blinn, warm", t["fit"], x_jax_startup=ratio(t["fit"], t["jax"])),
+            _row(f"brdffit select {data.name}, warm", t["select"], x_jax_startup=ratio(t["select"], t["jax"])),
+            {"case": f"brdffit fit {data.name} --model blinn, cold (empty caches, once)", "seconds": cold["fit"],
+             "x_jax_startup": cold["fit"] / floor},
+            {"case": f"brdffit select {data.name}, cold (empty caches, once)", "seconds": cold["select"],
+             "x_jax_startup": cold["select"] / floor}]
+
+
+def bench_realdata(repeats: int = 3, select: bool = True, files=SPECTRAL_FILES) -> list[dict]:
+    """The real spectral files in fresh processes: ``fit --model blinn`` cold (empty caches) once and warm in rounds
+    beside JAX's start-up; MCMC (``--method mcmc``) and ``select --criterion visual`` warm, once each."""
+    py = sys.executable
+    jax_floor = [py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"]
+    rows = []
+    for name in files:
+        path = REALDATA / name
+        if not path.exists():
+            rows.append({"case": f"{name}: not found in {REALDATA}"})
+            continue
+        fit_cmd = [py, "-m", "brdffit._cli", "fit", str(path), "--model", "blinn", "--quiet"]
+        with tempfile.TemporaryDirectory() as cache:
+            env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
+            t0 = time.perf_counter()
+            _process(fit_cmd, env)()
+            cold = time.perf_counter() - t0
+            t = interleaved({"jax": _process(jax_floor, env), "fit": _process(fit_cmd, env)}, repeats)
+            floor = statistics.median(t["jax"])
+            rows += [{"case": f"{name}: fit --model blinn, cold (once)", "seconds": cold, "x_jax_startup": cold / floor},
+                     _row(f"{name}: fit --model blinn, warm", t["fit"], x_jax_startup=ratio(t["fit"], t["jax"]))]
+            extra = [("mcmc", fit_cmd[:-1] + ["--method", "mcmc", "--quiet"])]
+            if select:
+                extra.append(("select --criterion visual", [py, "-m", "brdffit._cli", "select", str(path),
+                                                            "--criterion", "visual"]))
+            for label, cmd in extra:
+                _process(cmd, env)()  # its programs compiled and kept
+                t0 = time.perf_counter()
+                _process(cmd, env)()
+                dt = time.perf_counter() - t0
+                rows.append({"case": f"{name}: {label}, warm (once)", "seconds": dt, "x_jax_startup": dt / floor})
+    return rows
