@@ -121,6 +121,16 @@ def batch_width(count: int, chunk_size: int) -> int:
     return 1 if count <= 1 else min(chunk_size, 1 << (count - 1).bit_length())
 
 
+def starts_at(spec: Spec, estimates: Sequence[Mapping[str, float]]) -> list[Search]:
+    """Continuations' starts at given parameter values (a fit of the same data minus a few samples starts at the
+    whole's optimum); a value on a bound starts at the middle of its unconstrained range."""
+    out = []
+    for values in estimates:
+        u = np.array([float(tr.to_unconstrained(values[name])) for name, tr in spec.nonlinear], dtype=float)
+        out.append(Search(np.where(np.isfinite(u), u, 0.0), np.asarray(0), np.asarray(1), np.asarray(1)))
+    return out
+
+
 def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
     """Solved problems' optima as the starts of continuations (their nonlinear parameters, unconstrained): the noise
     model's later passes continue from the previous pass's optimum instead of searching again. A value on a bound
@@ -142,20 +152,24 @@ def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
 
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
-               route: Route | None = None, starts: Sequence[Search] | None = None) -> list[Solution]:
+               route: Route | None = None, starts: Sequence[Search] | None = None,
+               length: int | None = None) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
     With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program. With ``starts``
     (one :class:`Search` a problem, e.g. :func:`optimum_as_starts`), no search: each problem continues from its
-    start."""
+    start. ``length``: pad every problem to this many samples instead of its own bucket (refits of a subset run in
+    the programs of the whole, already loaded)."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
                           progress)
         return [route.member(raw) for raw in raws]
     if starts is None:
-        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress)
+        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress,
+                           length=length)
     else:
-        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, searches=list(starts), progress=progress)
+        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, searches=list(starts), progress=progress,
+                           length=length)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws
@@ -164,7 +178,8 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
     picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
     searches = [raws[i].search for i in picked]
-    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches)
+    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches,
+                        length=length)
     for i, raw in zip(retry, again):
         why = RESULT_NAMES[int(raws[i].code)] if int(raws[i].code) < len(RESULT_NAMES) else "another outcome"
         raws[i] = dataclasses.replace(raw, continuation=f"LevenbergMarquardt (after GaussNewton: {why})")
@@ -173,12 +188,12 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
 
 def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                 chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[Search] | None = None,
-                progress=None) -> list[Solution]:
+                progress=None, length: int | None = None) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result."""
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
-    length = padded_length(max(len(m) for m in ms))
+    length = max(length or 0, padded_length(max(len(m) for m in ms)))
     # Every chunk of a batch has chunk_size problems (a multiple of the device count; fit_many passes
     # batch_width), whatever the count: the noise model's later passes and their searches take subsets of every
     # size, and a chunk of each size was a compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s

@@ -18,10 +18,10 @@ import numpy as np
 from .._data._channels import DEFAULT_PER_CHANNEL
 from .._data._measurements import Measurements
 from .._fit._assemble import _Layout, _layout, _results
-from .._fit._batch import _run_batch, batch_width, default_chunk_size, in_groups, usable_workers
+from .._fit._batch import _run_batch, batch_width, default_chunk_size, in_groups, starts_at, usable_workers
 from .._fit._family import route
 from .._fit._objective import _make_spec, channels_of
-from .._fit._problem import common_quantity
+from .._fit._problem import common_quantity, padded_length
 from .._fit._residuals import NOISE_MODEL, check_kind, default_kind
 from .._fit._results import FitError, FitResult
 from .._fit._solve import _start_grid
@@ -29,6 +29,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._names import model as make_model
 from ._adequacy import judge
+from ._noise_passes import noise_model_fits
 from ._uncertainty import METHODS as UNCERTAINTY_METHODS
 from ._uncertainty import apply, decide
 
@@ -150,8 +151,6 @@ def fit_many(
 
     def solve(part: list[Measurements]) -> list[FitResult]:
         if kind == NOISE_MODEL:
-            from ._noise_passes import noise_model_fits
-
             return noise_model_fits(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via,
                                     method)
         raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via)
@@ -167,7 +166,22 @@ def fit_many(
     if uncertainty == "sandwich" and (len(ms) == 1 if exact_refits is None else exact_refits):
         from ._resample import refit_influential
 
-        results = refit_influential(ms, results, refit, layout)
+        def warm_refit(jobs: list[Measurements], parents: list[FitResult], chunk: int) -> list[FitResult]:
+            """Each subset by the whole's own path (the noise model's passes re-estimated on it), its first solve
+            continued from the whole's optimum instead of searching, in the programs of the whole (padded to its
+            length, already loaded)."""
+            if via is not None:  # a family member's program has no continuation of its own: the default path
+                return refit(jobs, chunk_size=chunk)
+            starts = starts_at(spec, [p.params for p in parents])
+            length = max(padded_length(p.n_samples) for p in parents)
+            if kind == NOISE_MODEL:
+                return noise_model_fits(spec, jobs, fixed, cosine_weight, chunk, dtype, grid, groups, None,
+                                        uncertainty="model", starts=starts, length=length)
+            raws = _run_batch(spec, jobs, fixed, cosine_weight, chunk, dtype, grid, groups, starts=starts,
+                              length=length)
+            return _results(spec, jobs, raws, fixed, len(grid), layout, "model")
+
+        results = refit_influential(ms, results, warm_refit, layout)
     elif uncertainty in ("jackknife", "bootstrap"):
         from ._resample import resample
 
