@@ -117,9 +117,10 @@ def bench_cli(repeats: int = 3) -> list[dict]:
              "x_jax_startup": cold["select"] / floor}]
 
 
-def bench_realdata(repeats: int = 3, select: bool = True, files=SPECTRAL_FILES) -> list[dict]:
+def bench_realdata(repeats: int = 3, select=("cornell_garnet_red.astm",), files=SPECTRAL_FILES) -> list[dict]:
     """The real spectral files in fresh processes: ``fit --model blinn`` cold (empty caches) once and warm in rounds
-    beside JAX's start-up; MCMC (``--method mcmc``) and ``select --criterion visual`` warm, once each."""
+    beside JAX's start-up; MCMC (``--method mcmc``) and, for the files in ``select``, ``select --criterion visual``
+    warm, once each (a select of a 31-channel file takes minutes)."""
     py = sys.executable
     jax_floor = [py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"]
     rows = []
@@ -139,7 +140,7 @@ def bench_realdata(repeats: int = 3, select: bool = True, files=SPECTRAL_FILES) 
             rows += [{"case": f"{name}: fit --model blinn, cold (once)", "seconds": cold, "x_jax_startup": cold / floor},
                      _row(f"{name}: fit --model blinn, warm", t["fit"], x_jax_startup=ratio(t["fit"], t["jax"]))]
             extra = [("mcmc", fit_cmd[:-1] + ["--method", "mcmc", "--quiet"])]
-            if select:
+            if name in select:
                 extra.append(("select --criterion visual", [py, "-m", "brdffit._cli", "select", str(path),
                                                             "--criterion", "visual"]))
             for label, cmd in extra:
