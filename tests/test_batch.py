@@ -1,5 +1,7 @@
 """fit_many's batches: chunks of one compiled width whatever the count, and worker threads that change nothing."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -71,3 +73,27 @@ def test_a_batch_runs_on_one_thread_unless_asked(monkeypatch):
     assert all(r.converged for r in brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model"))
     with pytest.raises(AssertionError, match="worker threads"):
         brdffit.fit_many(ms, "blinn", chunk_size=16, uncertainty="model", workers=2)
+
+
+def test_a_spectral_fit_continues_on_its_channel_grid_to_the_same_optimum(monkeypatch):
+    """One problem of several channels continues on its (channels x directions) grid: the model once per direction.
+    The optimum, the errors and the verdict are those of the scattered samples (the same residuals, reordered)."""
+    import brdffit
+    from brdffit._fit import _batch
+
+    m = brdffit.load(Path(__file__).resolve().parents[1] / "data_synthetic" / "mgo_blinn_hemisphere_spectral.csv")
+    m = m.replace(sigma=None)
+    laid = []
+    original = _batch._on_grid
+    monkeypatch.setattr(_batch, "_on_grid", lambda spec, data: laid.append(original(spec, data)) or laid[-1])
+    on_grid = brdffit.fit(m, "blinn", visual=False, check_energy=False)
+    assert laid and all(x is not None for x in laid)
+    channels, directions = len(on_grid.channels), laid[0][1].shape[1]
+    assert laid[0][0].y.shape == (channels * directions,) and directions >= len(m) // channels
+    monkeypatch.setattr(_batch, "GRID", False)
+    scattered = brdffit.fit(m, "blinn", visual=False, check_energy=False)
+    for k, v in scattered.params.items():
+        assert on_grid.params[k] == pytest.approx(v, rel=1e-9, abs=1e-12)
+        if scattered.stderr[k] is not None:
+            assert on_grid.stderr[k] == pytest.approx(scattered.stderr[k], rel=1e-7)
+    assert on_grid.adequate == scattered.adequate and on_grid.converged and scattered.converged

@@ -16,7 +16,7 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
 from .._data._measurements import Measurements
-from ._objective import Spec
+from ._objective import Spec, grid_layout
 from ._problem import pack, padded_length
 from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single, to_float32
 
@@ -64,6 +64,18 @@ def _on_each_device(call, batched, replicated, sharding, n_dev):
     whole = [jax.make_array_from_single_device_arrays((size * n_dev, *xs[0].shape[1:]), sharding, list(xs))
              for xs in zip(*leaves)]
     return jax.tree_util.tree_unflatten(treedef, whole)
+
+
+GRID = True  # a joint fit of one problem continues on its (channels x directions) grid where it applies
+
+
+def _on_grid(spec: Spec, data) -> tuple | None:
+    """One packed problem's data on its channel grid and the grid's directions (brdffit._fit._objective.grid_layout),
+    padded to a bucket of directions as sample counts are; None where the grid does not apply or pay."""
+    if not GRID or not spec.channels.joint:
+        return None
+    one = jax.tree_util.tree_map(lambda x: np.asarray(x)[0], data)
+    return grid_layout(spec, one, directions=padded_length)
 
 
 def _solve_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
@@ -214,9 +226,12 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             block += [block[-1]] * (chunk - n_real)
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
+        on_grid = _on_grid(spec, data) if len(part) == 1 and n_dev == 1 else None
         if dtype == jnp.float32:
-            data, fixed_arr, rest = to_float32((data, fixed_arr, rest))
+            data, fixed_arr, rest, on_grid = to_float32((data, fixed_arr, rest, on_grid))
         batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
+        if on_grid is not None:
+            replicated = (*replicated, on_grid)
         args = (solve, spec, batched, replicated, sharding, n_dev)
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64

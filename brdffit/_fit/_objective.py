@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import types
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import equinox as eqx
 import jax
@@ -71,6 +71,8 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     With kd per channel and ks shared (a white highlight) it is solved exactly
     by :func:`_per_channel_with_shared_lsq`.
     """
+    if isinstance(geom, ChannelGrid):  # ``data`` laid out on it (channel_grid): the same residuals, reordered
+        return project_natural(spec, data, None, fixed, _natural(spec, u, fixed), grid=geom)
     return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
 
 
@@ -91,6 +93,20 @@ def channel_grid(spec: Spec, data: Data, max_fill: float = 2.0) -> tuple[Data, C
     """One problem's packed ``data`` rearranged on its :class:`ChannelGrid`, or None where that does not
     apply or pay: one channel, a nonlinear parameter or a free amplitude shared across channels, a direction
     measured twice in one channel, or a grid more than ``max_fill`` times the samples."""
+    laid = grid_layout(spec, data, max_fill)
+    return None if laid is None else (laid[0], grid_of(spec, laid[1]))
+
+
+def grid_of(spec: Spec, angles) -> ChannelGrid:
+    """The :class:`ChannelGrid` of the (4, D) directions in degrees of :func:`grid_layout` (traced or not)."""
+    return ChannelGrid(Geometry.from_degrees(*(jnp.asarray(angles[j]) for j in range(4))), len(spec.channels.labels))
+
+
+def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0,
+                directions: Callable[[int], int] | None = None) -> tuple[Data, np.ndarray] | None:
+    """:func:`channel_grid` in NumPy alone: the data on the grid and its (4, D) directions in degrees.
+    ``directions``: the number of directions to pad the grid to, from the number measured (padding directions
+    carry weight 0 in every channel), so that files of similar size share compiled programs."""
     n_ch = len(spec.channels.labels)
     if n_ch < 2 or not spec.linear or any(spec.channels.is_per_channel(base_name(n)) for n, _ in spec.nonlinear) or not all(
             spec.channels.is_per_channel(n) for n, _, _ in spec.linear):
@@ -100,6 +116,8 @@ def channel_grid(spec: Spec, data: Data, max_fill: float = 2.0) -> tuple[Data, C
                                                                    data.phi_o)], axis=1)
     distinct, d = np.unique(angles, axis=0, return_inverse=True)
     d = d.reshape(-1)
+    if directions is not None and len(distinct):
+        distinct = np.concatenate([distinct, np.repeat(distinct[:1], directions(len(distinct)) - len(distinct), 0)])
     c = np.asarray(data.channel)[real]
     size = n_ch * len(distinct)
     cell = c * len(distinct) + d
@@ -117,7 +135,7 @@ def channel_grid(spec: Spec, data: Data, max_fill: float = 2.0) -> tuple[Data, C
             grid = np.full(size, fill, dtype=x.dtype)
             grid[cell] = x
             fields[f.name] = grid
-    return Data(**fields), ChannelGrid(Geometry.from_degrees(*(jnp.asarray(distinct[:, j]) for j in range(4))), n_ch)
+    return Data(**fields), np.ascontiguousarray(distinct.T)
 
 
 def linear_basis_at(spec: Spec, data: Data, geom, params) -> dict:

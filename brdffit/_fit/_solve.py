@@ -16,7 +16,16 @@ import numpy as np
 
 from .._data._channels import base_name
 from .._programs import QUICK_COMPILE, program
-from ._objective import Spec, _cost, _full_residual, _projected, _residual_and_fit, _transforms, held_residual
+from ._objective import (
+    Spec,
+    _cost,
+    _full_residual,
+    _projected,
+    _residual_and_fit,
+    _transforms,
+    grid_of,
+    held_residual,
+)
 from ._problem import Data
 from ._residuals import LOG_KINDS
 
@@ -120,7 +129,8 @@ def _search(spec: Spec, data: Data, geom, fixed, starts, groups):
     return us[best], steps[best], agree, jnp.array(stride)
 
 
-def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride, scaled: Data | None = None):
+def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride, scaled: Data | None = None,
+            on_grid: tuple[Data, jax.Array] | None = None):
     """The search's best start continues on all the data at the fit's tolerance with ``spec.continuation``
     -> polish (log residuals) -> Jacobian: the :class:`Solution` ``_lsq._result`` reads.
 
@@ -131,14 +141,19 @@ def _finish(spec: Spec, data: Data, geom, fixed, u, n_steps, agree, stride, scal
     ``continuation=LevenbergMarquardt`` (``_run_batch``).
 
     ``scaled``: the same data in the solvers' units (:func:`scale_free`), where the continuation runs; the
-    Jacobian and the residual are in the data's own."""
+    Jacobian and the residual are in the data's own. ``on_grid``: the same data laid out on their
+    (channels x directions) grid and its directions (brdffit._fit._objective.grid_layout), where the continuation
+    runs instead: the model once per direction, each channel's amplitudes from matrix products; the same
+    residuals, reordered."""
     scaled = data if scaled is None else scaled
+    where, where_geom = (scaled, geom) if on_grid is None else (scale_free(on_grid[0], SOLVER_SCALE),
+                                                                grid_of(spec, on_grid[1]))
     code = jnp.array(0)
     u_start, search_steps = u, n_steps
     if spec.nonlinear:
-        start_cost = _cost(spec, scaled, geom, fixed, u)
+        start_cost = _cost(spec, where, where_geom, fixed, u)
         short = min(REFINE_STEPS, spec.max_steps)
-        u, code, end_cost, more = _run_from(spec, scaled, geom, fixed, u, max(spec.max_steps - short, 1),
+        u, code, end_cost, more = _run_from(spec, where, where_geom, fixed, u, max(spec.max_steps - short, 1),
                                           solver=spec.continuation)
         code = jnp.where((code == 0) & ~(end_cost <= start_cost * (1 + 16 * jnp.finfo(u.dtype).eps)), DIVERGED, code)
         n_steps = n_steps + more
@@ -196,21 +211,21 @@ def scale_free(data: Data, per_sample: float = 1.0) -> Data:
     return eqx.tree_at(lambda d: d.weight, data, data.weight * jnp.sqrt(target / jnp.where(usable, zero, 1.0)))
 
 
-def _solve_one(spec: Spec, data: Data, fixed, starts, groups):
-    """One problem: the search for the basin, then the finish on all the data."""
+def _solve_one(spec: Spec, data: Data, fixed, starts, groups, on_grid=None):
+    """One problem: the search for the basin, then the finish on all the data (on their grid, if given)."""
     geom = data.geometry  # once per problem, outside the solver loops
     scaled = scale_free(data, SOLVER_SCALE)
     if spec.nonlinear:
         u, steps, agree, stride = _search(spec, scaled, geom, fixed, starts, groups)
     else:
         u, steps, agree, stride = jnp.zeros((0,), data.y.dtype), jnp.array(0), jnp.array(1), jnp.array(1)
-    return _finish(spec, data, geom, fixed, u, steps, agree, stride, scaled)
+    return _finish(spec, data, geom, fixed, u, steps, agree, stride, scaled, on_grid)
 
 
-def _continue_one(spec: Spec, data: Data, fixed, search: Search):
-    """The finish alone, from a search already done (the fallback's second pass)."""
+def _continue_one(spec: Spec, data: Data, fixed, search: Search, on_grid=None):
+    """The finish alone, from a search already done (the fallback's second pass, the noise model's later passes)."""
     return _finish(spec, data, data.geometry, fixed, search.u_start, search.search_steps, search.agree,
-                   search.search_stride, scale_free(data, SOLVER_SCALE))
+                   search.search_stride, scale_free(data, SOLVER_SCALE), on_grid)
 
 
 def _grid_costs(spec: Spec, data: Data, geom, fixed, starts):
@@ -248,10 +263,11 @@ def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
 
 
 @program(_solution_structure, cpu_options=QUICK_COMPILE)
-def _solve_single(spec: Spec, data: Data, fixed, starts, groups):
-    """One problem without the batch vmap: the same numbers, about half the tracing and compile time."""
+def _solve_single(spec: Spec, data: Data, fixed, starts, groups, on_grid=None):
+    """One problem without the batch vmap: the same numbers, about half the tracing and compile time.
+    ``on_grid``: its data on their channel grid (no batch axis), where the continuation runs."""
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
-    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups))
+    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups, on_grid))
 
 
 @program(_solution_structure)
@@ -260,9 +276,9 @@ def _continue_batch(spec: Spec, data: Data, fixed, search):
 
 
 @program(_solution_structure, cpu_options=QUICK_COMPILE)
-def _continue_single(spec: Spec, data: Data, fixed, search):
+def _continue_single(spec: Spec, data: Data, fixed, search, on_grid=None):
     one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
-    return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one))
+    return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one, on_grid))
 
 
 @functools.lru_cache(maxsize=64)
