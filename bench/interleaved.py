@@ -58,6 +58,7 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
     m = synthesize("mgo", pattern="hemisphere", samples=500 if quick else 2000, seed=100)
     bare = m.replace(sigma=None)
     cases = {"default": lambda: fit(bare, "blinn"), "no_visual": lambda: fit(bare, "blinn", visual=False),
+             "solve": lambda: fit(bare, "blinn", visual=False, check_energy=False, uncertainty="model"),
              "scipy": lambda: _scipy_fit(m, "trf")}
     for fn in cases.values():
         fn()  # compiled first
@@ -66,6 +67,8 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
                  x_scipy_trf_time=ratio(t["default"], t["scipy"])),
             _row(f"brdffit fit, no sigma, visual=False ({len(m)} samples)", t["no_visual"],
                  x_scipy_trf_time=ratio(t["no_visual"], t["scipy"])),
+            _row(f"brdffit fit, no sigma, the solve alone (textbook errors, no visual verdict, no energy; "
+                 f"{len(m)} samples)", t["solve"], x_scipy_trf_time=ratio(t["solve"], t["scipy"])),
             _row(f"scipy least_squares trf ({len(m)} samples, one start)", t["scipy"])]
     count, scipy_count = (64, 16) if quick else (2000, 200)
     problems = [x.replace(sigma=None) for x in _problems(count)]
