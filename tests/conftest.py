@@ -99,11 +99,19 @@ HEAVY = {
         "alta_cea_retro_3M_yellow.dat", "cornell_garnet_red.astm", "cornell_krylon_blue.astm",
         "rgl_golden_paper_pgII.txt", "rgl_satin_rosaline_rgb.bsdf", "rgl_vch_golden_yellow_rgb.bsdf",
         "zemax_radiant_imaging_sphere.bsdf")),
+    # 20-50 s each: the everyday suite had reached 11 min 6 s on a fresh clone
+    "test_batch.py::test_a_batch_runs_on_one_thread_unless_asked",
+    "test_channels_and_colour.py::test_per_channel_kd_with_a_shared_ks_is_solved_exactly",
+    "test_lsq.py::test_torrance_sparrow_recovers_mgo_c2",
+    "test_compare.py::test_blinn_phong_data_do_not_select_a_facet_model",
+    "test_channels_and_colour.py::test_joint_fit_pools_the_roughness_information",
 }
 
 
 # Fits of a few seconds each, kept out of the quick loop (`make quick`: under a minute) but in the suite.
 SLOW = {
+    "test_batch.py::test_a_spectral_fit_continues_on_its_channel_grid_to_the_same_optimum",
+    "test_colour_tables.py::test_a_warm_fit_and_its_visual_verdict_import_neither_colour_science_nor_matplotlib",
     "test_readers.py::test_a_foreign_csv_loads_with_columns_and_a_signed_angle_means_the_other_side",
     "test_uncertainty.py::test_correct_model_stated_error_agrees_with_scipys_textbook_error",
     "test_noise_and_adequacy.py::test_a_two_lobe_material_fitted_with_one_lobe_is_not_described",
