@@ -16,7 +16,7 @@ import numpy as np
 from jax.sharding import NamedSharding, PartitionSpec
 
 from .._data._measurements import Measurements
-from ._objective import Spec, grid_layout
+from ._objective import Spec, grid_layout, sample_directions
 from ._problem import pack, padded_length
 from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single, to_float32
 
@@ -66,16 +66,14 @@ def _on_each_device(call, batched, replicated, sharding, n_dev):
     return jax.tree_util.tree_unflatten(treedef, whole)
 
 
-GRID = True  # a joint fit of one problem continues on its (channels x directions) grid where it applies
-
-
-def _on_grid(spec: Spec, data) -> tuple | None:
-    """One packed problem's data on its channel grid and the grid's directions (brdffit._fit._objective.grid_layout),
-    padded to a bucket of directions as sample counts are; None where the grid does not apply or pay."""
-    if not GRID or not spec.channels.joint:
+def _on_grid(spec: Spec, data, m: Measurements) -> tuple | None:
+    """One packed problem (of ``m``) on its channel grid, and the grid's directions (brdffit._fit._objective.
+    grid_layout), padded to a bucket of directions as sample counts are; None where the grid does not apply or pay.
+    A joint fit of one problem continues there."""
+    if not spec.channels.joint:
         return None
     one = jax.tree_util.tree_map(lambda x: np.asarray(x)[0], data)
-    return grid_layout(spec, one, directions=padded_length)
+    return grid_layout(spec, one, directions=padded_length, measured=m.by_direction(sample_directions))
 
 
 def _solve_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
@@ -226,7 +224,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             block += [block[-1]] * (chunk - n_real)
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
-        on_grid = _on_grid(spec, data) if len(part) == 1 and n_dev == 1 else None
+        on_grid = _on_grid(spec, data, part[0]) if len(part) == 1 and n_dev == 1 else None
         if dtype == jnp.float32:
             data, fixed_arr, rest, on_grid = to_float32((data, fixed_arr, rest, on_grid))
         batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())

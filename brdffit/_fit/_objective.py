@@ -102,20 +102,32 @@ def grid_of(spec: Spec, angles) -> ChannelGrid:
     return ChannelGrid(Geometry.from_degrees(*(jnp.asarray(angles[j]) for j in range(4))), len(spec.channels.labels))
 
 
-def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0,
-                directions: Callable[[int], int] | None = None) -> tuple[Data, np.ndarray] | None:
+def sample_directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct directions (D, 4) of ``m``'s samples, in degrees, and each sample's index into them (for
+    :func:`grid_layout`: a sort of every sample, kept per set of directions with ``m.by_direction``)."""
+    angles = np.stack([np.asarray(a, np.float64) for a in (m.theta_i, m.phi_i, m.theta_o, m.phi_o)], axis=1)
+    distinct, index = np.unique(angles, axis=0, return_inverse=True)
+    return distinct, index.reshape(-1)
+
+
+def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0, directions: Callable[[int], int] | None = None,
+                measured: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Data, np.ndarray] | None:
     """:func:`channel_grid` in NumPy alone: the data on the grid and its (4, D) directions in degrees.
     ``directions``: the number of directions to pad the grid to, from the number measured (padding directions
-    carry weight 0 in every channel), so that files of similar size share compiled programs."""
+    carry weight 0 in every channel), so that files of similar size share compiled programs. ``measured``: the
+    problem's :func:`sample_directions`, when known (``data`` packs its samples first, padding after)."""
     n_ch = len(spec.channels.labels)
     if n_ch < 2 or not spec.linear or any(spec.channels.is_per_channel(base_name(n)) for n, _ in spec.nonlinear) or not all(
             spec.channels.is_per_channel(n) for n, _, _ in spec.linear):
         return None
     real = np.asarray(data.weight) > 0
-    angles = np.stack([np.asarray(a, np.float64)[real] for a in (data.theta_i, data.phi_i, data.theta_o,
-                                                                   data.phi_o)], axis=1)
-    distinct, d = np.unique(angles, axis=0, return_inverse=True)
-    d = d.reshape(-1)
+    if measured is not None and not real[len(measured[1]):].any():
+        distinct, d = measured[0], measured[1][real[:len(measured[1])]]
+    else:
+        angles = np.stack([np.asarray(a, np.float64)[real] for a in (data.theta_i, data.phi_i, data.theta_o,
+                                                                       data.phi_o)], axis=1)
+        distinct, d = np.unique(angles, axis=0, return_inverse=True)
+        d = d.reshape(-1)
     if directions is not None and len(distinct):
         distinct = np.concatenate([distinct, np.repeat(distinct[:1], directions(len(distinct)) - len(distinct), 0)])
     c = np.asarray(data.channel)[real]
