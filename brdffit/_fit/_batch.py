@@ -66,14 +66,16 @@ def _on_each_device(call, batched, replicated, sharding, n_dev):
     return jax.tree_util.tree_unflatten(treedef, whole)
 
 
-def _on_grid(spec: Spec, data, m: Measurements) -> tuple | None:
+def _on_grid(spec: Spec, data, m: Measurements, directions: int = 0) -> tuple | None:
     """One packed problem (of ``m``) on its channel grid, and the grid's directions (brdffit._fit._objective.
     grid_layout), padded to a bucket of directions as sample counts are; None where the grid does not apply or pay.
-    A joint fit of one problem continues there."""
+    A joint fit of one problem continues there. ``directions``: at least this many (a refit of a subset in the
+    whole's program)."""
     if not spec.channels.joint:
         return None
     one = jax.tree_util.tree_map(lambda x: np.asarray(x)[0], data)
-    return grid_layout(spec, one, directions=padded_length, measured=m.by_direction(sample_directions))
+    return grid_layout(spec, one, directions=lambda d: max(padded_length(d), directions),
+                       measured=m.by_direction(sample_directions))
 
 
 def _solve_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
@@ -163,23 +165,24 @@ def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
                route: Route | None = None, starts: Sequence[Search] | None = None,
-               length: int | None = None) -> list[Solution]:
+               length: int | None = None, directions: int = 0) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
     With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program. With ``starts``
     (one :class:`Search` a problem, e.g. :func:`optimum_as_starts`), no search: each problem continues from its
-    start. ``length``: pad every problem to this many samples instead of its own bucket (refits of a subset run in
-    the programs of the whole, already loaded)."""
+    start. ``length``, ``directions``: pad every problem to at least this many samples (and its channel grid to this
+    many directions) instead of its own buckets: refits of a subset run in the programs of the whole, already
+    loaded."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
                           progress)
         return [route.member(raw) for raw in raws]
     if starts is None:
         raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress,
-                           length=length)
+                           length=length, directions=directions)
     else:
         raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, searches=list(starts), progress=progress,
-                           length=length)
+                           length=length, directions=directions)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws
@@ -189,7 +192,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
     searches = [raws[i].search for i in picked]
     again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches,
-                        length=length)
+                        length=length, directions=directions)
     for i, raw in zip(retry, again):
         why = RESULT_NAMES[int(raws[i].code)] if int(raws[i].code) < len(RESULT_NAMES) else "another outcome"
         raws[i] = dataclasses.replace(raw, continuation=f"LevenbergMarquardt (after GaussNewton: {why})")
@@ -198,7 +201,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
 
 def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                 chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[Search] | None = None,
-                progress=None, length: int | None = None) -> list[Solution]:
+                progress=None, length: int | None = None, directions: int = 0) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result."""
     sharding, n_dev = _mesh_sharding()
@@ -224,7 +227,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
             block += [block[-1]] * (chunk - n_real)
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
             solve = _continue_single if len(part) == 1 else _continue_batch
-        on_grid = _on_grid(spec, data, part[0]) if len(part) == 1 and n_dev == 1 else None
+        on_grid = _on_grid(spec, data, part[0], directions) if len(part) == 1 and n_dev == 1 else None
         if dtype == jnp.float32:
             data, fixed_arr, rest, on_grid = to_float32((data, fixed_arr, rest, on_grid))
         batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())

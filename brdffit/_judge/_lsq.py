@@ -20,7 +20,7 @@ from .._data._measurements import Measurements
 from .._fit._assemble import _Layout, _layout, _results
 from .._fit._batch import _run_batch, batch_width, default_chunk_size, in_groups, starts_at, usable_workers
 from .._fit._family import route
-from .._fit._objective import _make_spec, channels_of
+from .._fit._objective import _make_spec, channels_of, sample_directions
 from .._fit._problem import common_quantity, padded_length
 from .._fit._residuals import NOISE_MODEL, check_kind, default_kind
 from .._fit._results import FitError, FitResult
@@ -166,19 +166,21 @@ def fit_many(
     if uncertainty == "sandwich" and (len(ms) == 1 if exact_refits is None else exact_refits):
         from ._resample import refit_influential
 
-        def warm_refit(jobs: list[Measurements], parents: list[FitResult], chunk: int) -> list[FitResult]:
+        def warm_refit(jobs: list[Measurements], wholes: list[Measurements], parents: list[FitResult],
+                       chunk: int) -> list[FitResult]:
             """Each subset by the whole's own path (the noise model's passes re-estimated on it), its first solve
             continued from the whole's optimum instead of searching, in the programs of the whole (padded to its
-            length, already loaded)."""
+            samples and its channel grid's directions: already loaded)."""
             if via is not None:  # a family member's program has no continuation of its own: the default path
                 return refit(jobs, chunk_size=chunk)
             starts = starts_at(spec, [p.params for p in parents])
-            length = max(padded_length(p.n_samples) for p in parents)
+            length = max(padded_length(len(w)) for w in wholes)
+            directions = max(padded_length(len(w.by_direction(sample_directions)[0])) for w in wholes)
             if kind == NOISE_MODEL:
                 return noise_model_fits(spec, jobs, fixed, cosine_weight, chunk, dtype, grid, groups, None,
-                                        uncertainty="model", starts=starts, length=length)
+                                        uncertainty="model", starts=starts, length=length, directions=directions)
             raws = _run_batch(spec, jobs, fixed, cosine_weight, chunk, dtype, grid, groups, starts=starts,
-                              length=length)
+                              length=length, directions=directions)
             return _results(spec, jobs, raws, fixed, len(grid), layout, "model")
 
         results = refit_influential(ms, results, warm_refit, layout)

@@ -32,20 +32,22 @@ SIGNAL_LOST = 2.0  # ... and an adequate one if it leaves half of its misfit (th
 
 def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
                       progress, via: Route | None = None, uncertainty: str = "sandwich",
-                      starts: Sequence[Search] | None = None, length: int | None = None) -> list[FitResult]:
+                      starts: Sequence[Search] | None = None, length: int | None = None,
+                      directions: int = 0) -> list[FitResult]:
     """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
 
     Pass 0 weights by the floor alone (least squares in the detector's units) and searches (or, given ``starts``,
     continues from them: a refit of a subset from its whole's optimum); each later pass weights by the noise model
     estimated from the previous pass's residuals and predictions and continues from its optimum, searching again
-    where the weights moved it far (module docstring). ``length``: every problem padded to it (brdffit._fit._batch)."""
+    where the weights moved it far (module docstring). ``length``, ``directions``: every problem padded to them
+    (brdffit._fit._batch)."""
     labels = spec.channels.labels if spec.channels.joint else ("all",)
     floors = [floor_scale(x, spec.quantity) for x in ms]
     # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
     plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
     index = [spec.channels.index_of(x) for x in ms]
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via, starts=starts,
-                      length=length)
+                      length=length, directions=directions)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
     researched = [None] * len(ms)  # the last pass that searched again (the weights moved the optimum far), and
@@ -71,11 +73,12 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
                                groups, route=via)
         else:  # continue from the previous pass's optimum; search again only where the weights moved it far
             again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
-                               groups, starts=optimum_as_starts(spec, [raws[i] for i in todo]), length=length)
+                               groups, starts=optimum_as_starts(spec, [raws[i] for i in todo]), length=length,
+                               directions=directions)
             moved = list(np.flatnonzero(_moved(spec, [raws[i] for i in todo], again, [len(ms[i]) for i in todo])))
             if moved:
                 searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
-                                      dtype, grid, groups, length=length)
+                                      dtype, grid, groups, length=length, directions=directions)
                 for k, raw in zip(moved, searched):
                     n = len(ms[todo[k]])
                     # the search can end in a worse basin than the continuation (a local search from the grid's

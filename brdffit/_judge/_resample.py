@@ -99,13 +99,14 @@ def resample(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Ca
 def refit_influential(ms: Sequence[Measurements], results: Sequence[FitResult], refit: Callable[..., list[FitResult]],
                       layout) -> list[FitResult]:
     """The sandwich with exact delete-one refits for its influential clusters (one batch for every problem):
-    ``refit(subsets, their whole's fits, chunk size)``, each by the whole's own path, started at the whole's optimum.
+    ``refit(subsets, their wholes, the wholes' fits, chunk size)``, each by the whole's own path, started at the
+    whole's optimum.
 
     CR3's step for cluster g is one Gauss-Newton step from the optimum; when g holds most of the information in
     some direction (leverage near 1: one grazing incidence that alone shows the Fresnel rise, say) the model's
     curvature makes that step overshoot: on an RGL satin film CR3 gave c3 +- 0.025 where the exact jackknife
     gives +- 0.010. Those clusters' steps are replaced by the refits' own change; the others stay linearised."""
-    jobs, parents, where = [], [], []
+    jobs, wholes, parents, where = [], [], [], []
     for i, (m, r) in enumerate(zip(ms, results)):
         u = r.uncertainty
         if u is None or u.method != "sandwich" or u.steps is None or not (r.converged and u.applied):
@@ -116,13 +117,14 @@ def refit_influential(ms: Sequence[Measurements], results: Sequence[FitResult], 
             members = np.split(cl.order, cl.starts[1:])
             for g in heavy:
                 jobs.append(m.select(np.sort(np.concatenate(members[:g] + members[g + 1:]))))
+                wholes.append(m)
                 parents.append(r)
                 where.append((i, int(g)))
     if not jobs:
         return list(results)
     t0 = time.perf_counter()
     k = max(r.n_params for r in results)
-    fits = refit(jobs, parents, max(1, min(256, REFIT_BATCH_ELEMENTS // max(1, max(len(x) for x in jobs) * k))))
+    fits = refit(jobs, wholes, parents, max(1, min(256, REFIT_BATCH_ELEMENTS // max(1, max(len(x) for x in jobs) * k))))
     seconds = time.perf_counter() - t0
     bounds = {k: (tr.lower, tr.upper) for k, tr in layout.transforms.items()}
     out = list(results)
