@@ -85,12 +85,12 @@ def test_a_spectral_fit_continues_on_its_channel_grid_to_the_same_optimum(monkey
     m = m.replace(sigma=None)
     laid = []
     original = _batch._on_grid
-    monkeypatch.setattr(_batch, "_on_grid", lambda spec, data, x: laid.append(original(spec, data, x)) or laid[-1])
+    monkeypatch.setattr(_batch, "_on_grid", lambda *args: laid.append(original(*args)) or laid[-1])
     on_grid = brdffit.fit(m, "blinn", visual=False, check_energy=False)
     assert laid and all(x is not None for x in laid)
     channels, directions = len(on_grid.channels), laid[0][1].shape[1]
     assert laid[0][0].y.shape == (channels * directions,) and directions >= len(m) // channels
-    monkeypatch.setattr(_batch, "_on_grid", lambda spec, data, x: None)
+    monkeypatch.setattr(_batch, "_on_grid", lambda *args: None)
     scattered = brdffit.fit(m, "blinn", visual=False, check_energy=False)
     for k, v in scattered.params.items():
         assert on_grid.params[k] == pytest.approx(v, rel=1e-9, abs=1e-12)
