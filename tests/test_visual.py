@@ -71,7 +71,12 @@ def test_a_correct_model_on_pure_noise_is_at_the_noise_floor_and_visually_adequa
     j = r.to_json()["visual"]
     assert set(j["delta_e"]) == {"mean", "p50", "p95", "max"} and j["jnd"] == 1.0 and j["adequate"] is True
     assert j["noise_floor"]["p95"] >= j["noise_floor"]["p95_median"] and j["scale"]["calibrated"]
-    assert "visually: p95" in r.summary() and "statistically, the model describes the data" in r.summary()
+    assert "visually: the misfit is not visible" in r.summary() and "statistically, the model describes the data" in r.summary()
+    # every region is judged, each against the largest of one JND, its noise floor and its resolution floor
+    assert set(j["regions"]) == {"highlight", "off-specular", "grazing"}
+    for region in j["regions"].values():
+        assert region["adequate"] and region["threshold"] == max(1.0, region["noise_floor"], region["resolution_floor"])
+    assert sum(region["weight"] for region in j["regions"].values()) == pytest.approx(1.0)
 
 
 @pytest.mark.slow
@@ -84,8 +89,10 @@ def test_one_lobe_on_coat_and_base_is_visibly_wrong_and_its_p95_checks_out_indep
     r = brdffit.fit(m, "ggx")
     v = r.visual
     assert not v.adequate and v.delta_e["p95"] > 2 * v.threshold
-    # scattered samples and a model that misses: no noise estimate to trust, judged against one JND (and says so)
-    assert v.threshold == JND and v.noise_floor["sigma"].startswith("not estimated")
+    # scattered samples and a model that misses: no noise estimate to trust (and it says so); the bar is what the
+    # data resolve, from their own reference in (theta_h, theta_d)
+    assert v.noise_floor["sigma"].startswith("not estimated")
+    assert v.threshold == v.regions[v.worst]["resolution_floor"] > JND
     assert "visible" in v.describe()
     # independently: colour-science from the fitted parameters, each direction weighted alike (stratified samples)
     f = r.predict(m)
@@ -219,3 +226,74 @@ def test_greys_take_the_pq_of_their_luminance_as_colour_s_whole_path_does():
     full = colour.RGB_to_ICtCp(np.maximum(rgb, 0.0), L_p=PEAK)
     np.testing.assert_allclose(fast, full, atol=1e-12)
     np.testing.assert_allclose(delta_e_itp(fast, fast[::-1]), delta_e_itp(full, full[::-1]), rtol=1e-9, atol=1e-9)
+
+
+def _coat_over_base(pattern, samples=1, model=TWO_LOBES, **params):
+    card = {"c3": 0.05, "ks": 1.0, "n": 1.5, "kd": 0.05, **params}
+    if model == TWO_LOBES:
+        card.update(c3_2=0.4, ks_2=1.0, n_2=2.0)
+    return _no_sigma(brdffit.synthesize("mgo", model=model, pattern=pattern, samples=samples, seed=3, noise=0.003,
+                                        channels="rgb", params=card))
+
+
+@pytest.mark.slow
+def test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes():
+    """A sharp coat over a broad lobe, scanned in the plane (1 degree steps): one lobe misses the coat, and the
+    region that fails worst is the highlight; two lobes, the data's own model, pass in every region."""
+    m = _coat_over_base("in-plane")
+    one, two = brdffit.fit(m, "ggx").visual, brdffit.fit(m, TWO_LOBES).visual
+    assert not one.adequate and one.worst == "highlight" and not one.regions["highlight"]["adequate"]
+    assert one.regions["highlight"]["p95"] > 5 * one.regions["highlight"]["threshold"]
+    assert "near the mirror direction (the highlight)" in one.describe() and "JND above it" in one.describe()
+    assert two.adequate and all(v["adequate"] for v in two.regions.values()), two.describe()
+
+
+@pytest.mark.slow
+def test_lambert_under_a_sharp_highlight_is_not_adequate_though_its_misfit_covers_two_percent_of_the_scene():
+    m = _coat_over_base("hemisphere", 3000, model="lambert+trowbridge-reitz+smith+fresnel", kd=0.3, ks=1.0)
+    v = brdffit.fit(m, "lambert").visual
+    assert not v.adequate and v.worst == "highlight"
+    assert v.regions["highlight"]["weight"] < 0.03  # a p95 over the whole scene cannot see it ...
+    assert v.regions["off-specular"]["adequate"] and v.delta_e["p95"] < 3  # ... and there it is small
+    assert v.regions["highlight"]["p95"] > 1.5 * v.regions["highlight"]["threshold"]
+
+
+def test_the_noise_floor_ignores_a_sharp_highlight_s_curvature():
+    """Neighbouring samples across a highlight narrower than the sampling differ by the lobe, not by the noise;
+    left out of the estimate, they no longer raise it (a proportional noise of 1 %: 2.4 % before)."""
+    from brdffit._fit._noise import neighbour_noise
+
+    for c3 in (0.3, 0.02):
+        m = brdffit.synthesize("mgo", model="lambert+trowbridge-reitz+smith+fresnel", pattern="in-plane", noise=0.01,
+                               floor=1e-4, seed=5, params={"c3": c3, "ks": 1.0, "n": 1.5, "kd": 0.3})
+        assert neighbour_noise(m, "brdf").proportional[0] == pytest.approx(0.01, rel=0.1), c3
+
+
+def test_the_reference_is_leave_one_out_and_exact_on_a_constant():
+    from brdffit._judge._reference import references
+
+    rng = np.random.default_rng(0)
+    views = np.repeat(np.arange(-80.0, 81.0, 4.0)[None], 3, axis=0)
+    geometry = np.stack([np.repeat([10.0, 40.0, 70.0], views.shape[1]), np.zeros(views.size), np.abs(views.ravel()),
+                         np.where(views.ravel() >= 0, 180.0, 0.0)], axis=1)
+    constant = np.full((len(geometry), 2), 0.3)
+    for name, ref in references(constant, geometry).items():
+        np.testing.assert_allclose(ref, constant, rtol=1e-14, err_msg=name)
+    spike = constant + 0.01 * rng.standard_normal(constant.shape)
+    spike[17] = 5.0  # one direction far from its neighbours: its own value does not predict it
+    for name, ref in references(spike, geometry).items():
+        assert abs(ref[17, 0] - 0.3) < 0.05, name
+        assert np.all(np.abs(ref[np.arange(len(ref)) != 17] - 0.3) < 2.5), name
+
+
+@pytest.mark.slow
+def test_on_densely_sampled_smooth_data_the_resolution_floor_is_close_to_the_noise_floor():
+    """Where the data resolve the signal, the reference's error is its noise (the sample's and its neighbours'
+    mean: about 1.1 times), so the bar is not loosened; Lambert on the same data fails in every region."""
+    m = _no_sigma(brdffit.synthesize("mgo", model="blinn", pattern="in-plane", noise=0.01, channels="spectral", seed=2))
+    v = brdffit.fit(m, "blinn").visual
+    assert v.adequate
+    for name, region in v.regions.items():
+        assert region["resolution_floor"] < 1.5 * region["noise_floor"], name
+    flat = brdffit.fit(m, "lambert").visual
+    assert not any(region["adequate"] for region in flat.regions.values())

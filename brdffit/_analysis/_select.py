@@ -2,8 +2,9 @@
 variants, the cheapest (by operation count, then parameter count) that is good enough within the scene's
 angular domain.
 
-Good enough, by ``criterion``: 'visual' (the default), visually adequate — its misfit's p95 ΔE_ITP is within
-one JND or the measurement's own noise floor (brdffit._judge._visual); 'statistical', its unexplained fraction
+Good enough, by ``criterion``: 'visual' (the default), visually adequate — in every region (highlight,
+off-specular, grazing) its misfit's p95 ΔE_ITP is within one JND, the measurement's own noise floor or what the
+data's own model-free reference resolves there (brdffit._judge._visual); 'statistical', its unexplained fraction
 rms(y - f) / rms(y) in the instrument's units (a constant noise floor there: BRDF x cos(theta_o)) within a
 tolerance of the best candidate's. The cost is XLA's operation count of the candidate's BRDF
 (brdffit._analysis._compare.evaluation_cost_flops): the same file always gives the same selection and table."""
@@ -103,6 +104,12 @@ def _p95(r: FitResult) -> float:
     return r.visual.delta_e["p95"] if r.converged and r.visual is not None else math.inf
 
 
+def _mean(r: FitResult) -> float:
+    """The scene-weighted mean ΔE_ITP: what ranks candidates when none is adequate (a p95 can be won by a model
+    without a highlight, whose misfit is confined to the few percent of the scene where the highlight lies)."""
+    return r.visual.delta_e["mean"] if r.converged and r.visual is not None else math.inf
+
+
 def _visually_adequate(r: FitResult) -> bool:
     return bool(r.converged and r.visual is not None and r.visual.adequate)
 
@@ -116,8 +123,9 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
     adequate, the two-lobe form of the best and the renderer presets (ggx, cook-torrance) are tried; when none of
-    those is either, no subset of them can be, and the one with the smallest p95 ΔE is returned with a sentence
-    saying what it misses by. Otherwise the candidates are tried from the cheapest up, stopping at the first
+    those is either, no subset of them can be, and the one with the lowest scene-weighted mean ΔE is returned with
+    a sentence saying where it misses and by how much. A candidate that did not converge is fitted again from the
+    best preset's optimum, not dropped (its row says so). Otherwise the candidates are tried from the cheapest up, stopping at the first
     adequate one. ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance``
     of the best candidate's (the presets, and the best's two-lobe form when it leaves structured residuals
     around the mirror direction, set the bar).
@@ -151,11 +159,20 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     reference_floor = None  # every candidate is judged against the best preset's noise floor, not its own
     judged: set[str] = set()
+    anchor: list[FitResult] = []  # the best preset's fit, once known: where a failed candidate starts again
+    rescued: dict[str, str] = {}
 
     def unjudged(form: str) -> FitResult:
         if form not in fits:  # the chosen one's energy, below
             fits[form] = fit(data, form, residual=residual, check_energy=False, family=shared.get(form),
                              exact_refits=False, scene=scene, visual=False)
+        if not fits[form].converged and anchor and form not in rescued:
+            first = fits[form]
+            again = fit(data, form, residual=residual, check_energy=False, exact_refits=False, scene=scene,
+                        visual=False, start=anchor[0].params)
+            rescued[form] = (f"fitted again from {anchor[0].components or anchor[0].model}'s optimum after "
+                             f"'{first.message}'" + ("" if again.converged else f": {again.message}"))
+            fits[form] = again if again.converged or not first.converged else first
         return fits[form]
 
     def fitted(form: str) -> FitResult:  # and judged visually, against the reference floor once there is one
@@ -172,6 +189,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     preset_forms = [make_model(p).components_form for p in presets]
     best_form = min(preset_forms, key=lambda f: unjudged(f).unexplained if unjudged(f).converged else math.inf)
     best = fitted(best_form)  # judged against its own floor, which then serves every candidate
+    if best.converged:
+        anchor.append(best)
     reference_floor = None if best.visual is None else best.visual.noise_floor
     threshold = None
     selected, verdict = None, ""
@@ -186,33 +205,35 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     else:
         good = _visually_adequate
         if not any(good(fitted(f)) for f in preset_forms):
-            lowest = min((fitted(f) for f in preset_forms), key=_p95)
+            lowest = min((fitted(f) for f in preset_forms), key=_mean)
             extra = [two for two in (second_lobe(lowest) or _two_lobe(lowest),) if two] + [
                 make_model(p).components_form for p in FALLBACK_PRESETS]
             for form in extra:
                 add(form)
             if not any(good(fitted(f)) for f in extra):
                 tried = [f for f in forms if f in fits]
-                selected = min(tried, key=lambda f: (_p95(fits[f]), _cost_key(f, costs)))
+                selected = min(tried, key=lambda f: (_mean(fits[f]), _cost_key(f, costs)))
                 r = fits[selected]
-                verdict = ("no candidate is visually adequate on this scene: the closest, " + selected +
-                           (f", misses by p95 ΔE_ITP {r.visual.delta_e['p95']:.3g} > {r.visual.threshold:.3g} "
-                            f"({r.visual.where})" if r.visual is not None else " has no visual verdict") +
+                verdict = ("no candidate is visually adequate on this scene: the closest (the lowest weighted mean "
+                           f"ΔE_ITP, {_mean(r):.3g}), " + selected +
+                           (f", misses {r.visual.where}" if r.visual is not None else " has no visual verdict") +
                            "; a richer model (a measured BRDF, or more lobes) is needed to hide the misfit")
-        best = min((r for r in fits.values()), key=_p95)
+        best = min((r for r in fits.values()), key=_mean)
     order = sorted(forms, key=lambda f: _cost_key(f, costs))
     if selected is None:
         selected = next((f for f in order if good(fitted(f))), None)
         if selected is None:  # the statistical bar is met by its best at least; only a failed fit leaves none
             selected = best.components or best.model
         r = fits[selected]
-        verdict = (f"visually adequate: p95 ΔE_ITP {r.visual.delta_e['p95']:.3g} <= {r.visual.threshold:.3g}, "
-                   "the cheapest that is" if criterion == "visual" else
+        verdict = ("visually adequate in every region (" + ", ".join(
+                       f"{k} p95 {v['p95']:.3g} <= {v['threshold']:.3g}" for k, v in r.visual.regions.items()) +
+                   "), the cheapest that is" if criterion == "visual" else
                    f"unexplained {r.unexplained:.4g} <= {threshold:.4g} (best {best.unexplained:.4g} [{best.model}] + "
                    f"tolerance {tolerance:g}), the cheapest that is")
     for form in list(fits):  # every fitted candidate's row shows its visual verdict, whichever the criterion
         fitted(form)
-    rows = [_row(form, fits.get(form), form == selected, good, costs, selected, criterion, threshold) for form in order]
+    rows = [_row(form, fits.get(form), form == selected, good, costs, selected, criterion, threshold, rescued.get(form))
+            for form in order]
     fits[selected] = with_energy(fits[selected])
     return Selection(selected, criterion, tolerance, scene, threshold, best, tuple(rows), fits, verdict)
 
@@ -224,19 +245,26 @@ def _two_lobe(r: FitResult) -> str | None:
     return m.components_form + "+" + "+".join(c.name for c in m.lobes[0].components)
 
 
-def _row(form, r, chosen, good, costs, selected, criterion, threshold) -> dict:
+def _row(form, r, chosen, good, costs, selected, criterion, threshold, rescued=None) -> dict:
     row = {"model": form, "cost_flops_per_sample": costs[form], "n_params": len(make_model(form).param_names),
            "unexplained": None if r is None else r.unexplained, "rmse_rel": None if r is None else r.rmse_rel,
            "converged": None if r is None else r.converged, "adequate": None if r is None else r.adequate,
            "p95_delta_e": None if r is None or r.visual is None else r.visual.delta_e["p95"],
-           "visually_adequate": None if r is None or r.visual is None else r.visual.adequate}
-    measure = ("" if r is None else f"p95 ΔE_ITP {_p95(r):.3g}" if criterion == "visual"
+           "mean_delta_e": None if r is None or r.visual is None else r.visual.delta_e["mean"],
+           "regions": None if r is None or r.visual is None else {
+               k: {"p95": v["p95"], "threshold": v["threshold"], "adequate": v["adequate"]}
+               for k, v in r.visual.regions.items()},
+           "visually_adequate": None if r is None or r.visual is None else r.visual.adequate,
+           "refit": rescued}
+    measure = ("" if r is None else f"p95 ΔE_ITP {_p95(r):.3g}, mean {_mean(r):.3g}" if criterion == "visual"
                else f"unexplained {r.unexplained:.4g}")
+    if rescued:
+        measure += f" ({rescued})"
     if chosen:
         row.update(status="selected", reason=measure)
     elif r is not None and not good(r):
         why = f"did not converge ({r.message})" if not r.converged else (
-            f"{measure} > {r.visual.threshold:.3g}" if criterion == "visual" and r.visual is not None
+            f"{measure}; visible {r.visual.where}" if criterion == "visual" and r.visual is not None
             else f"{measure} > {threshold:.4g}" if threshold is not None else measure)
         row.update(status="not good enough", reason=why)
     else:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
@@ -135,10 +136,11 @@ def batch_width(count: int, chunk_size: int) -> int:
 
 def starts_at(spec: Spec, estimates: Sequence[Mapping[str, float]]) -> list[Search]:
     """Continuations' starts at given parameter values (a fit of the same data minus a few samples starts at the
-    whole's optimum); a value on a bound starts at the middle of its unconstrained range."""
+    whole's optimum); a value on a bound, or absent, starts at the middle of its unconstrained range."""
     out = []
     for values in estimates:
-        u = np.array([float(tr.to_unconstrained(values[name])) for name, tr in spec.nonlinear], dtype=float)
+        u = np.array([float(tr.to_unconstrained(values.get(name, math.nan))) for name, tr in spec.nonlinear],
+                     dtype=float)
         out.append(Search(np.where(np.isfinite(u), u, 0.0), np.asarray(0), np.asarray(1), np.asarray(1)))
     return out
 

@@ -215,6 +215,8 @@ def noise_sigma(m: Measurements, r, f: np.ndarray | None = None) -> np.ndarray:
 
 
 MIN_SCAN = 20  # samples per incidence and channel, at the median, for the neighbours to be close enough
+HIGHLIGHT_CONE = 10.0  # degrees from the mirror direction whose differences hold a highlight's curvature
+CLIP = 4.0  # pseudo-residuals beyond this many sigma of a first estimate are curvature or outliers, not noise
 
 
 def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
@@ -225,8 +227,11 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
     Within each incidence and channel, each sample is compared with the mean of its two nearest outgoing
     directions: for a smooth signal the pseudo-residual e = y - (y1 + y2) / 2 has variance 1.5 sigma^2
     (Gasser, Sroka & Jennen-Steinmetz 1986, Biometrika 73: residual variance by differences). The floor and
-    proportional parts are then estimated from the e as from a fit's residuals. A lobe narrower than the
-    sampling adds its curvature to e, so on sparse near-mirror scans this over-estimates the noise there."""
+    proportional parts are then estimated from the e as from a fit's residuals, robustly to the signal's
+    curvature: the samples within HIGHLIGHT_CONE of the mirror direction are left out (across a lobe narrower
+    than the sampling, neighbours differ by the lobe, not by the noise: a clear-coated car paint's highlight had
+    raised the floor to 394 JND), and so, after a first estimate, are the e beyond CLIP sigma (the curvature left
+    elsewhere, and outliers; for Gaussian noise 6e-5 of the samples)."""
     from scipy.spatial import cKDTree
 
     y = m.values_of(quantity)
@@ -241,6 +246,9 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
         return None
     t, p = np.radians(m.theta_o), np.radians(m.phi_o - m.phi_i)
     vectors = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=1)
+    ti = np.radians(m.theta_i)
+    cos_mirror = -np.sin(ti) * vectors[:, 0] + np.cos(ti) * vectors[:, 2]
+    away = cos_mirror < math.cos(math.radians(HIGHLIGHT_CONE))
     e = np.zeros(len(m))
     local = np.abs(y).astype(float)
     usable = np.zeros(len(m), dtype=bool)
@@ -251,6 +259,15 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
         e[members] = (y[members] - mean) / math.sqrt(1.5)
         local[members] = np.abs(mean)
         usable[members] = True
-    pairs = [estimate_one(e[usable & (index == c)], local[usable & (index == c)], s[usable & (index == c)])
-             for c in range(len(labels))]
-    return NoiseModel(tuple(labels), tuple(q[0] for q in pairs), tuple(q[1] for q in pairs), applied=True)
+    floors, proportionals = [], []
+    for c in range(len(labels)):
+        take = usable & away & (index == c)
+        if take.sum() < 3:  # every sample near the mirror direction: nothing else to estimate from
+            take = usable & (index == c)
+        a, b = estimate_one(e[take], local[take], s[take])
+        inside = np.abs(e[take]) <= CLIP * np.sqrt((a * s[take]) ** 2 + (b * local[take]) ** 2)
+        if 3 <= inside.sum() < inside.size:
+            a, b = estimate_one(e[take][inside], local[take][inside], s[take][inside])
+        floors.append(a)
+        proportionals.append(b)
+    return NoiseModel(tuple(labels), tuple(floors), tuple(proportionals), applied=True)

@@ -80,6 +80,7 @@ def fit_many(
     exact_refits: bool | None = None,
     search: str = "grid",
     workers: int = 1,
+    start: Mapping[str, float] | None = None,
 ) -> list[FitResult]:
     """Fit ``model`` to each of many measurement sets in one vmapped, sharded solve.
 
@@ -115,6 +116,10 @@ def fit_many(
     continued to its own optimum in one more batch: ``result.basins`` lists every basin within 5 % of the best
     cost, with its parameters and its cost against the fit's (brdffit._judge._basins), and the summary says so.
 
+    ``start`` ({name: value}): every problem continues from these values instead of searching (``select`` refits a
+    candidate that did not converge from the best candidate's optimum); names the model lacks are ignored, and its
+    nonlinear parameters that ``start`` lacks start mid-range. Not with ``family``.
+
     ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
     compiled program, which every member shares: fitting several members (``select`` does) compiles once,
     each fit costs the whole family's evaluation. The result is the model's own.
@@ -129,6 +134,8 @@ def fit_many(
         raise ValueError(f"unknown search {search!r}; choose one of: {', '.join(SEARCHES)}")
     if search == "quick":
         refine = 1
+    if start is not None and family is not None:
+        raise ValueError("start: a family's program has no continuation of its own; fit without family")
     if chunk_size is None:
         chunk_size = default_chunk_size()
     if uncertainty == "bootstrap" and n_boot < 2:
@@ -150,10 +157,11 @@ def fit_many(
     width = batch_width(len(ms), chunk_size)
 
     def solve(part: list[Measurements]) -> list[FitResult]:
+        starts = None if start is None else starts_at(spec, [start] * len(part))
         if kind == NOISE_MODEL:
             return noise_model_fits(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via,
-                                    method)
-        raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via)
+                                    method, starts=starts)
+        raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via, starts=starts)
         fits = _results(spec, part, raws, fixed, len(grid), layout, method)
         return [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(part, fits, raws)]
 

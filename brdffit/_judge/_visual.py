@@ -37,17 +37,18 @@ from .._data._colour_tables import delta_e_itp as itp_difference
 from .._data._colour_tables import pq_encode, xyz_ictcp
 from .._data._measurements import Measurements
 from .._data._scene import Scene
+from ._reference import NEIGHBOURS, REGION_WORDS, references, region_masks
 
 JND = 1.0
 REFERENCE_WHITE = 203.0  # cd/m², ITU-R BT.2408
 NOISE_COPIES = 16
-MIRROR_CONE = 10.0  # degrees from the mirror direction that count as "near the highlight"
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Visual:
-    """The visual verdict of one fit. ``delta_e`` and ``noise_floor`` hold weighted statistics of ΔE_ITP over
-    the measured directions; the per-direction arrays are kept for maps (not written to JSON)."""
+    """The visual verdict of one fit. ``delta_e``, ``noise_floor`` and ``resolution_floor`` hold weighted
+    statistics of ΔE_ITP over the measured directions; ``regions`` the verdict of each region (highlight,
+    off-specular, grazing), which must all pass; the per-direction arrays are kept for maps (not written to JSON)."""
 
     delta_e: dict[str, float]
     noise_floor: dict[str, Any] | None
@@ -62,28 +63,58 @@ class Visual:
     per_direction: np.ndarray  # (D,) ΔE_ITP
     weight: np.ndarray  # (D,) solid-angle weights within the scene, summing to 1
     jnd: float = JND
+    resolution_floor: dict[str, Any] | None = None
+    regions: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+
+    @property
+    def worst(self) -> str | None:
+        """The region furthest above its bar (or closest to it, when every region passes)."""
+        if not self.regions:
+            return None
+        return max(self.regions, key=lambda k: self.regions[k]["p95"] - self.regions[k]["threshold"])
 
     @property
     def threshold(self) -> float:
+        """The bar of the worst region (:attr:`worst`): the largest of one JND, its noise floor's p95 and its
+        resolution floor's p95."""
+        if self.worst is not None:
+            return self.regions[self.worst]["threshold"]
         floor = self.noise_floor["p95"] if self.noise_floor else 0.0
         return max(self.jnd, floor)
 
     def to_json(self) -> dict[str, Any]:
         return {"delta_e": dict(self.delta_e), "noise_floor": None if self.noise_floor is None else dict(self.noise_floor),
+                "resolution_floor": None if self.resolution_floor is None else dict(self.resolution_floor),
+                "regions": {k: dict(v) for k, v in self.regions.items()},
                 "jnd": self.jnd, "threshold": self.threshold, "adequate": self.adequate,
                 "weights": "solid angle within the scene's domain (nearest measured direction of a Fibonacci lattice "
                            "per incidence, times the scene's weight)",
+                "rule": "every region's p95 at most the largest of one JND, its noise floor's p95 and the p95 of the "
+                        "data's own model-free reference there",
                 "colour": self.colour, "scale": dict(self.scale), "domain": dict(self.domain), "where": self.where,
                 "n_directions": self.n_directions, "dropped_directions": self.dropped,
                 "metric": "delta E ITP (ITU-R BT.2124), radiance = 203 cd/m2 * pi * cos(theta_i) * BRDF"}
 
     def describe(self) -> str:
-        p95 = self.delta_e["p95"]
-        bar = (f"{self.threshold:.2g} (the noise floor's p95)" if self.threshold > self.jnd
-               else f"{self.threshold:.2g} (one JND)")
-        if self.adequate:
-            return f"visually: p95 ΔE_ITP {p95:.2g} <= {bar}, the misfit is not visible"
-        return f"visually: p95 ΔE_ITP {p95:.2g} > {bar}, the misfit is visible: {self.where}"
+        if not self.regions:
+            return f"visually: p95 ΔE_ITP {self.delta_e['p95']:.2g}, no region to judge"
+        failing = [k for k, v in self.regions.items() if not v["adequate"]]
+        if not failing:
+            parts = ", ".join(f"{k} {v['p95']:.2g} <= {v['threshold']:.2g}" for k, v in self.regions.items())
+            return f"visually: the misfit is not visible (p95 ΔE_ITP by region: {parts})"
+        parts = "; ".join(f"{REGION_WORDS[k]}: p95 {self.regions[k]['p95']:.2g} > {self.regions[k]['threshold']:.2g} "
+                          f"({_bar_words(self.regions[k])}), {self.regions[k]['p95'] - self.regions[k]['threshold']:.2g}"
+                          " JND above it" for k in failing)
+        return f"visually: the misfit is visible {parts}"
+
+
+def _bar_words(region: dict[str, Any]) -> str:
+    bar = region["threshold"]
+    if bar == region["resolution_floor"] and bar > JND:
+        return "what the data resolve there"
+    if bar == region["noise_floor"] and bar > JND:
+        return "the noise floor there"
+    return "one JND"
 
 
 def directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:
@@ -181,10 +212,10 @@ def statistics(x: np.ndarray, w: np.ndarray) -> dict[str, float]:
 
 
 def noise_floor(fitted: np.ndarray, fit_ictcp: np.ndarray, sigma: np.ndarray, labels, cos_theta_i: np.ndarray,
-                weight: np.ndarray, source: str, seed: int = 0) -> dict[str, Any]:
+                weight: np.ndarray, source: str, masks: dict[str, np.ndarray], seed: int = 0) -> dict[str, Any]:
     """ΔE between the fit and noisy copies of it: p50, and as p95 the largest of the copies' p95s (the p95 that the
     noise alone reaches in one realisation; a fit to one noisy realisation scatters about its own p95 by a few
-    percent, so the pooled p95 would fail a correct model about half the time)."""
+    percent, so the pooled p95 would fail a correct model about half the time); the same p95 per region."""
     rng = np.random.default_rng(seed)
     # every copy in one colour conversion (the same draws, in the same order, as one copy at a time)
     noisy = fitted[None] + sigma[None] * rng.standard_normal((NOISE_COPIES,) + sigma.shape)
@@ -193,30 +224,61 @@ def noise_floor(fitted: np.ndarray, fit_ictcp: np.ndarray, sigma: np.ndarray, la
                            np.tile(cos_theta_i, NOISE_COPIES))
     de = delta_e_itp(ictcp, np.tile(fit_ictcp, (NOISE_COPIES, 1, 1))).reshape(NOISE_COPIES, d)
     per_copy = [statistics(row, weight) for row in de]
+    regions = {k: max(weighted_quantile(row[mask], weight[mask], 0.95) for row in de)
+               for k, mask in masks.items() if np.any(weight[mask] > 0)}
     return {"p50": float(np.median([c["p50"] for c in per_copy])), "p95": float(max(c["p95"] for c in per_copy)),
-            "p95_median": float(np.median([c["p95"] for c in per_copy])), "copies": NOISE_COPIES, "sigma": source}
+            "p95_median": float(np.median([c["p95"] for c in per_copy])), "copies": NOISE_COPIES, "sigma": source,
+            "regions": regions}
 
 
-def _where(geometry: np.ndarray, de: np.ndarray, w: np.ndarray, threshold: float) -> str:
-    """Where the directions above the threshold lie, by the weight they carry: in words."""
-    above = (de > threshold) & (w > 0)
-    if not above.any():
+def resolution_floor(measured: np.ndarray, measured_ictcp: np.ndarray, geometry: np.ndarray, labels,
+                     cos_theta_i: np.ndarray, weight: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, Any]:
+    """ΔE between the data and their own model-free references (brdffit._judge._reference): what the data resolve,
+    per region the better reference's p95 there, overall that of the reference better overall. A reference is a
+    fit too, judged by the same rule, and passes by it."""
+    judged = {}
+    for name, ref in references(measured, geometry).items():
+        de = delta_e_itp(radiance_ictcp(ref, labels, cos_theta_i), measured_ictcp)
+        judged[name] = (de, statistics(de, weight),
+                        {k: weighted_quantile(de[mask], weight[mask], 0.95) for k, mask in masks.items()
+                         if np.any(weight[mask] > 0)})
+    overall = min(judged, key=lambda k: judged[k][1]["p95"])
+    out: dict[str, Any] = dict(judged[overall][1])
+    out["regions"] = {k: min(j[2][k] for j in judged.values()) for k in judged[overall][2]}
+    out["region_reference"] = {k: min(judged, key=lambda n: judged[n][2][k]) for k in judged[overall][2]}
+    out["reference"] = overall
+    out["method"] = (f"leave-one-out: each direction from its {NEIGHBOURS} nearest measured directions (inverse "
+                     "distance weights), among the views at the same incidence ('views') or in (theta_h, theta_d) "
+                     "('half-difference'); per region the better")
+    return out
+
+
+def judge_regions(de: np.ndarray, weight: np.ndarray, masks: dict[str, np.ndarray], noise: dict[str, Any],
+                  resolution: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """Each region's p95 against its bar: the largest of one JND, its noise floor and its resolution floor."""
+    out = {}
+    for k, mask in masks.items():
+        inside = mask & (weight > 0)
+        if not inside.any():
+            continue
+        p95 = weighted_quantile(de[inside], weight[inside], 0.95)
+        n = noise.get("regions", {}).get(k, noise["p95"])
+        r = resolution["regions"].get(k, 0.0)
+        bar = max(JND, n, r)
+        out[k] = {"p95": p95, "mean": float(np.sum(weight[inside] * de[inside]) / np.sum(weight[inside])),
+                  "threshold": bar, "noise_floor": n, "resolution_floor": r, "adequate": bool(p95 <= bar),
+                  "weight": float(np.sum(weight[inside])), "n_directions": int(inside.sum())}
+    return out
+
+
+def _where(regions: dict[str, dict[str, Any]]) -> str:
+    """Where the misfit shows, in words: the failing regions, their share of the scene, their excess."""
+    failing = {k: v for k, v in regions.items() if not v["adequate"]}
+    if not failing:
         return "nowhere above the threshold"
-    ti, pi, to, po = (np.radians(geometry[above, k]) for k in range(4))
-    dphi = po - pi
-    cos_mirror = np.cos(ti) * np.cos(to) - np.sin(ti) * np.sin(to) * np.cos(dphi)  # the mirror has phi + 180
-    off_mirror = np.degrees(np.arccos(np.clip(cos_mirror, -1.0, 1.0)))
-    share = {"near the mirror direction (the highlight)": off_mirror <= MIRROR_CONE,
-             "at grazing view (theta_o > 70 deg)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] > 70),
-             "at grazing incidence (theta_i > 70 deg)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] <= 70)
-             & (geometry[above, 0] > 70),
-             "away from the highlight (the diffuse part)": (off_mirror > MIRROR_CONE) & (geometry[above, 2] <= 70)
-             & (geometry[above, 0] <= 70)}
-    weights = {k: float(np.sum(w[above][v])) for k, v in share.items()}
-    total = sum(weights.values())
-    ranked = sorted(weights.items(), key=lambda kv: -kv[1])
-    words = [f"{k} ({100 * v / total:.0f} %)" for k, v in ranked if v > 0.2 * total]
-    return "mostly " + " and ".join(words) if len(words) == 1 else ", ".join(words)
+    ranked = sorted(failing.items(), key=lambda kv: -(kv[1]["p95"] - kv[1]["threshold"]))
+    return ", ".join(f"{REGION_WORDS[k]} ({100 * v['weight']:.0f} % of the scene; p95 {v['p95']:.3g} > "
+                     f"{v['threshold']:.3g})" for k, v in ranked)
 
 
 def scale_of(m: Measurements, r) -> dict[str, Any]:
@@ -271,24 +333,28 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
     cos_k = cos_dir[keep]
     fit_ictcp = radiance_ictcp(fitted[keep], labels, cos_k)
     de = np.zeros(n_dir)
-    de[keep] = delta_e_itp(radiance_ictcp(measured[keep], labels, cos_k), fit_ictcp)
+    measured_ictcp = radiance_ictcp(measured[keep], labels, cos_k)
+    de[keep] = delta_e_itp(measured_ictcp, fit_ictcp)
     if floor is None:
         sigma, sigma_source = noise_sigma_of(m, r, prediction, noise)
     if floor is None and sigma is None:
-        floor = {"p50": 0.0, "p95": 0.0, "p95_median": 0.0, "copies": 0, "sigma": sigma_source}
+        floor = {"p50": 0.0, "p95": 0.0, "p95_median": 0.0, "copies": 0, "sigma": sigma_source, "regions": {}}
     elif floor is None:
         floor = noise_floor(fitted[keep], fit_ictcp, _matrix(np.asarray(sigma) * to_brdf * scale["factor"], index,
                                                                 chan, n_dir, n_chan)[keep], labels, cos_k, w[keep],
-                            sigma_source, seed)
+                            sigma_source, region_masks(geometry[keep]), seed)
     stats = statistics(de[keep], w[keep])
-    threshold = max(JND, floor["p95"])
+    masks = region_masks(geometry[keep])
+    resolution = resolution_floor(measured[keep], measured_ictcp, geometry[keep], labels, cos_k, w[keep], masks)
+    regions = judge_regions(de[keep], w[keep], masks, floor, resolution)
     kind = colour_kind(labels) if len(labels) > 1 else None
     colour = {"spectral": f"spectral ({n_chan} channels; CIE 1931 2 deg observer, D65)",
               "rgb": "linear sRGB (D65)"}.get(kind, "grey (D65 chromaticity)" if n_chan == 1 else
                                              f"each of {n_chan} channels as a grey; the largest ΔE")
     domain = scene.to_json()
-    return Visual(stats, floor, bool(stats["p95"] <= threshold), colour, scale, domain,
-                  _where(geometry, de, w, threshold), int(keep.sum()), int((~complete).sum()), geometry, de, w)
+    return Visual(stats, floor, all(v["adequate"] for v in regions.values()), colour, scale, domain,
+                  _where(regions), int(keep.sum()), int((~complete).sum()), geometry, de, w,
+                  resolution_floor=resolution, regions=regions)
 
 
 def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.ndarray | None, str]:
