@@ -125,9 +125,9 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     adequate, the two-lobe form of the best and the renderer presets (ggx, cook-torrance) are tried; when none of
     those is either, no subset of them can be, and the one with the lowest scene-weighted mean ΔE is returned with
     a sentence saying where it misses and by how much. A candidate that did not converge is fitted again from the
-    best preset's optimum, not dropped (its row says so). Otherwise the candidates are tried from the cheapest up, stopping at the first
-    adequate one. ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance``
-    of the best candidate's (the presets, and the best's two-lobe form when it leaves structured residuals
+    best preset's optimum, not dropped (its row says so). Otherwise the candidates are tried from the cheapest up,
+    stopping at the first adequate one. ``criterion='statistical'``: the cheapest whose unexplained fraction is
+    within ``tolerance`` of the best candidate's (the presets, and the best's two-lobe form when it leaves structured residuals
     around the mirror direction, set the bar).
 
     ``costs`` (operations per sample by component form) replaces the counted ones. ``presets`` are the families
