@@ -2,9 +2,11 @@
 
     python bench/visual_realdata.py [FOLDER] [--json bench/visual_realdata.json]
 
-For each file: the default fit of `ggx` (the statistical verdict, the visual one: p95 ΔE_ITP against its
-threshold, where the misfit shows) and `brdffit.select(m)` (the visual criterion: the cheapest candidate whose
-misfit is not visible, or the closest with what it misses by), each with its wall time in this process.
+For each file: the default `blinn` fit (the statistical verdict; the visual one: p95 and mean ΔE_ITP, the noise
+and resolution floors, each region's p95 against its bar, where the misfit shows), `lambert`'s visual verdict (a
+model without a highlight must fail wherever the data have one), and `brdffit.select(m)` (the visual criterion: the
+cheapest candidate whose misfit is not visible in any region, or the one with the lowest mean ΔE_ITP), each with
+its wall time in this process (the first fit of each shape compiles, unless the cache has it).
 """
 
 from __future__ import annotations
@@ -25,20 +27,34 @@ FILES = ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_pape
          "alta_cea_retro_3M_yellow.dat")
 
 
+def _regions(v) -> dict:
+    return {k: {"p95": round(x["p95"], 2), "threshold": round(x["threshold"], 2), "noise_floor": round(x["noise_floor"], 2),
+                "resolution_floor": round(x["resolution_floor"], 2), "adequate": x["adequate"],
+                "weight": round(x["weight"], 3)} for k, x in v.regions.items()}
+
+
 def one(path: Path) -> dict:
     m = brdffit.load(path)
     t0 = time.perf_counter()
-    r = brdffit.fit(m, "ggx")
+    r = brdffit.fit(m, "blinn")
     t_fit = time.perf_counter() - t0
+    flat = brdffit.fit(m, "lambert").visual
     t0 = time.perf_counter()
     s = brdffit.select(m)
     t_select = time.perf_counter() - t0
-    v = r.visual
-    return {"file": path.name, "samples": len(m), "fit_model": "ggx", "fit_seconds": round(t_fit, 1),
+    v, chosen = r.visual, s.fits[s.selected].visual
+    return {"file": path.name, "samples": len(m), "fit_model": "blinn", "fit_seconds": round(t_fit, 1),
             "statistically_adequate": r.adequate, "unexplained": r.unexplained,
-            "p95_delta_e": v.delta_e["p95"], "threshold": v.threshold, "visually_adequate": v.adequate,
+            "p95_delta_e": v.delta_e["p95"], "mean_delta_e": v.delta_e["mean"], "threshold": v.threshold,
+            "noise_floor_p95": v.noise_floor["p95"], "resolution_floor_p95": v.resolution_floor["p95"],
+            "reference": v.resolution_floor["reference"], "regions": _regions(v), "visually_adequate": v.adequate,
             "where": v.where, "noise_floor_sigma": v.noise_floor["sigma"], "scale": v.scale,
+            "lambert": {"p95_delta_e": flat.delta_e["p95"], "mean_delta_e": flat.delta_e["mean"],
+                        "visually_adequate": flat.adequate, "failing": [k for k, x in flat.regions.items()
+                                                                        if not x["adequate"]]},
             "selected": s.selected, "select_verdict": s.verdict, "select_seconds": round(t_select, 1),
+            "selected_mean_delta_e": None if chosen is None else chosen.delta_e["mean"],
+            "selected_adequate": None if chosen is None else chosen.adequate,
             "select_fits": sum(1 for row in s.rows if row["status"] != "not evaluated")}
 
 

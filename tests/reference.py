@@ -165,3 +165,10 @@ def openpbr_brdf(nl, nv, nh, vh, p):
     comp_unit, comp = 1 + (1 - e_ss) / e_ss, 1 + (base + (1 - base) / 21) * (1 - e_ss) / e_ss
     metal = q["specular_weight"] * unit / comp_unit * comp * f
     return (1 - q["base_metalness"]) * dielectric + q["base_metalness"] * metal
+
+
+def minnaert_factor(cos_l, cos_e, k_m):
+    product = _m(cos_l) * _m(cos_e)
+    if product == 0:
+        return mp.mpf(1) if _m(k_m) == 1 else mp.mpf(0)
+    return product ** (_m(k_m) - 1)

@@ -44,7 +44,7 @@ def test_presets_have_documented_components_and_parameters():
     ("trowbridge-reitz+v-groove+smith", "a lobe has two shadowing components (v-groove, smith)"),
     ("lambert+fresnel", "comes before any distribution"),
     ("fresnel+trowbridge-reitz+gaussian", "comes before any distribution"),
-    ("lambert+lambert", "two lambert"),
+    ("lambert+lambert", "two diffuse components"),
     ("blinn-phong-lobe+smith", "needs a distribution with a Smith Lambda"),
     ("gaussian+smith-correlated", "needs a distribution with a Smith Lambda"),
 ])

@@ -122,13 +122,13 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     theta_o within it; the whole measured hemisphere without either).
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
-    adequate, the two-lobe form of the best and the renderer presets (ggx, cook-torrance) are tried; when none of
-    those is either, no subset of them can be, and the one with the lowest scene-weighted mean ΔE is returned with
-    a sentence saying where it misses and by how much. A candidate that did not converge is fitted again from the
-    best preset's optimum, not dropped (its row says so). Otherwise the candidates are tried from the cheapest up,
-    stopping at the first adequate one. ``criterion='statistical'``: the cheapest whose unexplained fraction is
-    within ``tolerance`` of the best candidate's (the presets, and the best's two-lobe form when it leaves structured residuals
-    around the mirror direction, set the bar).
+    adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form and the renderer presets (ggx, cook-
+    torrance) are tried; when none of those is either, no subset of them can be, and the one with the lowest scene-
+    weighted mean ΔE is returned with a sentence saying where it misses and by how much. A candidate that did not
+    converge is fitted again from the best preset's optimum, not dropped (its row says so). Otherwise the candidates
+    are tried from the cheapest up, stopping at the first adequate one. ``criterion='statistical'``: the cheapest
+    whose unexplained fraction is within ``tolerance`` of the best candidate's (the presets, and the best's two-lobe
+    form when it leaves structured residuals around the mirror direction, set the bar).
 
     ``costs`` (operations per sample by component form) replaces the counted ones. ``presets`` are the families
     considered (the source page's four by default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing).
@@ -206,7 +206,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         good = _visually_adequate
         if not any(good(fitted(f)) for f in preset_forms):
             lowest = min((fitted(f) for f in preset_forms), key=_mean)
-            extra = [two for two in (second_lobe(lowest) or _two_lobe(lowest),) if two] + [
+            extra = [form for form in (_limb_darkened(lowest), second_lobe(lowest) or _two_lobe(lowest)) if form] + [
                 make_model(p).components_form for p in FALLBACK_PRESETS]
             for form in extra:
                 add(form)
@@ -236,6 +236,15 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
             for form in order]
     fits[selected] = with_energy(fits[selected])
     return Selection(selected, criterion, tolerance, scene, threshold, best, tuple(rows), fits, verdict)
+
+
+def _limb_darkened(r: FitResult) -> str | None:
+    """``r``'s form with Minnaert's limb-darkened diffuse in place of Lambert (a better diffuse, the ladder's next
+    rung: real paints darken towards grazing light and view); None without a Lambert term."""
+    m = make_model(r.components or r.model)
+    if m.diffuse is None or m.diffuse.name != "lambert":
+        return None
+    return "+".join(["minnaert"] + [c.name for c in m.components if c is not m.diffuse])
 
 
 def _two_lobe(r: FitResult) -> str | None:

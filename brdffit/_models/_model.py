@@ -23,6 +23,7 @@ from .._terms._beckmann import d_beckmann
 from .._terms._fresnel import fresnel
 from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
+from .._terms._minnaert import minnaert_factor
 from .._terms._numerics import sin_squared
 from .._terms._phong import d_phong, phong_lobe
 from .._terms._schlick import schlick
@@ -30,7 +31,7 @@ from .._terms._smith import smith_over_cos_e, smith_over_cosines
 from .._terms._torrance_sparrow import d_gaussian
 from .._terms._trowbridge_reitz import _d_aniso, d_trowbridge_reitz
 from .._terms._v_groove import g_over_cosines, g_v_groove
-from ._parameters import C2, C3, C3_U, C3_V, KD, KS, N_CONDUCTOR, SHININESS, K, M, N, Parameter
+from ._parameters import C2, C3, C3_U, C3_V, K_M, KD, KS, N_CONDUCTOR, SHININESS, K, M, N, Parameter
 
 Params = Mapping[str, Array]
 OFFSET = "offset"  # a linear_basis key: the part of the value with no free amplitude (brdffit._models._presets)
@@ -61,9 +62,29 @@ class Component(eqx.Module):
     parameters: ClassVar[tuple[Parameter, ...]] = ()
 
 
-class Lambert(Component):
+class Diffuse(Component):
+    """The diffuse term: kd/pi times a shape (1 for Lambert); it replaces ``lambert`` in a model string."""
+
+    def shape(self, p: Params, geom: Geometry) -> Array:
+        raise NotImplementedError
+
+
+class Lambert(Diffuse):
     name = "lambert"
     parameters = (KD,)
+
+    def shape(self, p, geom):
+        return jnp.ones(geom.shape, jnp.result_type(geom.n_dot_l))
+
+
+class Minnaert(Diffuse):
+    """Limb darkening, (N.L N.E)^(k_m - 1) on Lambert (Minnaert 1941; brdffit._terms._minnaert)."""
+
+    name = "minnaert"
+    parameters = (KD, K_M)
+
+    def shape(self, p, geom):
+        return minnaert_factor(geom.n_dot_l, geom.n_dot_e, p["k_m"])
 
 
 class Distribution(Component):
@@ -219,7 +240,7 @@ class FresnelConductor(Reflectance):
 
 
 COMPONENTS: dict[str, type[Component]] = {c.name: c for c in (
-    Lambert, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
+    Lambert, Minnaert, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
     VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
 CLASSIC_PRESETS: dict[str, str] = {  # the source page's four models (Blinn 1977)
     "phong": "lambert+phong-lobe",
@@ -307,7 +328,7 @@ class Model(eqx.Module):
     ``params`` a dict name -> array; they work under jit, vmap and grad.
     """
 
-    diffuse: Lambert | None = None
+    diffuse: Diffuse | None = None
     lobes: tuple[Lobe, ...] = ()
 
     def __check_init__(self):
@@ -330,7 +351,8 @@ class Model(eqx.Module):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
-        return (KD,) * (self.diffuse is not None) + tuple(p for lobe in self.lobes for p in lobe.parameters)
+        return (self.diffuse.parameters if self.diffuse is not None else ()) + tuple(
+            p for lobe in self.lobes for p in lobe.parameters)
 
     @property
     def param_names(self) -> tuple[str, ...]:
@@ -367,7 +389,7 @@ class Model(eqx.Module):
             raise ValueError(f"quantity must be 'brdf' or 'intensity', not {quantity!r}")
         basis = {}
         if self.diffuse is not None:
-            basis["kd"] = jnp.full(geom.shape, 1.0 / math.pi, jnp.result_type(geom.n_dot_l)) * (
+            basis["kd"] = self.diffuse.shape(params, geom) / math.pi * (
                 geom.n_dot_l if quantity == "intensity" else 1.0)
         for lobe in self.lobes:
             basis["ks" + lobe.suffix] = lobe.basis(params, geom, quantity)

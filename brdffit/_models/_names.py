@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import functools
 
-from ._model import COMPONENTS, PRESETS, Distribution, Lambert, Lobe, Model, ModelError, Shadowing
+from ._model import COMPONENTS, PRESETS, Diffuse, Distribution, Lobe, Model, ModelError, Shadowing
 from ._presets import RENDERER_PRESETS
 
 
@@ -42,12 +42,13 @@ def _parse(spec: str) -> Model:  # models are immutable: one per name
     comps = [COMPONENTS[nm]() for nm in names]
     n_lobes = sum(isinstance(c, Distribution) for c in comps)
     if n_lobes == 1:  # one lobe: the order of its terms is free, as it always was
-        comps = sorted(comps, key=lambda c: not isinstance(c, (Lambert, Distribution)))
+        comps = sorted(comps, key=lambda c: not isinstance(c, (Diffuse, Distribution)))
     diffuse, lobes, current = None, [], None
     for comp in comps:
-        if isinstance(comp, Lambert):
+        if isinstance(comp, Diffuse):
             if diffuse is not None:
-                raise ModelError(f"model {spec!r} has two lambert components; {_valid_names()}")
+                raise ModelError(f"model {spec!r} has two diffuse components ({diffuse.name}, {comp.name}); "
+                                 f"{_valid_names()}")
             diffuse = comp
         elif isinstance(comp, Distribution):
             current = {"distribution": comp}

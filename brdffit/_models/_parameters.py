@@ -41,6 +41,10 @@ class Parameter:
 
 
 KD = Parameter("kd", 0.0, 1.0, 0.5, "diffuse albedo (Lambert), 0..1", linear=True)
+K_M = Parameter(
+    "k_m", 1.0, 4.0, 1.2, "Minnaert limb darkening: 1 is Lambert, larger darkens towards grazing light and view",
+    starts=(1.05, 1.4, 2.0, 3.0), prior=("uniform", 1.0, 4.0),
+)
 KS = Parameter("ks", 0.0, math.inf, 1.0, "specular scale (dimensionless)", linear=True)
 SHININESS = Parameter(
     "shininess", 0.0, math.inf, 20.0, "Phong exponent: larger is shinier",

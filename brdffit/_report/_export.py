@@ -87,6 +87,9 @@ def _check_exportable(m: Model) -> None:
     if getattr(m, "preset", None) is not None:
         raise ValueError(f"Mitsuba export of the {m.preset} preset: Mitsuba 3 has none; export it with its own "
                          "renderer's extension (.gltf for gltf, .mtlx with --as openpbr for openpbr), or fit principled")
+    if m.diffuse is not None and m.diffuse.name != "lambert":
+        raise ValueError(f"Mitsuba export of a {m.diffuse.name} diffuse term: Mitsuba 3's diffuse is Lambert; fit "
+                         "lambert, or principled (Burley's diffuse) for a renderer")
     for lobe in m.lobes:
         if lobe.distribution.name not in _MITSUBA_DISTRIBUTIONS:
             raise ValueError(f"Mitsuba export needs microfacet lobes ({', '.join(_MITSUBA_DISTRIBUTIONS)}); "

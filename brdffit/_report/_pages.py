@@ -268,11 +268,21 @@ def _visual_section(page: Page, visual, figs: Path) -> None:
               "just-noticeable difference.")
     page.table([["", "mean", "p50", "p95", "max"], ["fit against the data"] + [f"{d[k]:.3g}" for k in
                                                                             ("mean", "p50", "p95", "max")],
-                ["noise floor"] + ["—", f"{f['p50']:.3g}", f"{f['p95']:.3g}", "—"]])
+                ["noise floor"] + ["—", f"{f['p50']:.3g}", f"{f['p95']:.3g}", "—"]]
+               + ([] if visual.resolution_floor is None else [["the data's own reference"] + [
+                   f"{visual.resolution_floor[k]:.3g}" for k in ("mean", "p50", "p95", "max")]]))
     page.text(f"Noise floor: the ΔE that the measurement's own noise makes between the fit and noisy copies of it "
-              f"({f['sigma']}). The fit is visually adequate when its p95 is at most max(1, the floor's p95) = "
-              f"{visual.threshold:.3g}: {'it is' if visual.adequate else 'it is not'}"
+              f"({f['sigma']}). Resolution floor: the ΔE of a model-free reference through the data (each direction "
+              "predicted from its nearest measured neighbours, not from itself): what the data can tell. Each region "
+              "is judged on its own, against the largest of one JND, its noise floor and its resolution floor; the fit "
+              f"is visually adequate when every region passes: {'it is' if visual.adequate else 'it is not'}"
               + ("." if visual.adequate else f"; the misfit shows {visual.where}."))
+    if visual.regions:
+        page.table([["region", "share of the scene", "p95", "noise floor", "resolution floor", "bar", "verdict"]] + [
+            [k, f"{100 * v['weight']:.0f} %", f"{v['p95']:.3g}", f"{v['noise_floor']:.3g}",
+             f"{v['resolution_floor']:.3g}", f"{v['threshold']:.3g}",
+             "passes" if v["adequate"] else f"fails by {v['p95'] - v['threshold']:.3g} JND"]
+            for k, v in visual.regions.items()])
     if not visual.scale["calibrated"]:
         page.text(f"Scale: {visual.scale['why']}.")
     page.figure(delta_e_map(visual, figs / "delta_e"), "ΔE_ITP per measured direction over the outgoing hemisphere "

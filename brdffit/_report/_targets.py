@@ -159,6 +159,8 @@ def _source(result: FitResult, renderer: str) -> _Source:
     labels = tuple(result.channels) or ("",)
     per = {c: result.channel_params(c) if c else result.params for c in labels}
     losses = []
+    if m.diffuse is not None and m.diffuse.name != "lambert":
+        losses.append(f"the target's diffuse in place of the fit's {m.diffuse.name} term (its limb darkening dropped)")
     if m.lobes:
         lobe = m.lobes[0]
         alphas = {c: _alpha(lobe, p, renderer) for c, p in per.items()}
