@@ -145,3 +145,30 @@ def test_the_default_reproduces_the_signal_as_an_unweighted_fit_does(path):
     unweighted = brdffit.fit_many([m], "blinn", residual="absolute", uncertainty="model")[0]
     assert default.converged or "step limit" in default.message, default.message
     assert default.unexplained <= 2 * unweighted.unexplained
+
+
+class _Predicting:
+    """A fit whose predictions are given: what the visual verdict needs of a result."""
+
+    def __init__(self, result, predictions):
+        self._result, self._predictions = result, predictions
+
+    def __getattr__(self, name):
+        return getattr(self._result, name)
+
+    def predict(self, m):
+        return self._predictions
+
+
+@pytest.mark.parametrize("path", ALL_REAL, ids=lambda p: p.name)
+def test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_real_file(path):
+    """Both directions of the visual verdict on real files: a model without a highlight fails (in every region that
+    has one), and the data's own model-free reference, judged as a fit by the same rule, passes in every region."""
+    m = brdffit.load(path)
+    flat = brdffit.fit(m, "lambert", check_energy=False)
+    v = flat.visual
+    assert not v.adequate and not v.regions["highlight"]["adequate"], v.describe()
+    own = brdffit.visual_verdict(m, _Predicting(flat, v.reference_predictions(m, flat)))
+    assert own.adequate, own.describe()
+    for name, region in own.regions.items():  # its misfit is what the data resolve there, no more
+        assert region["p95"] == pytest.approx(v.regions[name]["resolution_floor"], rel=1e-6), name

@@ -65,6 +65,15 @@ class Visual:
     jnd: float = JND
     resolution_floor: dict[str, Any] | None = None
     regions: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    reference: np.ndarray | None = None  # (D, C) the data's own reference, BRDF in the file's units
+
+    def reference_predictions(self, m: Measurements, r) -> np.ndarray:
+        """The data's own reference at each sample of ``m`` in fit ``r``'s quantity, as ``r.predict(m)`` gives
+        the fit's: judged by :func:`visual_verdict` as a fit, it passes in every region (the rule's own check).
+        NaN at directions outside the scene."""
+        index, _ = directions(m)
+        values = self.reference[index, r.channel_index(m)]
+        return values * m.cos_theta_i if r.quantity == "intensity" else values
 
     @property
     def worst(self) -> str | None:
@@ -231,25 +240,34 @@ def noise_floor(fitted: np.ndarray, fit_ictcp: np.ndarray, sigma: np.ndarray, la
             "regions": regions}
 
 
-def resolution_floor(measured: np.ndarray, measured_ictcp: np.ndarray, geometry: np.ndarray, labels,
-                     cos_theta_i: np.ndarray, weight: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, Any]:
-    """ΔE between the data and their own model-free references (brdffit._judge._reference): what the data resolve,
-    per region the better reference's p95 there, overall that of the reference better overall. A reference is a
-    fit too, judged by the same rule, and passes by it."""
+def resolution_floor(refs: dict[str, np.ndarray], measured_ictcp: np.ndarray, labels, cos_theta_i: np.ndarray,
+                     weight: np.ndarray, masks: dict[str, np.ndarray]) -> dict[str, Any]:
+    """ΔE between the data and their own model-free references ``refs`` (brdffit._judge._reference.references, at
+    the judged directions): what the data resolve, per region the better reference's p95 there (named in
+    ``region_reference``), overall that of the reference better overall. A reference is a fit too, judged by the
+    same rule, and passes by it."""
     judged = {}
-    for name, ref in references(measured, geometry).items():
+    for name, ref in refs.items():
         de = delta_e_itp(radiance_ictcp(ref, labels, cos_theta_i), measured_ictcp)
-        judged[name] = (de, statistics(de, weight),
-                        {k: weighted_quantile(de[mask], weight[mask], 0.95) for k, mask in masks.items()
-                         if np.any(weight[mask] > 0)})
-    overall = min(judged, key=lambda k: judged[k][1]["p95"])
-    out: dict[str, Any] = dict(judged[overall][1])
-    out["regions"] = {k: min(j[2][k] for j in judged.values()) for k in judged[overall][2]}
-    out["region_reference"] = {k: min(judged, key=lambda n: judged[n][2][k]) for k in judged[overall][2]}
+        judged[name] = (statistics(de, weight), {k: weighted_quantile(de[mask], weight[mask], 0.95)
+                                                 for k, mask in masks.items() if np.any(weight[mask] > 0)})
+    overall = min(judged, key=lambda k: judged[k][0]["p95"])
+    out: dict[str, Any] = dict(judged[overall][0])
+    out["regions"] = {k: min(j[1][k] for j in judged.values()) for k in judged[overall][1]}
+    out["region_reference"] = {k: min(judged, key=lambda n: judged[n][1][k]) for k in judged[overall][1]}
     out["reference"] = overall
     out["method"] = (f"leave-one-out: each direction from its {NEIGHBOURS} nearest measured directions (inverse "
                      "distance weights), among the views at the same incidence ('views') or in (theta_h, theta_d) "
                      "('half-difference'); per region the better")
+    return out
+
+
+def _combined(refs: dict[str, np.ndarray], geometry: np.ndarray, resolution: dict[str, Any]) -> np.ndarray:
+    """The reference's values: each region's directions from the reference that won there."""
+    out = np.array(refs[resolution["reference"]], copy=True)
+    masks = region_masks(geometry)
+    for k, name in resolution["region_reference"].items():
+        out[masks[k]] = refs[name][masks[k]]
     return out
 
 
@@ -266,8 +284,9 @@ def judge_regions(de: np.ndarray, weight: np.ndarray, masks: dict[str, np.ndarra
         r = resolution["regions"].get(k, 0.0)
         bar = max(JND, n, r)
         out[k] = {"p95": p95, "mean": float(np.sum(weight[inside] * de[inside]) / np.sum(weight[inside])),
-                  "threshold": bar, "noise_floor": n, "resolution_floor": r, "adequate": bool(p95 <= bar),
+                  "threshold": bar, "noise_floor": n, "resolution_floor": r,
                   "weight": float(np.sum(weight[inside])), "n_directions": int(inside.sum())}
+        out[k]["adequate"] = bool(p95 <= bar * (1 + 1e-9))  # to rounding: the reference's own p95 is its bar
     return out
 
 
@@ -345,7 +364,13 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
                             sigma_source, region_masks(geometry[keep]), seed)
     stats = statistics(de[keep], w[keep])
     masks = region_masks(geometry[keep])
-    resolution = resolution_floor(measured[keep], measured_ictcp, geometry[keep], labels, cos_k, w[keep], masks)
+    # the references through every complete direction (those the scene leaves out are neighbours too)
+    refs = references(measured[complete], geometry_c)
+    judged = keep[complete]
+    resolution = resolution_floor({k: v[judged] for k, v in refs.items()}, measured_ictcp, labels, cos_k, w[keep],
+                                  masks)
+    reference_values = np.full_like(measured, np.nan)
+    reference_values[complete] = _combined(refs, geometry_c, resolution) / scale["factor"]
     regions = judge_regions(de[keep], w[keep], masks, floor, resolution)
     kind = colour_kind(labels) if len(labels) > 1 else None
     colour = {"spectral": f"spectral ({n_chan} channels; CIE 1931 2 deg observer, D65)",
@@ -354,7 +379,7 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
     domain = scene.to_json()
     return Visual(stats, floor, all(v["adequate"] for v in regions.values()), colour, scale, domain,
                   _where(regions), int(keep.sum()), int((~complete).sum()), geometry, de, w,
-                  resolution_floor=resolution, regions=regions)
+                  resolution_floor=resolution, regions=regions, reference=reference_values)
 
 
 def noise_sigma_of(m: Measurements, r, f: np.ndarray, noise=None) -> tuple[np.ndarray | None, str]:
