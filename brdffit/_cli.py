@@ -89,6 +89,8 @@ def _cmd_fit(args) -> int:
     if args.export and len(args.files) != 1:
         raise ValueError("--export takes one file's fit; give one measurement file")
     scene = _scene_of(args)
+    if args.objective == "visual" and (args.method != "lsq" or len(args.files) != 1):
+        raise ValueError("--objective visual refits one file's least-squares fit: give one file and --method lsq")
     ms = [load(f, columns=args.columns) for f in args.files]
     if args.channel is not None:
         ms = [m.of_channel(args.channel) for m in ms]
@@ -110,7 +112,7 @@ def _cmd_fit(args) -> int:
                             progress=not args.quiet, **options) for i, m in enumerate(ms)]
     elif len(ms) == 1:
         results = [fit(ms[0], args.model, uncertainty=args.uncertainty, n_boot=args.n_boot, seed=args.seed,
-                       scene=scene, search=args.search, **options)]
+                       scene=scene, search=args.search, objective=args.objective, **options)]
     else:
         from tqdm import tqdm
 
@@ -297,6 +299,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="how the least-squares error bars are made: sandwich (default; cluster-robust over the "
                            "incidence directions, honest when the model is wrong), jackknife or bootstrap (refits of "
                            "the clusters, one batch), model (the textbook Jacobian errors alone)")
+    fitp.add_argument("--objective", choices=["likelihood", "visual"], default="likelihood",
+                      help="likelihood (default): the statistical fit; visual: refitted from it to minimise the "
+                           "scene-weighted squared ΔE_ITP, what a renderer shows (one file, --method lsq)")
     fitp.add_argument("--search", choices=["grid", "quick", "thorough"], default="grid",
                       help="grid (default): the grid of starts and three short runs; quick: one start (the grid's "
                            "best point), for batches; thorough: every grid point continued to its optimum, listing "

@@ -172,3 +172,15 @@ def test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_r
     assert own.adequate, own.describe()
     for name, region in own.regions.items():  # its misfit is what the data resolve there, no more
         assert region["p95"] == pytest.approx(v.regions[name]["resolution_floor"], rel=1e-6), name
+
+
+def test_fitting_garnet_for_what_shows_lowers_its_visible_misfit_as_an_independent_oracle_found(garnet):
+    """DESIGN section 5e's NumPy oracle (outside the project), one Blinn lobe on the garnet paint: the likelihood
+    fit's p95 33 and mean 16.9; fitted for ΔE directly, 29 and 15.0."""
+    likelihood = brdffit.fit(garnet, "blinn")
+    visual = brdffit.fit(garnet, "blinn", objective="visual")
+    assert visual.converged, visual.message
+    assert likelihood.visual.delta_e["p95"] == pytest.approx(33.0, abs=0.5)
+    assert visual.visual.delta_e["p95"] == pytest.approx(29.0, abs=1.0)
+    assert visual.visual.delta_e["mean"] == pytest.approx(15.0, abs=0.5)
+    assert visual.estimates["c3"].stderr is not None  # the shared roughness is determined; single wavelengths are not

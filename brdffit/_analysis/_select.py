@@ -20,6 +20,7 @@ from .._data._scene import Scene
 from .._fit._results import FitResult
 from .._judge._adequacy import TRY_SECOND_LOBE
 from .._judge._api import fit, in_scene, with_energy, with_visual
+from .._judge._visual_fit import refit_visually
 from .._models._family import families
 from .._models._model import COMPONENTS, PRESETS, Distribution
 from .._models._names import model as make_model
@@ -81,6 +82,7 @@ class Selection:
 
     def to_json(self) -> dict:
         return {"selected": self.selected, "criterion": self.criterion, "verdict": self.verdict,
+                "objective": "visual" if self.fits[self.selected].residual == "visual" else "likelihood",
                 "tolerance": self.tolerance, "scene": None if self.scene is None else self.scene.to_json(),
                 "threshold_unexplained": self.threshold,
                 "best": {"model": self.best.model, "unexplained": self.best.unexplained, "rmse_rel": self.best.rmse_rel,
@@ -122,13 +124,14 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     theta_o within it; the whole measured hemisphere without either).
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
-    adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form and the renderer presets (ggx, cook-
-    torrance) are tried; when none of those is either, no subset of them can be, and the one with the lowest scene-
-    weighted mean ΔE is returned with a sentence saying where it misses and by how much. A candidate that did not
-    converge is fitted again from the best preset's optimum, not dropped (its row says so). Otherwise the candidates
-    are tried from the cheapest up, stopping at the first adequate one. ``criterion='statistical'``: the cheapest
-    whose unexplained fraction is within ``tolerance`` of the best candidate's (the presets, and the best's two-lobe
-    form when it leaves structured residuals around the mirror direction, set the bar).
+    adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form (with either diffuse) and the
+    renderer presets (ggx, cook- torrance) are tried; when none of those is either, no subset of them can be, and
+    the one with the lowest scene- weighted mean ΔE is returned with a sentence saying where it misses and by how
+    much. A candidate that did not converge is fitted again from the best preset's optimum, not dropped (its row
+    says so). Otherwise the candidates are tried from the cheapest up, stopping at the first adequate one.
+    ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance`` of the best
+    candidate's (the presets, and the best's two-lobe form when it leaves structured residuals around the mirror
+    direction, set the bar).
 
     ``costs`` (operations per sample by component form) replaces the counted ones. ``presets`` are the families
     considered (the source page's four by default; ``RENDERER_PRESETS`` adds GGX with Smith shadowing).
@@ -206,16 +209,21 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         good = _visually_adequate
         if not any(good(fitted(f)) for f in preset_forms):
             lowest = min((fitted(f) for f in preset_forms), key=_mean)
-            extra = [form for form in (_limb_darkened(lowest), second_lobe(lowest) or _two_lobe(lowest)) if form] + [
+            two = second_lobe(lowest) or _two_lobe(lowest)
+            extra = [form for form in (_limb_darkened(lowest), two, two and _limb_darkened_form(two)) if form] + [
                 make_model(p).components_form for p in FALLBACK_PRESETS]
             for form in extra:
                 add(form)
             if not any(good(fitted(f)) for f in extra):
                 tried = [f for f in forms if f in fits]
                 selected = min(tried, key=lambda f: (_mean(fits[f]), _cost_key(f, costs)))
+                _fit_for_what_shows(data, selected, fits, rescued, scene, reference_floor)
                 r = fits[selected]
-                verdict = ("no candidate is visually adequate on this scene: the closest (the lowest weighted mean "
-                           f"ΔE_ITP, {_mean(r):.3g}), " + selected +
+                how = " (fitted by the visual objective)" if r.residual == "visual" else ""
+                verdict = (f"visually adequate once fitted for what shows: {selected}{how}, the closest by likelihood"
+                           if _visually_adequate(r) else
+                           "no candidate is visually adequate on this scene: the closest (the lowest weighted mean "
+                           f"ΔE_ITP, {_mean(r):.3g}), " + selected + how +
                            (f", misses {r.visual.where}" if r.visual is not None else " has no visual verdict") +
                            "; a richer model (a measured BRDF, or more lobes) is needed to hide the misfit")
         best = min((r for r in fits.values()), key=_mean)
@@ -238,10 +246,27 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     return Selection(selected, criterion, tolerance, scene, threshold, best, tuple(rows), fits, verdict)
 
 
+def _fit_for_what_shows(data, form: str, fits: dict, rescued: dict, scene, floor) -> None:
+    """The ladder's last rung: the closest candidate refitted by the visual objective (brdffit._judge._visual_fit),
+    kept when its mean ΔE_ITP is lower, against the same noise floor."""
+    likelihood = fits[form]
+    if not likelihood.converged:
+        return
+    visual = with_visual(data, refit_visually(data, likelihood, scene), scene, floor=floor)
+    if visual.converged and _mean(visual) < _mean(likelihood):
+        fits[form] = visual
+        rescued[form] = (f"fitted for what shows: the visual objective from the likelihood optimum, mean ΔE_ITP "
+                         f"{_mean(likelihood):.3g} -> {_mean(visual):.3g}")
+
+
 def _limb_darkened(r: FitResult) -> str | None:
     """``r``'s form with Minnaert's limb-darkened diffuse in place of Lambert (a better diffuse, the ladder's next
     rung: real paints darken towards grazing light and view); None without a Lambert term."""
-    m = make_model(r.components or r.model)
+    return _limb_darkened_form(r.components or r.model)
+
+
+def _limb_darkened_form(form: str) -> str | None:
+    m = make_model(form)
     if m.diffuse is None or m.diffuse.name != "lambert":
         return None
     return "+".join(["minnaert"] + [c.name for c in m.components if c is not m.diffuse])

@@ -247,7 +247,8 @@ class FitResult:
         relative = f"relative {self.rmse_rel:.4g}, " if self.relative_meaningful else ""
         lines.append(f"  rmse {self.rmse:.4g} ({self.quantity}), {relative}"
                      f"unexplained {100 * self.unexplained:.3g} % of the signal; "
-                     f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; {self.n_samples} samples")
+                     + (f"AIC {self.aic:.6g}, BIC {self.bic:.6g}; " if math.isfinite(self.aic) else
+                        "no AIC/BIC (not a likelihood fit); ") + f"{self.n_samples} samples")
         if self.noise is not None:
             lines.append(f"  {self.noise.describe()}")
         if self.adequate is not None or self.visual is not None:

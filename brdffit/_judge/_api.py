@@ -13,6 +13,7 @@ from .._models._names import model as make_model
 from ._lsq import fit_many
 from ._mcmc import fit_mcmc
 from ._visual import visual_verdict
+from ._visual_fit import OBJECTIVES, refit_visually
 
 METHODS = {"lsq": lambda m, model, **o: fit_many([m], model, **o)[0], "mcmc": fit_mcmc}
 
@@ -34,6 +35,10 @@ def fit(
 
     ``visual`` (default True): judge the visual verdict; ``select`` judges its candidates itself, against one floor.
 
+    ``objective`` (docs/conventions.md section 5e): 'likelihood' (the default) or 'visual', the likelihood fit
+    refitted to minimise the scene-weighted squared ΔE_ITP components (brdffit._judge._visual_fit), with the
+    cluster-robust sandwich of that estimator as its errors; its visual verdict meets the likelihood fit's bar.
+
     ``check_energy`` (default True): the fitted model's directional albedo over theta_i
     (``result.energy``); a fit that reflects more than it receives anywhere says so in its warnings.
     """
@@ -42,9 +47,20 @@ def fit(
     check = options.pop("check_energy", True)
     judge_visually = options.pop("visual", True)
     scene = options.pop("scene", None)
+    objective = options.pop("objective", "likelihood")
+    if objective not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r}; choose one of: {', '.join(OBJECTIVES)}")
+    if objective == "visual" and method != "lsq":
+        raise ValueError("objective 'visual' is a least-squares fit: use method 'lsq'")
     if scene is not None:
         measurements = in_scene(measurements, scene)
     r = METHODS[method](measurements, model, **options)
+    if objective == "visual":
+        likelihood = with_visual(measurements, r, scene)
+        r = refit_visually(measurements, likelihood, scene)
+        r = with_energy(r) if check else r
+        floor = None if likelihood.visual is None else likelihood.visual.noise_floor
+        return with_visual(measurements, r, scene, floor=floor) if judge_visually else r
     r = with_energy(r) if check else r
     return with_visual(measurements, r, scene) if judge_visually else r
 
