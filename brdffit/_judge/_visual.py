@@ -12,8 +12,10 @@ Each measured direction (all channels together) is weighted by the solid angle i
 scene: per incidence, a Fibonacci lattice over the outgoing hemisphere is shared out among the measured
 directions, each lattice point to its nearest, times the scene's weight there. The noise floor is the ΔE
 that the measurement's own noise makes: between the fit and copies of it with that noise added (σ from the
-file, or the noise model's estimate). The fit is visually adequate when its p95 ΔE is at most the larger of
-one JND and the noise floor's p95.
+file, or the noise model's estimate). The resolution floor is the ΔE of the data's own model-free reference
+(brdffit._judge._reference): what the data can tell. Each region (the highlight, off-specular, grazing) is
+judged on its own: its p95 against the largest of one JND, its noise floor's p95 and its resolution floor's p95;
+the fit is visually adequate when every region passes.
 
 References:
     ITU-R BT.2124-0 (2019), Objective metric for the assessment of the potential visibility of colour
