@@ -32,6 +32,7 @@ CRITERIA = ("visual", "statistical")
 SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the source page's four: the default
 RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
 FALLBACK_PRESETS = ("ggx", "cook-torrance")  # tried by the visual criterion when no one-lobe candidate is adequate
+VISUAL_REFITS = 2  # the closest candidates (by mean ΔE) refitted by the visual objective when none is adequate
 
 
 def candidates(presets: tuple[str, ...] = SELECT_PRESETS) -> list[str]:
@@ -216,8 +217,12 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
                 add(form)
             if not any(good(fitted(f)) for f in extra):
                 tried = [f for f in forms if f in fits]
-                selected = min(tried, key=lambda f: (_mean(fits[f]), _cost_key(f, costs)))
-                _fit_for_what_shows(data, selected, fits, rescued, scene, reference_floor)
+                closest = sorted(tried, key=lambda f: (_mean(fits[f]), _cost_key(f, costs)))[:VISUAL_REFITS]
+                for form in closest:
+                    _fit_for_what_shows(data, form, fits, rescued, scene, reference_floor)
+                adequate = [f for f in closest if _visually_adequate(fits[f])]
+                selected = (min(adequate, key=lambda f: _cost_key(f, costs)) if adequate else
+                            min(closest, key=lambda f: (_mean(fits[f]), _cost_key(f, costs))))
                 r = fits[selected]
                 how = " (fitted by the visual objective)" if r.residual == "visual" else ""
                 verdict = (f"visually adequate once fitted for what shows: {selected}{how}, the closest by likelihood"
