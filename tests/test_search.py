@@ -70,3 +70,20 @@ def test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_opt
     kept = brdffit.fit(m, "blinn", visual=False, uncertainty="model")
     assert r.aic <= kept.aic + 1e-6 * abs(kept.aic), (r.aic, kept.aic)
     assert r.params["n"] > 50  # the continuation's basin (the search's ended at n = 4.5, AIC 27 higher)
+
+
+def test_a_fit_started_at_given_values_continues_to_the_searched_optimum():
+    """fit_many(start=...) continues from the values given (select restarts a failed candidate from the best
+    preset's optimum): from near the optimum, and with a nonlinear parameter left out (started mid-range), it
+    reaches the optimum the search finds; with a family it is refused in words."""
+    m = brdffit.synthesize("mgo", model="blinn", pattern="in-plane", noise=0.01, seed=6)
+    searched = brdffit.fit_many([m], "blinn", uncertainty="model")[0]
+    near = {k: v * 1.05 for k, v in searched.params.items()}
+    for start in (near, {"c3": 0.3, "kd": 0.5, "unused": 1.0}):
+        continued = brdffit.fit_many([m], "blinn", uncertainty="model", start=start)[0]
+        assert continued.converged, continued.message
+        for name, value in searched.params.items():
+            assert continued.params[name] == pytest.approx(value, rel=1e-6), (name, start)
+    with pytest.raises(ValueError, match="a family's program has no continuation"):
+        brdffit.fit_many([m], "blinn", start=near, family=brdffit.family_of([brdffit.model("blinn"),
+                                                                            brdffit.model("phong")]))
