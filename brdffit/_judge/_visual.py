@@ -108,15 +108,20 @@ class Visual:
 
     def describe(self) -> str:
         if not self.regions:
-            return f"visually: p95 ΔE_ITP {self.delta_e['p95']:.2g}, no region to judge"
+            return f"visually: p95 ΔE_ITP {_n(self.delta_e['p95'])}, no region to judge"
         failing = [k for k, v in self.regions.items() if not v["adequate"]]
         if not failing:
-            parts = ", ".join(f"{k} {v['p95']:.2g} <= {v['threshold']:.2g}" for k, v in self.regions.items())
+            parts = ", ".join(f"{k} {_n(v['p95'])} <= {_n(v['threshold'])}" for k, v in self.regions.items())
             return f"visually: the misfit is not visible (p95 ΔE_ITP by region: {parts})"
-        parts = "; ".join(f"{REGION_WORDS[k]}: p95 {self.regions[k]['p95']:.2g} > {self.regions[k]['threshold']:.2g} "
-                          f"({_bar_words(self.regions[k])}), {self.regions[k]['p95'] - self.regions[k]['threshold']:.2g}"
+        parts = "; ".join(f"{REGION_WORDS[k]}: p95 {_n(self.regions[k]['p95'])} > {_n(self.regions[k]['threshold'])} "
+                          f"({_bar_words(self.regions[k])}), {_n(self.regions[k]['p95'] - self.regions[k]['threshold'])}"
                           " JND above it" for k in failing)
         return f"visually: the misfit is visible {parts}"
+
+
+def _n(x: float) -> str:
+    """A ΔE in words: whole numbers from 10 up, two significant digits below."""
+    return f"{x:.0f}" if abs(x) >= 10 else f"{x:.2g}"
 
 
 def _bar_words(region: dict[str, Any]) -> str:
