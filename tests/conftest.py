@@ -135,6 +135,9 @@ SLOW = {
     "test_visual_objective.py::test_the_visual_fit_shows_less_misfit_than_the_likelihood_fit_of_the_same_model",
     "test_visual_objective.py::test_the_visual_fit_of_the_right_model_recovers_it_within_its_sandwich_errors",
     "test_visual.py::test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes",
+    "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
+    *(f"test_realdata.py::test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_real_file[{name}]"
+      for name in ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_paper_pgII.txt")),
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak",
