@@ -105,6 +105,14 @@ HEAVY = {
     "test_lsq.py::test_torrance_sparrow_recovers_mgo_c2",
     "test_compare.py::test_blinn_phong_data_do_not_select_a_facet_model",
     "test_channels_and_colour.py::test_joint_fit_pools_the_roughness_information",
+    # the visual objective, regions and Minnaert: 15-40 s each
+    "test_realdata.py::test_fitting_garnet_for_what_shows_lowers_its_visible_misfit_as_an_independent_oracle_found",
+    "test_visual_objective.py::test_the_visual_fit_shows_less_misfit_than_the_likelihood_fit_of_the_same_model",
+    "test_visual_objective.py::test_the_visual_fit_of_the_right_model_recovers_it_within_its_sandwich_errors",
+    "test_visual.py::test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes",
+    "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
+    *(f"test_realdata.py::test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_real_file[{name}]"
+      for name in ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_paper_pgII.txt")),
 }
 
 
@@ -131,13 +139,6 @@ SLOW = {
     "test_batch.py::test_worker_threads_give_the_same_fits_as_one",
     "test_batch.py::test_a_batch_runs_on_one_thread_unless_asked",
     "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
-    "test_realdata.py::test_fitting_garnet_for_what_shows_lowers_its_visible_misfit_as_an_independent_oracle_found",
-    "test_visual_objective.py::test_the_visual_fit_shows_less_misfit_than_the_likelihood_fit_of_the_same_model",
-    "test_visual_objective.py::test_the_visual_fit_of_the_right_model_recovers_it_within_its_sandwich_errors",
-    "test_visual.py::test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes",
-    "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
-    *(f"test_realdata.py::test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_real_file[{name}]"
-      for name in ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_paper_pgII.txt")),
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak",
