@@ -260,7 +260,9 @@ def test_real_files_state_a_deviation_for_every_target(name, tmp_path):
         out = tmp_path / f"{renderer}{suffix}"
         dev = export(r, str(out), m, renderer=renderer)
         assert out.exists() and np.isfinite(dev.p95) and dev.n_samples > 0
-        assert dev.visual is not None and dev.visual.threshold == pytest.approx(r.visual.threshold)  # the fit's own bar
+        assert dev.visual is not None and set(dev.visual.regions) == set(r.visual.regions)
+        for k, region in r.visual.regions.items():  # the fit's own bar in every region
+            assert dev.visual.regions[k]["threshold"] == pytest.approx(region["threshold"]), (renderer, k)
         assert f"{renderer}: " in dev.text and "% from the fit at the data's directions" in dev.text
         if suffix == ".mtlx":
             assert read_materialx(str(out))[1][0]
