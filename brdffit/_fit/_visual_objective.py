@@ -26,7 +26,6 @@ from collections.abc import Mapping, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from .._data._colour_tables import pq_encode, xyz_ictcp
 from .._terms._geometry import Geometry
@@ -107,6 +106,8 @@ def solve_visual(model, problem: VisualProblem, start: Mapping[str, float], free
                  max_steps: int = MAX_STEPS) -> VisualSolution:
     """Minimise the visual objective over ``free`` (flat names) from ``start`` (every name's value; the others
     held), each within its ``bounds``."""
+    import optimistix as optx  # here: a warm process that never fits this way does not import it (0.25 s)
+
     transforms = [Transform(*bounds[name]) for name in free]
     held = {k: jnp.asarray(v, dtype=jnp.float64) for k, v in start.items() if k not in free}
 
