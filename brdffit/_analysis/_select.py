@@ -126,8 +126,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
     adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form (with either diffuse) and the
-    renderer presets (ggx, cook- torrance) are tried; when none of those is either, no subset of them can be, and
-    the one with the lowest scene- weighted mean ΔE is returned with a sentence saying where it misses and by how
+    renderer presets (ggx, cook-torrance) are tried; when none of those is either, no subset of them can be, and
+    the one with the lowest scene-weighted mean ΔE is returned with a sentence saying where it misses and by how
     much. A candidate that did not converge is fitted again from the best preset's optimum, not dropped (its row
     says so). Otherwise the candidates are tried from the cheapest up, stopping at the first adequate one.
     ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance`` of the best
@@ -176,7 +176,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
                         visual=False, start=anchor[0].params)
             rescued[form] = (f"fitted again from {anchor[0].components or anchor[0].model}'s optimum after "
                              f"'{first.message}'" + ("" if again.converged else f": {again.message}"))
-            fits[form] = again if again.converged or not first.converged else first
+            fits[form] = again
         return fits[form]
 
     def fitted(form: str) -> FitResult:  # and judged visually, against the reference floor once there is one
@@ -211,7 +211,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         if not any(good(fitted(f)) for f in preset_forms):
             lowest = min((fitted(f) for f in preset_forms), key=_mean)
             two = second_lobe(lowest) or _two_lobe(lowest)
-            extra = [form for form in (_limb_darkened(lowest), two, two and _limb_darkened_form(two)) if form] + [
+            extra = [form for form in (_limb_darkened(lowest.components or lowest.model), two,
+                                            two and _limb_darkened(two)) if form] + [
                 make_model(p).components_form for p in FALLBACK_PRESETS]
             for form in extra:
                 add(form)
@@ -264,13 +265,9 @@ def _fit_for_what_shows(data, form: str, fits: dict, rescued: dict, scene, floor
                          f"{_mean(likelihood):.3g} -> {_mean(visual):.3g}")
 
 
-def _limb_darkened(r: FitResult) -> str | None:
-    """``r``'s form with Minnaert's limb-darkened diffuse in place of Lambert (a better diffuse, the ladder's next
-    rung: real paints darken towards grazing light and view); None without a Lambert term."""
-    return _limb_darkened_form(r.components or r.model)
-
-
-def _limb_darkened_form(form: str) -> str | None:
+def _limb_darkened(form: str) -> str | None:
+    """``form`` with Minnaert's limb-darkened diffuse in place of Lambert (a better diffuse, the ladder's next rung:
+    real paints darken towards grazing light and view); None without a Lambert term."""
     m = make_model(form)
     if m.diffuse is None or m.diffuse.name != "lambert":
         return None

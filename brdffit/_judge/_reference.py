@@ -98,8 +98,3 @@ def references(values: np.ndarray, geometry: np.ndarray) -> dict[str, np.ndarray
         out["views"] = _leave_one_out(values, wo, [np.flatnonzero(incidence == g) for g in range(sizes.size)])
     out["half-difference"] = _leave_one_out(values, _half_difference(geometry), [np.arange(len(geometry))])
     return out
-
-
-def region_share(mask: np.ndarray, weight: np.ndarray) -> float:
-    total = float(np.sum(weight))
-    return float(np.sum(weight[mask])) / total if total > 0 else 0.0

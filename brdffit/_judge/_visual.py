@@ -361,6 +361,7 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
     de = np.zeros(n_dir)
     measured_ictcp = radiance_ictcp(measured[keep], labels, cos_k)
     de[keep] = delta_e_itp(measured_ictcp, fit_ictcp)
+    masks = region_masks(geometry[keep])
     if floor is None:
         sigma, sigma_source = noise_sigma_of(m, r, prediction, noise)
     if floor is None and sigma is None:
@@ -368,9 +369,8 @@ def visual_verdict(m: Measurements, r, scene: Scene | None = None, seed: int = 0
     elif floor is None:
         floor = noise_floor(fitted[keep], fit_ictcp, _matrix(np.asarray(sigma) * to_brdf * scale["factor"], index,
                                                                 chan, n_dir, n_chan)[keep], labels, cos_k, w[keep],
-                            sigma_source, region_masks(geometry[keep]), seed)
+                            sigma_source, masks, seed)
     stats = statistics(de[keep], w[keep])
-    masks = region_masks(geometry[keep])
     # the references through every complete direction (those the scene leaves out are neighbours too)
     refs = references(measured[complete], geometry_c)
     judged = keep[complete]
