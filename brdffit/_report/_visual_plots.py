@@ -54,8 +54,8 @@ def delta_e_map(visual, path: str | Path) -> list[Path]:
         bar = fig.colorbar(scatter, ax=axes, shrink=0.8)
         bar.set_label("ΔE_ITP (1 ≈ one just-noticeable difference)")
         bar.ax.axhline(visual.threshold, color="#d62728", lw=1.5)
-    fig.suptitle(f"where the misfit shows: p95 ΔE_ITP {visual.delta_e['p95']:.3g} against {visual.threshold:.3g} "
-                 "(red line); + marks the mirror direction", fontsize=10)
+    fig.suptitle(f"where the misfit shows: {_worst_words(visual)} (red line); + marks the mirror direction",
+                 fontsize=10)
     return save(fig, path)
 
 
@@ -77,7 +77,14 @@ def _in_plane(visual, path, plt) -> list[Path]:
     ax.set_ylim(bottom=0)
     ax.set_xlabel("viewing angle θo (°; > 0 on the mirror side, dotted: the mirror direction)")
     ax.set_ylabel("ΔE_ITP")
-    ax.set_title(f"where the misfit shows: p95 ΔE_ITP {visual.delta_e['p95']:.3g} against {visual.threshold:.3g}",
-                 fontsize=10)
+    ax.set_title(f"where the misfit shows: {_worst_words(visual)}", fontsize=10)
     ax.legend(fontsize=8)
     return save(fig, path)
+
+
+def _worst_words(visual) -> str:
+    """The worst region's p95 against its bar (the verdict is by region; the overall p95 for a verdict without)."""
+    if visual.worst is None:
+        return f"p95 ΔE_ITP {visual.delta_e['p95']:.3g} against {visual.threshold:.3g}"
+    region = visual.regions[visual.worst]
+    return f"{visual.worst} p95 ΔE_ITP {region['p95']:.3g} against its bar {region['threshold']:.3g}"
