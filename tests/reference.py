@@ -172,3 +172,10 @@ def minnaert_factor(cos_l, cos_e, k_m):
     if product == 0:
         return mp.mpf(1) if _m(k_m) == 1 else mp.mpf(0)
     return product ** (_m(k_m) - 1)
+
+
+def smooth_coat_factor(cos_i, cos_o, n):
+    """(1 - F_i)(1 - F_o) / (n^2 (1 - F_dr,int)), F_dr,int = 0.6681 + 0.7099/n - 1.4399/n^2 + 0.0636 n."""
+    n_ = _m(n)
+    inside = mp.mpf("0.6681") + mp.mpf("0.7099") / n_ - mp.mpf("1.4399") / n_**2 + mp.mpf("0.0636") * n_
+    return (1 - fresnel(cos_i, n)) * (1 - fresnel(cos_o, n)) / (n_**2 * (1 - inside))

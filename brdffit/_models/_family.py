@@ -156,11 +156,11 @@ def family_of(members: Sequence[Model]) -> Family:
 def families(members: Sequence[Model]) -> dict[str, Family]:
     """The family of each model of ``members`` that can share one, by component form: the one-lobe models,
     grouped by their Fresnel terms' parameters (dielectric n; a conductor's n, k), and lambert alone. A
-    model alone in its group, with several lobes, or with another diffuse term than Lambert, gets none (its own
-    program is faster, or the family has no switch for it)."""
+    model alone in its group, with several lobes, with another diffuse term than Lambert, or a renderer's preset
+    gets none (its own program is faster, or the family has no switch for it)."""
     groups: dict[tuple, list[Model]] = {}
     for m in members:
-        if len(m.lobes) == 1 and (m.diffuse is None or isinstance(m.diffuse, Lambert)):
+        if type(m) is Model and len(m.lobes) == 1 and (m.diffuse is None or isinstance(m.diffuse, Lambert)):
             fresnel = m.lobes[0].fresnel
             groups.setdefault(() if fresnel is None else fresnel.parameters, []).append(m)
     if () in groups and len(groups) > 1:  # members without Fresnel join the first group that has it
@@ -173,5 +173,6 @@ def families(members: Sequence[Model]) -> dict[str, Family]:
         out.update({m.components_form: fam for m in group})
     if out:
         first = next(iter(out.values()))
-        out.update({m.components_form: first for m in members if not m.lobes and isinstance(m.diffuse, Lambert)})
+        out.update({m.components_form: first for m in members
+                    if type(m) is Model and not m.lobes and isinstance(m.diffuse, Lambert)})
     return out

@@ -20,6 +20,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from .._terms._beckmann import d_beckmann
+from .._terms._coated import smooth_coat_factor
 from .._terms._fresnel import fresnel
 from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
@@ -85,6 +86,17 @@ class Minnaert(Diffuse):
 
     def shape(self, p, geom):
         return minnaert_factor(geom.n_dot_l, geom.n_dot_e, p["k_m"])
+
+
+class CoatedDiffuse(Diffuse):
+    """Lambert under a smooth dielectric coat of index n, Mitsuba 3's ``plastic`` away from the mirror direction
+    (brdffit._terms._coated). The index is shared with the first lobe's Fresnel term when it has one."""
+
+    name = "coated-diffuse"
+    parameters = (KD, N)
+
+    def shape(self, p, geom):
+        return smooth_coat_factor(geom.n_dot_l, geom.n_dot_e, p["n"])
 
 
 class Distribution(Component):
@@ -240,7 +252,7 @@ class FresnelConductor(Reflectance):
 
 
 COMPONENTS: dict[str, type[Component]] = {c.name: c for c in (
-    Lambert, Minnaert, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
+    Lambert, Minnaert, CoatedDiffuse, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
     VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
 CLASSIC_PRESETS: dict[str, str] = {  # the source page's four models (Blinn 1977)
     "phong": "lambert+phong-lobe",
@@ -252,6 +264,7 @@ PRESETS: dict[str, str] = CLASSIC_PRESETS | {
     "cook-torrance": "lambert+beckmann+v-groove+fresnel",  # Cook & Torrance (1982)
     "ggx": "lambert+trowbridge-reitz+smith+fresnel",  # Walter et al. (2007)
     "ggx-conductor": "trowbridge-reitz+smith+fresnel-conductor",  # Mitsuba 3's roughconductor
+    "plastic": "coated-diffuse",  # Mitsuba 3's plastic: its specular reflection is a delta no sample sees
 }
 
 
@@ -334,6 +347,9 @@ class Model(eqx.Module):
     def __check_init__(self):
         if not self.lobes and self.diffuse is None:
             raise ModelError("a model needs at least one component")
+        if isinstance(self.diffuse, CoatedDiffuse) and self.lobes and isinstance(self.lobes[0].fresnel, FresnelConductor):
+            raise ModelError("coated-diffuse shares its index n with the first lobe's Fresnel term, which must be a "
+                             "dielectric's (fresnel or schlick), not fresnel-conductor")
 
     @property
     def components(self) -> tuple[Component, ...]:
@@ -351,8 +367,13 @@ class Model(eqx.Module):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
-        return (self.diffuse.parameters if self.diffuse is not None else ()) + tuple(
+        """Each name once: a coated diffuse term and the first lobe's Fresnel term share the index n."""
+        everything = (self.diffuse.parameters if self.diffuse is not None else ()) + tuple(
             p for lobe in self.lobes for p in lobe.parameters)
+        first: dict[str, Parameter] = {}
+        for p in everything:
+            first.setdefault(p.name, p)
+        return tuple(first.values())
 
     @property
     def param_names(self) -> tuple[str, ...]:

@@ -6,6 +6,9 @@ and exports to it exactly (docs/conventions.md §3b, §10).
     gltf         glTF 2.0 metallic-roughness + KHR_materials_ior, metallic 0   base_color  roughness, ior
     openpbr      OpenPBR Surface base + specular, metalness 0         base_color, specular_color   specular_roughness,
                                                                                                   specular_ior
+    roughplastic Mitsuba 3 roughplastic (ggx)                          kd, ks                   c3 (= alpha), n
+
+(Mitsuba's smooth ``plastic`` is the plain model 'coated-diffuse': its specular reflection is a delta.)
 
 Each BRDF is linear in its colour parameters: value = sum of colour x basis + offset, the offset being the part with
 no free amplitude (principled's and glTF's specular lobe, whose only amplitude is the Fresnel term of the index).
@@ -23,10 +26,11 @@ import jax.numpy as jnp
 
 from .._terms._geometry import Geometry
 from ._model import OFFSET, Lambert, Model, Params
-from ._parameters import N, Parameter
+from ._parameters import C3, KD, KS, N, Parameter
 from ._renderers._gltf import gltf_dielectric_parts
 from ._renderers._openpbr import openpbr_dielectric_parts
 from ._renderers._principled import burley_diffuse, principled_specular
+from ._renderers._roughplastic import roughplastic_diffuse, roughplastic_specular
 
 BASE_COLOR = Parameter("base_color", 0.0, 1.0, 0.5, "the renderer's base colour (diffuse albedo), 0..1", linear=True,
                        prior=("uniform", 0.0, 1.0))
@@ -105,4 +109,17 @@ class OpenPbr(RendererPreset):
         return {"base_color": diffuse, "specular_color": top}
 
 
-RENDERER_PRESETS: dict[str, type[RendererPreset]] = {c.preset: c for c in (Principled, Gltf, OpenPbr)}
+class RoughPlastic(RendererPreset):
+    preset = "roughplastic"
+    renderer_parameters = (
+        dataclasses.replace(KD, description="Mitsuba roughplastic's diffuse_reflectance: the body under the coat"),
+        dataclasses.replace(KS, description="Mitsuba roughplastic's specular_reflectance: the coat's scale"),
+        dataclasses.replace(C3, description="the coat's GGX alpha (Mitsuba roughplastic's alpha)"),
+        dataclasses.replace(N, description="the coat's index (Mitsuba roughplastic's int_ior / ext_ior)"))
+
+    def parts(self, params, geom):
+        alpha, n = params["c3"], params["n"]
+        return {"kd": roughplastic_diffuse(alpha, n, geom), "ks": roughplastic_specular(alpha, n, geom)}
+
+
+RENDERER_PRESETS: dict[str, type[RendererPreset]] = {c.preset: c for c in (Principled, Gltf, OpenPbr, RoughPlastic)}

@@ -27,7 +27,16 @@ import numpy as np
 
 from .._data._colour import colour_kind
 from .._fit._results import FitResult
-from .._models._model import Beckmann, Distribution, FresnelConductor, Lobe, Model, Smith, TrowbridgeReitzAniso
+from .._models._model import (
+    Beckmann,
+    CoatedDiffuse,
+    Distribution,
+    FresnelConductor,
+    Lobe,
+    Model,
+    Smith,
+    TrowbridgeReitzAniso,
+)
 from .._models._names import model as make_model
 from .._terms._geometry import Geometry
 
@@ -83,7 +92,40 @@ def _index(lobe: Lobe, p: dict[str, float]) -> tuple[float, float]:
     return p["n" + s], (p["k" + s] if isinstance(lobe.fresnel, FresnelConductor) else 0.0)
 
 
+_MITSUBA_OWN = ("principled", "roughplastic", "plastic")  # fits of a Mitsuba plugin itself: exported exactly
+
+
+def _own_plugin(m: Model) -> str | None:
+    """The Mitsuba plugin ``m`` is, if it is one: a preset of its own, or the smooth coat alone (``plastic``)."""
+    if getattr(m, "preset", None) in _MITSUBA_OWN:
+        return m.preset
+    return "plastic" if isinstance(m.diffuse, CoatedDiffuse) and not m.lobes else None
+
+
+def _coat_index(result: FitResult) -> float:
+    n = _shared(result, "n")
+    if n <= 1.0:
+        raise ValueError("Mitsuba export of a coat of index 1: Mitsuba's plastics need int_ior != ext_ior, and such "
+                         "a coat is no coat; fit lambert")
+    return n
+
+
+def _own_plugin_dict(result: FitResult, plugin: str) -> dict:
+    if plugin == "principled":
+        return {"type": "principled", "base_color": _texture(result, lambda p: p["base_color"]),
+                "roughness": _shared(result, "roughness"), "eta": _shared(result, "eta"), "metallic": 0.0}
+    out = {"type": plugin, "int_ior": _coat_index(result), "ext_ior": 1.0,
+           "diffuse_reflectance": _texture(result, lambda p: p["kd"]), "nonlinear": False}
+    if plugin == "roughplastic":
+        out.update(distribution="ggx", alpha=_shared(result, "c3"),
+                   specular_reflectance=_texture(result, lambda p: p["ks"]))
+    return out
+
+
 def _check_exportable(m: Model) -> None:
+    if isinstance(m.diffuse, CoatedDiffuse):
+        raise ValueError("Mitsuba export of coated-diffuse under a lobe: Mitsuba's coated diffuse is plastic (no "
+                         "lobe: its coat is smooth) or roughplastic (the coat is the lobe); fit plastic or roughplastic")
     if getattr(m, "preset", None) is not None:
         raise ValueError(f"Mitsuba export of the {m.preset} preset: Mitsuba 3 has none; export it with its own "
                          "renderer's extension (.gltf for gltf, .mtlx with --as openpbr for openpbr), or fit principled")
@@ -101,9 +143,9 @@ def to_mitsuba_dict(result: FitResult) -> dict:
 
     Per-channel fits export 'srgb' (R, G, B channels) or tabulated 'spectrum' values (wavelengths)."""
     m = make_model(result.components or result.model)
-    if getattr(m, "preset", None) == "principled":  # Mitsuba's own principled BSDF: exact by construction
-        return {"type": "principled", "base_color": _texture(result, lambda p: p["base_color"]),
-                "roughness": _shared(result, "roughness"), "eta": _shared(result, "eta"), "metallic": 0.0}
+    plugin = _own_plugin(m)
+    if plugin is not None:  # Mitsuba's own BSDF: exact by construction
+        return _own_plugin_dict(result, plugin)
     _check_exportable(m)
     parts_count = (m.diffuse is not None) + len(m.lobes)
     parts = []
@@ -164,9 +206,10 @@ def mitsuba_departure(result: FitResult) -> Departure:
     """How far Mitsuba 3 evaluating the export of ``result`` departs from brdffit's model, at a few in-plane
     directions (a V-groove or Schlick model has no exact Mitsuba twin), and the Smith model to fit instead."""
     m = make_model(result.components or result.model)
-    if getattr(m, "preset", None) == "principled":
+    plugin = _own_plugin(m)
+    if plugin is not None:
         return Departure(True, tuple((a, b, 0.0) for a, b in MIRROR_PAIRS), 0.0,
-                         "exact: a fit of Mitsuba 3's own principled BSDF")
+                         f"exact: a fit of Mitsuba 3's own {plugin} BSDF")
     _check_exportable(m)
     twin = mitsuba_equivalent(m)
     if twin == m:
@@ -224,6 +267,8 @@ def to_mitsuba_xml(result: FitResult, standalone: bool = True) -> str:
                 el.append(element(None, v))
             elif isinstance(v, str):
                 ET.SubElement(el, "string", {"name": k, "value": v})
+            elif isinstance(v, bool):
+                ET.SubElement(el, "boolean", {"name": k, "value": str(v).lower()})
             else:
                 ET.SubElement(el, "float", {"name": k, "value": repr(float(v))})
         return el

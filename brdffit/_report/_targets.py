@@ -32,7 +32,7 @@ from .._models._model import (
     TrowbridgeReitzAniso,
 )
 from .._models._names import model as make_model
-from .._models._presets import RendererPreset
+from .._models._presets import RendererPreset, RoughPlastic
 from .._models._renderers._gltf import gltf_brdf
 from .._models._renderers._materialx import dielectric_throughput, materialx_brdf
 from .._models._renderers._openpbr import modulated_ior, openpbr_brdf, tint_of_conductor
@@ -148,8 +148,29 @@ def _exact_target(preset: RendererPreset, per: dict[str, dict[str, float]]) -> T
                   ())
 
 
+_NORMAL = Geometry.from_degrees(0.0, 0.0, 0.0, 0.0)
+
+
+def _coat_source(per: dict[str, dict[str, float]], renderer: str) -> _Source:
+    """A roughplastic fit: its coat is the target's specular lobe (scale = ks: Mitsuba's GGX is normalized), its
+    body the target's diffuse with the albedo it shows at normal incidence."""
+    first = next(iter(per.values()))
+    alpha = float(first["c3"])
+    kd = {c: float(p["kd"]) * math.pi * float(RoughPlastic().parts(p, _NORMAL)["kd"]) for c, p in per.items()}
+    n = {c: float(p["n"]) for c, p in per.items()}
+    losses = ["the target's Lambertian diffuse in place of the coat's transmission in and out (the body's darkening "
+              "towards grazing dropped; its albedo taken at normal incidence)"]
+    if _SHADOWING[renderer] != "smith":
+        losses.append("height-correlated Smith shadowing in place of the coat's separable Smith")
+    return _Source(alpha, False, kd, {c: float(p["ks"]) for c, p in per.items()},
+                   {c: float(normal_reflectance(v)) for c, v in n.items()}, n, {c: 0.0 for c in per}, tuple(losses))
+
+
 def _source(result: FitResult, renderer: str) -> _Source:
     m: Model = make_model(result.components or result.model)
+    if isinstance(m, RoughPlastic):
+        labels = tuple(result.channels) or ("",)
+        return _coat_source({c: result.channel_params(c) if c else result.params for c in labels}, renderer)
     if isinstance(m, RendererPreset):
         labels = tuple(result.channels) or ("",)
         return _preset_source(m, {c: result.channel_params(c) if c else result.params for c in labels})
@@ -159,8 +180,12 @@ def _source(result: FitResult, renderer: str) -> _Source:
     labels = tuple(result.channels) or ("",)
     per = {c: result.channel_params(c) if c else result.params for c in labels}
     losses = []
+    at_normal = {c: 1.0 for c in labels}  # the diffuse term's shape at normal incidence, on Lambert's kd/pi
     if m.diffuse is not None and m.diffuse.name != "lambert":
-        losses.append(f"the target's diffuse in place of the fit's {m.diffuse.name} term (its limb darkening dropped)")
+        what = "the coat's transmission" if m.diffuse.name == "coated-diffuse" else "its limb darkening"
+        losses.append(f"the target's diffuse in place of the fit's {m.diffuse.name} term ({what} dropped; its albedo "
+                      "taken at normal incidence)")
+        at_normal = {c: float(m.diffuse.shape(p, _NORMAL)) for c, p in per.items()}
     if m.lobes:
         lobe = m.lobes[0]
         alphas = {c: _alpha(lobe, p, renderer) for c, p in per.items()}
@@ -185,7 +210,7 @@ def _source(result: FitResult, renderer: str) -> _Source:
     else:
         alpha, metal = 1.0, False
         n, k, f0, scale = ({c: v for c in labels} for v in (1.5, 0.0, 0.04, 0.0))
-    kd = {c: float(p.get("kd", 0.0)) for c, p in per.items()}
+    kd = {c: float(p.get("kd", 0.0)) * at_normal[c] for c, p in per.items()}
     return _Source(alpha, metal, kd, scale, f0, n, k, tuple(losses))
 
 

@@ -39,3 +39,18 @@ def fresnel(c: ArrayLike, n: ArrayLike) -> Array:
     parallel_over_perpendicular = ((c * g_plus_c - 1.0) / (c * g_minus_c + 1.0)) ** 2
     value = 0.5 * perpendicular * (1.0 + parallel_over_perpendicular)
     return jnp.where(corner, 1.0, value)
+
+
+def fresnel_transmittance(c: ArrayLike, n: ArrayLike) -> Array:
+    """1 - F, the fraction transmitted, as 2 c g [1 / (g + c)^2 + n^2 / (n^2 c + g)^2] (the s and p parts,
+    4 c g / (g + c)^2 and 4 n^2 c g / (n^2 c + g)^2, averaged): no cancellation near grazing, where F -> 1.
+
+    0 where g^2 = n^2 + c^2 - 1 <= 0 (total internal reflection for n < 1, and the corner c = 0, n = 1)."""
+    c, n = jnp.asarray(c), jnp.asarray(n)
+    c = clip(c, 0.0, 1.0)
+    g_sq = (n - 1.0) * (n + 1.0) + c * c
+    corner = g_sq <= 0
+    g = jnp.sqrt(jnp.where(corner, 1.0, g_sq))
+    n_sq = n * n
+    value = 2.0 * c * g * (1.0 / (g + c) ** 2 + n_sq / (n_sq * c + g) ** 2)
+    return jnp.where(corner, 0.0, value)
