@@ -31,8 +31,9 @@ CRITERIA = ("visual", "statistical")
 
 SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the source page's four: the default
 RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
-FALLBACK_PRESETS = ("ggx", "cook-torrance")  # tried by the visual criterion when no one-lobe candidate is adequate
-VISUAL_REFITS = 2  # the closest candidates (by mean ΔE) refitted by the visual objective when none is adequate
+FALLBACK_PRESETS = ("ggx", "cook-torrance", "roughplastic")  # tried by the visual criterion when nothing cheaper is
+VISUAL_REFITS = 2  # the closest candidates (by mean ΔE) refitted by the visual objective when none is adequate,
+# and the ladder's richest form (the most parameters): the visual objective lowers a flexible model's mean the most
 
 
 def candidates(presets: tuple[str, ...] = SELECT_PRESETS) -> list[str]:
@@ -126,9 +127,10 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
     adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form (with either diffuse) and the
-    renderer presets (ggx, cook-torrance) are tried; when none of those is either, no subset of them can be, and
-    the one with the lowest scene-weighted mean ΔE is returned with a sentence saying where it misses and by how
-    much. A candidate that did not converge is fitted again from the best preset's optimum, not dropped (its row
+    renderer presets (ggx, cook-torrance, roughplastic) are tried; when none of those is either, the two closest
+    by mean ΔE and the richest of the ladder are fitted again by the visual objective, and the cheapest adequate or
+    else the one with the lowest scene-weighted mean ΔE is returned with a sentence saying where it misses and by
+    how much. A candidate that did not converge is fitted again from the best preset's optimum, not dropped (its row
     says so). Otherwise the candidates are tried from the cheapest up, stopping at the first adequate one.
     ``criterion='statistical'``: the cheapest whose unexplained fraction is within ``tolerance`` of the best
     candidate's (the presets, and the best's two-lobe form when it leaves structured residuals around the mirror
@@ -219,6 +221,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
             if not any(good(fitted(f)) for f in extra):
                 tried = [f for f in forms if f in fits]
                 closest = sorted(tried, key=lambda f: (_mean(fits[f]), _cost_key(f, costs)))[:VISUAL_REFITS]
+                richest = max(extra, key=lambda f: (len(make_model(f).param_names), -_mean(fits[f])))
+                closest += [richest] if richest not in closest and fits[richest].converged else []
                 for form in closest:
                     _fit_for_what_shows(data, form, fits, rescued, scene, reference_floor)
                 adequate = [f for f in closest if _visually_adequate(fits[f])]
