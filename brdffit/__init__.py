@@ -40,6 +40,8 @@ _EXPORTS = {
     "SceneError": "._data._scene",
     "Visual": "._judge._visual",
     "visual_verdict": "._judge._visual",
+    "Rendered": "._judge._rendered",
+    "rendered_verdict": "._judge._rendered",
     "fit": "._judge._api",
     "fit_many": "._judge._lsq",
     "de_moves": "._judge._mcmc",
@@ -136,6 +138,8 @@ if TYPE_CHECKING:
     from ._judge._lsq import fit_many as fit_many
     from ._judge._mcmc import de_moves as de_moves
     from ._judge._mcmc import fit_mcmc as fit_mcmc
+    from ._judge._rendered import Rendered as Rendered
+    from ._judge._rendered import rendered_verdict as rendered_verdict
     from ._judge._visual import Visual as Visual
     from ._judge._visual import visual_verdict as visual_verdict
     from ._models._family import Family as Family

@@ -44,10 +44,12 @@ def _browse(page_path: Path, channel: str | None = None) -> dict:
         after = page.evaluate(read)
         label = page.evaluate("document.getElementById('incidence-label').textContent")
         hemisphere = page.evaluate("document.getElementById('hemisphere').data.length")
+        rendered = page.evaluate("Array.from(document.querySelectorAll('#rendered img')).map(i => [i.naturalWidth,"
+                                 " i.getBoundingClientRect().width, i.closest('figure').dataset.fit])")
         page.screenshot(path=str(page_path.with_suffix(".png")))
         browser.close()
     return {"errors": errors, "outside": outside, "views": views, "changed": before != after, "n": n,
-            "label": label, "hemisphere_traces": hemisphere}
+            "label": label, "hemisphere_traces": hemisphere, "rendered": rendered}
 
 
 def test_the_fit_report_explorer_works_in_chromium(tmp_path):
@@ -65,6 +67,29 @@ def test_the_fit_report_explorer_works_in_chromium(tmp_path):
     assert seen["views"] >= 2 and seen["n"] == 3  # four incidences: 10, 30, 50, 70 degrees
     assert seen["changed"] and seen["label"].strip() == "70°"
     assert seen["hemisphere_traces"] == 2  # the samples and the fitted lobe
+
+
+REAL = Path(__file__).resolve().parents[2] / "shared" / "realdata"
+
+
+def test_the_explorer_of_an_rgl_file_shows_the_rendered_verdict(tmp_path):
+    """The measured material and the fit on spheres with their ΔE image, in the explorer a person opens."""
+    pytest.importorskip("mitsuba")
+    path = REAL / "rgl_satin_rosaline_rgb.bsdf"
+    if not path.exists():
+        pytest.skip("no ../shared/realdata")
+    from brdffit._judge._rendered import rendered_verdict
+    from brdffit._report._explorer import write_explorer
+    from brdffit._report._visual_plots import rendered_figure
+
+    m = brdffit.load(path)
+    r = brdffit.fit(m, "blinn")
+    png = next(p for p in rendered_figure(rendered_verdict(m, r), tmp_path / "rendered") if p.suffix == ".png")
+    seen = _browse(write_explorer(m, [r], tmp_path / "explorer.html", {"blinn": png}))
+    assert seen["errors"] == [] and seen["outside"] == []
+    assert len(seen["rendered"]) == 1
+    natural, shown, fit = seen["rendered"][0]
+    assert natural > 500 and shown > 300 and fit == "blinn"
 
 
 def test_a_comparison_explorer_toggles_every_candidate(tmp_path):

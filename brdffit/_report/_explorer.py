@@ -11,6 +11,7 @@ and ×cosθ toggles; a perceptual colour map (cividis). Dense files are decimate
 
 from __future__ import annotations
 
+import base64
 import html
 import json
 from importlib import resources
@@ -156,8 +157,23 @@ def explorer_data(m, results) -> dict:
             "noise": sigma is not None}
 
 
-def write_explorer(m, results, path) -> Path:
-    """Write explorer.html for the fits ``results`` (one for ``fit``, the candidates for compare and select)."""
+def _rendered_html(figures: dict[str, Path] | None) -> str:
+    """The rendered verdicts' figures (PNG files), embedded: the measured and fitted spheres and the ΔE image."""
+    if not figures:
+        return ""
+    parts = ["<h2>Rendered: the measured material beside the fit</h2>"]
+    for name, png in figures.items():
+        data = base64.b64encode(Path(png).read_bytes()).decode()
+        parts.append(f"<figure class='rendered' data-fit='{html.escape(name)}'><img src='data:image/png;base64,{data}' "
+                     f"alt='rendered verdict of {html.escape(name)}' style='max-width:100%'><figcaption>{html.escape(name)}"
+                     ": measured (left), fitted (middle), ΔE_ITP per pixel (right), under a point light and a sky"
+                     "</figcaption></figure>")
+    return "<div id='rendered'>" + "".join(parts) + "</div>"
+
+
+def write_explorer(m, results, path, rendered: dict[str, Path] | None = None) -> Path:
+    """Write explorer.html for the fits ``results`` (one for ``fit``, the candidates for compare and select);
+    ``rendered``: each fit's rendered-verdict figure (a PNG), shown below the views."""
     from plotly.offline import get_plotlyjs
 
     data = explorer_data(m, list(results))
@@ -171,6 +187,7 @@ def write_explorer(m, results, path) -> Path:
             f"<h1>{title}</h1><div id='note'></div><div id='controls'></div><div id='table'></div>"
             "<div class='views'><div class='view' id='hemisphere'></div><div class='view' id='curve'></div>"
             "<div class='view' id='residuals'></div><div class='view' id='delta_e'></div></div>"
+            f"{_rendered_html(rendered)}"
             f"<script>{get_plotlyjs()}</script>"
             f"<script>const DATA = {json.dumps(data, default=json_default, allow_nan=False)};</script>"
             f"<script>{script}</script></body></html>")

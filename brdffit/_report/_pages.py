@@ -196,6 +196,7 @@ def write_fit_report(m, result, folder) -> Path:
     page.figure(_plots.render_spheres({result.model: result}, figs / "spheres"),
                 "a sphere of the fitted material lit from the camera (0°) and from the side (80°), as in Blinn's "
                 "metal vs ceramic comparison")
+    rendered = _rendered_section(page, m, result, figs)
     if result.method == "mcmc":
         page.heading("Least squares and posterior side by side")
         page.table(_lsq_vs_mcmc_table(result))
@@ -213,9 +214,30 @@ def write_fit_report(m, result, folder) -> Path:
                                                f"; {len(shown)} of {len(names)} parameters, every one in the table")
         page.figure(_plots.corner_plot(samples[:, [list(names).index(k) for k in shown]], shown, figs / "corner"), caption)
         page.figure(_plots.trace_plot(result.posterior.chain, sampled, figs / "trace"), "walker traces (sampling space)")
-    write_atomic(folder / "fit.json", result.to_json_text())
-    _explorer(page, m, [result])
+    write_atomic(folder / "fit.json", _with_rendered(result.to_json_text(), rendered))
+    _explorer(page, m, [result], {result.model: rendered})
     return page.write()
+
+
+def _with_rendered(text: str, rendered) -> str:
+    """The fit's JSON with the rendered verdict's ``"rendered"`` (its p95 and mean per scene, or why none)."""
+    return json.dumps({**json.loads(text), "rendered": rendered.to_json()}, indent=2, default=json_default)
+
+
+def _rendered_section(page: Page, m, result, figs: Path):
+    """The rendered verdict (brdffit._judge._rendered): the measured and fitted spheres and their ΔE image."""
+    from .._judge._rendered import rendered_verdict
+    from ._visual_plots import rendered_figure
+
+    rendered = rendered_verdict(m, result)
+    if not rendered.renders:
+        page.text(f"Rendered verdict: {rendered.describe()}.")
+        return rendered
+    page.text(f"Rendered verdict, the measured material beside the fit on a sphere: {rendered.describe()}.")
+    page.figure(rendered_figure(rendered, figs / "rendered"),
+                "the measured material (left) and the fit (middle) on a sphere under a point light 45° from the view "
+                "and under a sky; right: ΔE_ITP per pixel")
+    return rendered
 
 
 EXPORT_TARGETS = (("gltf", ".gltf"), ("materialx", ".mtlx"), ("openpbr", ".mtlx --export-as openpbr"),
@@ -247,11 +269,13 @@ def _exports_section(page: Page, m, result) -> None:
     page.table(rows)
 
 
-def _explorer(page: Page, m, results) -> None:
-    """explorer.html beside the report, linked from it (brdffit._report._explorer)."""
+def _explorer(page: Page, m, results, rendered: dict | None = None) -> None:
+    """explorer.html beside the report, linked from it (brdffit._report._explorer), with the rendered verdicts' figures
+    where the report made them."""
     from ._explorer import write_explorer
 
-    write_explorer(m, results, page.folder / "explorer.html")
+    figures = {name: page.folder / "figures" / "rendered.png" for name, v in (rendered or {}).items() if v.renders}
+    write_explorer(m, results, page.folder / "explorer.html", figures)
     page.link("explorer.html", "Explore the data and the fit interactively: explorer.html (one offline page: "
               "the incidence control drives the 3-D hemisphere, the in-plane curve, the residuals and the ΔE map)")
 

@@ -88,3 +88,37 @@ def _worst_words(visual) -> str:
         return f"p95 ΔE_ITP {visual.delta_e['p95']:.3g} against {visual.threshold:.3g}"
     region = visual.regions[visual.worst]
     return f"{visual.worst} p95 ΔE_ITP {region['p95']:.3g} against its bar {region['threshold']:.3g}"
+
+
+def _display(image: np.ndarray, labels: tuple[str, ...], exposure: float) -> np.ndarray:
+    from .._data._colour import encode_srgb, to_linear_srgb
+
+    return np.clip(encode_srgb(to_linear_srgb(image, list(labels)) / exposure), 0.0, 1.0)
+
+
+def rendered_figure(rendered, path: str | Path) -> list[Path]:
+    """The rendered verdict: per scene, the measured sphere, the fitted sphere (one exposure for both: the
+    measured sphere's brightest 0.5 % clip) and the ΔE_ITP image with its p95 over the sphere."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .._data._colour import to_xyz
+
+    rows = len(rendered.renders)
+    fig, axes = plt.subplots(rows, 3, figsize=(10.5, 3.4 * rows), squeeze=False)
+    top = max(max(float(np.nanpercentile(r.delta_e, 99)) for r in rendered.renders), 2.0)
+    for ax_row, r in zip(axes, rendered.renders):
+        y = to_xyz(r.measured, list(rendered.channels))[..., 1]
+        exposure = float(np.percentile(y[y > 0], 99.5)) if np.any(y > 0) else 1.0
+        for ax, image, title in zip(ax_row[:2], (r.measured, r.fitted), ("measured", "fitted")):
+            ax.imshow(_display(image, rendered.channels, exposure), interpolation="nearest")
+            ax.set_title(f"{title}, {r.scene}", fontsize=10)
+        shown = ax_row[2].imshow(r.delta_e, cmap="cividis", vmin=0.0, vmax=top, interpolation="nearest")
+        ax_row[2].set_title(f"ΔE_ITP: p95 {r.p95:.3g}, mean {r.mean:.3g}", fontsize=10)
+        fig.colorbar(shown, ax=ax_row[2], fraction=0.046, pad=0.04, label="ΔE_ITP (1 ≈ one JND)")
+        for ax in ax_row:
+            ax.set_axis_off()
+    fig.tight_layout()
+    return save(fig, path)

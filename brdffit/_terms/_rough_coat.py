@@ -101,7 +101,7 @@ def _per_value(integral, alpha: ArrayLike, n: ArrayLike) -> Array:
     """``integral(alpha, n)`` of scalars, for every (alpha, n) of the broadcast arrays, one after another (a value
     per channel needs no more memory than one)."""
     alpha, n = jnp.asarray(alpha), jnp.asarray(n)
-    dtype = jnp.result_type(alpha, n, jnp.float32)
+    dtype = jnp.result_type(alpha, n, float)
     alpha, n = jnp.broadcast_arrays(alpha.astype(dtype), n.astype(dtype))
     if alpha.ndim == 0:
         return integral(alpha, n)
