@@ -111,6 +111,11 @@ HEAVY = {
     "test_visual_objective.py::test_the_visual_fit_of_the_right_model_recovers_it_within_its_sandwich_errors",
     "test_visual.py::test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes",
     "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
+    "test_noise_and_adequacy.py::test_the_default_on_a_near_mirror_spectral_lacquer_explains_what_an_unweighted_fit_"
+    "does_and_twice_the_same",
+    # the rendered verdict on a real RGL file: 25-30 s each
+    "test_rendered.py::test_the_satin_renders_show_lambert_worse_than_a_lobe_in_both_scenes",
+    "test_explorer.py::test_the_explorer_of_an_rgl_file_shows_the_rendered_verdict",
     *(f"test_realdata.py::test_lambert_is_visibly_wrong_and_the_data_s_own_reference_passes_on_every_real_file[{name}]"
       for name in ("cornell_garnet_red.astm", "cornell_krylon_blue.astm", "rgl_golden_paper_pgII.txt")),
 }

@@ -182,3 +182,42 @@ def test_the_noise_profile_reaches_the_optimum_of_a_fine_grid(seed):
     best = int(np.argmin(n * np.log(a2) + np.sum(np.log(v), axis=1)))
     fine = nll(np.sqrt(a2[best]), rho[best] * np.sqrt(a2[best]))
     assert nll(*estimate_one(r, f, s)) <= fine + 1e-6 * abs(fine)
+
+
+def _acryl_like(seed=4):
+    """A near-mirror lacquer as a spectral goniometer (Cornell-like) reports it: 8 incidences (10-80 degrees), the
+    views on a hemisphere grid 7.5 degrees apart (a lobe of c3 0.012 is narrower than the sampling), 31 wavelengths
+    of a blue body, 2 % noise, and a dark level subtracted in the detector's units and clamped at 0 (about 40 % of
+    the readings exactly 0)."""
+    rng = np.random.default_rng(seed)
+    rows = [(ti, to, po) for ti in range(10, 81, 10) for to in np.arange(3.75, 86, 7.5)
+            for po in np.arange(0, 360, 15 if to < 45 else 10)]
+    ti, to, po = (np.array(c, dtype=float) for c in zip(*rows))
+    wavelengths = np.arange(400.0, 701.0, 10.0)
+    kd = 0.004 + 0.12 * np.exp(-(((wavelengths - 450.0) / 45.0) ** 2))
+    geom = brdffit.Geometry.from_degrees(ti, 0 * ti, to, po)
+    blinn = brdffit.model("blinn")
+    values, labels = [], []
+    for w, k in zip(wavelengths, kd):
+        f = np.asarray(blinn.brdf({"kd": k, "ks": 1.0, "c3": 0.012, "n": 1.5}, geom))
+        values.append(f * (1 + 0.02 * rng.standard_normal(f.size)))
+        labels.append(np.full(f.size, f"{w:g}"))
+    value = np.concatenate(values)
+    seen = value * np.tile(np.cos(np.radians(to)), len(wavelengths))
+    dark = np.quantile(seen, 0.4)
+    value = np.maximum(seen - dark, 0.0) / np.tile(np.cos(np.radians(to)), len(wavelengths))
+    n = len(wavelengths)
+    return brdffit.Measurements(np.tile(ti, n), np.zeros(ti.size * n), np.tile(to, n), np.tile(po, n), value,
+                                channel=np.concatenate(labels))
+
+
+def test_the_default_on_a_near_mirror_spectral_lacquer_explains_what_an_unweighted_fit_does_and_twice_the_same():
+    m = _acryl_like()
+    assert 0.3 < np.mean(m.value == 0) < 0.5
+    default = brdffit.fit(m, "blinn", visual=False)
+    unweighted = brdffit.fit(m, "blinn", residual="absolute", visual=False)
+    assert default.converged, default.message
+    assert default.unexplained <= 1.5 * unweighted.unexplained
+    assert default.params["c3"] == pytest.approx(0.012, rel=0.15)
+    again = brdffit.fit(m, "blinn", visual=False)  # the same file gives the same answer
+    assert again.params == default.params and again.unexplained == default.unexplained
