@@ -179,3 +179,15 @@ def smooth_coat_factor(cos_i, cos_o, n):
     n_ = _m(n)
     inside = mp.mpf("0.6681") + mp.mpf("0.7099") / n_ - mp.mpf("1.4399") / n_**2 + mp.mpf("0.0636") * n_
     return (1 - fresnel(cos_i, n)) * (1 - fresnel(cos_o, n)) / (n_**2 * (1 - inside))
+
+
+def d_charlie(cos_h, r):
+    """(2 + 1/r) sin^(1/r) / (2 pi) (Estevez & Kulla 2017, eq. 2)."""
+    s2 = 1 - _m(cos_h) ** 2
+    r = _m(r)
+    return (2 + 1 / r) * (s2 ** (1 / (2 * r)) if s2 > 0 else mp.mpf(0)) / (2 * mp.pi)
+
+
+def sheen_visibility(cos_l, cos_e):
+    cos_l, cos_e = _m(cos_l), _m(cos_e)
+    return 1 / (4 * (cos_l + cos_e - cos_l * cos_e))

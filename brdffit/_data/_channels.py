@@ -16,7 +16,7 @@ from collections.abc import Iterable, Mapping
 import jax.numpy as jnp
 import numpy as np
 
-DEFAULT_PER_CHANNEL = ("kd", "ks", "base_color", "specular_color")  # the amplitudes and the renderers' colours
+DEFAULT_PER_CHANNEL = ("kd", "ks", "ks_s", "base_color", "specular_color")  # the amplitudes and the renderers' colours
 
 
 def base_name(name: str) -> str:

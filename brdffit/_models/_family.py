@@ -150,7 +150,8 @@ def family_of(members: Sequence[Model]) -> Family:
                          "parameters: fit their models in separate families")
     order = lambda d: tuple(d[k] for k in sorted(d, key=lambda t: t.name))  # noqa: E731
     dists = order(distributions)
-    return Family(Lambert(), (Lobe(dists[0]),), dists, order(shadowings), order(reflectances))
+    return Family(Lambert(), (Lobe(dists[0]),), distributions=dists, shadowings=order(shadowings),
+                  reflectances=order(reflectances))
 
 
 def families(members: Sequence[Model]) -> dict[str, Family]:
@@ -160,7 +161,8 @@ def families(members: Sequence[Model]) -> dict[str, Family]:
     gets none (its own program is faster, or the family has no switch for it)."""
     groups: dict[tuple, list[Model]] = {}
     for m in members:
-        if type(m) is Model and len(m.lobes) == 1 and (m.diffuse is None or isinstance(m.diffuse, Lambert)):
+        if type(m) is Model and m.sheen is None and len(m.lobes) == 1 and (
+                m.diffuse is None or isinstance(m.diffuse, Lambert)):
             fresnel = m.lobes[0].fresnel
             groups.setdefault(() if fresnel is None else fresnel.parameters, []).append(m)
     if () in groups and len(groups) > 1:  # members without Fresnel join the first group that has it
@@ -174,5 +176,5 @@ def families(members: Sequence[Model]) -> dict[str, Family]:
     if out:
         first = next(iter(out.values()))
         out.update({m.components_form: first for m in members
-                    if type(m) is Model and not m.lobes and isinstance(m.diffuse, Lambert)})
+                    if type(m) is Model and m.sheen is None and not m.lobes and isinstance(m.diffuse, Lambert)})
     return out

@@ -28,11 +28,12 @@ from .._terms._minnaert import minnaert_factor
 from .._terms._numerics import sin_squared
 from .._terms._phong import d_phong, phong_lobe
 from .._terms._schlick import schlick
+from .._terms._sheen import d_charlie, sheen_visibility
 from .._terms._smith import smith_over_cos_e, smith_over_cosines
 from .._terms._torrance_sparrow import d_gaussian
 from .._terms._trowbridge_reitz import _d_aniso, d_trowbridge_reitz
 from .._terms._v_groove import g_over_cosines, g_v_groove
-from ._parameters import C2, C3, C3_U, C3_V, K_M, KD, KS, N_CONDUCTOR, SHININESS, K, M, N, Parameter
+from ._parameters import C2, C3, C3_U, C3_V, K_M, KD, KS, KS_S, N_CONDUCTOR, R_S, SHININESS, K, M, N, Parameter
 
 Params = Mapping[str, Array]
 OFFSET = "offset"  # a linear_basis key: the part of the value with no free amplitude (brdffit._models._presets)
@@ -251,8 +252,20 @@ class FresnelConductor(Reflectance):
         return fresnel_conductor(geom.e_dot_h, p["n"], p["k"])
 
 
+class Sheen(Component):
+    """The sheen of fabrics (Estevez & Kulla's Charlie distribution, brdffit._terms._sheen): its own amplitude ks_s
+    and roughness r_s, beside the diffuse term and the lobes."""
+
+    name = "sheen"
+    parameters = (KS_S, R_S)
+
+    def basis(self, p: Params, geom: Geometry, quantity: str) -> Array:
+        value = lobe_value(d_charlie(geom.n_dot_h, p["r_s"]), sheen_visibility(geom.n_dot_l, geom.n_dot_e))
+        return value * geom.n_dot_l if quantity == "intensity" else value
+
+
 COMPONENTS: dict[str, type[Component]] = {c.name: c for c in (
-    Lambert, Minnaert, CoatedDiffuse, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
+    Lambert, Minnaert, CoatedDiffuse, Sheen, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
     VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
 CLASSIC_PRESETS: dict[str, str] = {  # the source page's four models (Blinn 1977)
     "phong": "lambert+phong-lobe",
@@ -343,9 +356,10 @@ class Model(eqx.Module):
 
     diffuse: Diffuse | None = None
     lobes: tuple[Lobe, ...] = ()
+    sheen: Sheen | None = None
 
     def __check_init__(self):
-        if not self.lobes and self.diffuse is None:
+        if not self.lobes and self.diffuse is None and self.sheen is None:
             raise ModelError("a model needs at least one component")
         if isinstance(self.diffuse, CoatedDiffuse) and self.lobes and isinstance(self.lobes[0].fresnel, FresnelConductor):
             raise ModelError("coated-diffuse shares its index n with the first lobe's Fresnel term, which must be a "
@@ -353,7 +367,8 @@ class Model(eqx.Module):
 
     @property
     def components(self) -> tuple[Component, ...]:
-        return ((self.diffuse,) if self.diffuse else ()) + tuple(c for lobe in self.lobes for c in lobe.components)
+        return (((self.diffuse,) if self.diffuse else ()) + tuple(c for lobe in self.lobes for c in lobe.components)
+                + ((self.sheen,) if self.sheen else ()))
 
     @property
     def components_form(self) -> str:
@@ -369,7 +384,7 @@ class Model(eqx.Module):
     def parameters(self) -> tuple[Parameter, ...]:
         """Each name once: a coated diffuse term and the first lobe's Fresnel term share the index n."""
         everything = (self.diffuse.parameters if self.diffuse is not None else ()) + tuple(
-            p for lobe in self.lobes for p in lobe.parameters)
+            p for lobe in self.lobes for p in lobe.parameters) + (self.sheen.parameters if self.sheen else ())
         first: dict[str, Parameter] = {}
         for p in everything:
             first.setdefault(p.name, p)
@@ -414,6 +429,8 @@ class Model(eqx.Module):
                 geom.n_dot_l if quantity == "intensity" else 1.0)
         for lobe in self.lobes:
             basis["ks" + lobe.suffix] = lobe.basis(params, geom, quantity)
+        if self.sheen is not None:
+            basis["ks_s"] = self.sheen.basis(params, geom, quantity)
         return basis
 
     def evaluate(self, params: Params, geom: Geometry, quantity: str = "brdf") -> Array:

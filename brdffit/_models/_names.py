@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import functools
 
-from ._model import COMPONENTS, PRESETS, Diffuse, Distribution, Lobe, Model, ModelError, Shadowing
+from ._model import COMPONENTS, PRESETS, Diffuse, Distribution, Lobe, Model, ModelError, Shadowing, Sheen
 from ._presets import RENDERER_PRESETS
 
 
@@ -42,10 +42,14 @@ def _parse(spec: str) -> Model:  # models are immutable: one per name
     comps = [COMPONENTS[nm]() for nm in names]
     n_lobes = sum(isinstance(c, Distribution) for c in comps)
     if n_lobes == 1:  # one lobe: the order of its terms is free, as it always was
-        comps = sorted(comps, key=lambda c: not isinstance(c, (Diffuse, Distribution)))
-    diffuse, lobes, current = None, [], None
+        comps = sorted(comps, key=lambda c: not isinstance(c, (Diffuse, Distribution, Sheen)))
+    diffuse, lobes, current, sheen = None, [], None, None
     for comp in comps:
-        if isinstance(comp, Diffuse):
+        if isinstance(comp, Sheen):
+            if sheen is not None:
+                raise ModelError(f"model {spec!r} has two sheen components; {_valid_names()}")
+            sheen = comp
+        elif isinstance(comp, Diffuse):
             if diffuse is not None:
                 raise ModelError(f"model {spec!r} has two diffuse components ({diffuse.name}, {comp.name}); "
                                  f"{_valid_names()}")
@@ -63,4 +67,5 @@ def _parse(spec: str) -> Model:  # models are immutable: one per name
                 raise ModelError(f"model {spec!r}: a lobe has two {slot} components ({current[slot].name}, {comp.name}); "
                                  f"start another lobe with a distribution, or drop one; {_valid_names()}")
             current[slot] = comp
-    return Model(diffuse, tuple(Lobe(**lobe, suffix="" if i == 0 else f"_{i + 1}") for i, lobe in enumerate(lobes)))
+    return Model(diffuse, tuple(Lobe(**lobe, suffix="" if i == 0 else f"_{i + 1}") for i, lobe in enumerate(lobes)),
+                 sheen)

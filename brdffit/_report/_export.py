@@ -123,6 +123,9 @@ def _own_plugin_dict(result: FitResult, plugin: str) -> dict:
 
 
 def _check_exportable(m: Model) -> None:
+    if m.sheen is not None:
+        raise ValueError("Mitsuba export of a sheen: Mitsuba 3's sheen exists only inside principled; fit the model "
+                         "without it, or export to MaterialX (.mtlx) or glTF (.gltf), which state what they lose")
     if isinstance(m.diffuse, CoatedDiffuse):
         raise ValueError("Mitsuba export of coated-diffuse under a lobe: Mitsuba's coated diffuse is plastic (no "
                          "lobe: its coat is smooth) or roughplastic (the coat is the lobe); fit plastic or roughplastic")

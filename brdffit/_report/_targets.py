@@ -181,6 +181,8 @@ def _source(result: FitResult, renderer: str) -> _Source:
     per = {c: result.channel_params(c) if c else result.params for c in labels}
     losses = []
     at_normal = {c: 1.0 for c in labels}  # the diffuse term's shape at normal incidence, on Lambert's kd/pi
+    if m.sheen is not None:
+        losses.append("the sheen lobe dropped (the target's own sheen is not written)")
     if m.diffuse is not None and m.diffuse.name != "lambert":
         what = "the coat's transmission" if m.diffuse.name == "coated-diffuse" else "its limb darkening"
         losses.append(f"the target's diffuse in place of the fit's {m.diffuse.name} term ({what} dropped; its albedo "
