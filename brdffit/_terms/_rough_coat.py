@@ -119,12 +119,17 @@ def internal_reflectance(alpha: ArrayLike, n: ArrayLike) -> Array:
     return _per_value(_internal_reflectance, alpha, n)
 
 
-def _transmittance_table(alpha: Array, n: Array) -> Array:
+def _facets(alpha: Array, size: int) -> tuple[Array, ...]:
+    """For each of the table's incidences (sin_i, mu as columns) and each node: the visible facet (m_x, m_y, m_z),
+    its weight and c = its cosine with the incidence."""
     mu = jnp.asarray(_table_cosines(), alpha.dtype)
-    mx, my, mz, weight = _visible_normals(mu, alpha, TRANSMITTANCE_NODES)
-    sin_i = jnp.sqrt(1.0 - mu * mu)[:, None]
-    mu = mu[:, None]
-    c = mx * sin_i + mz * mu
+    mx, my, mz, weight = _visible_normals(mu, alpha, size)
+    sin_i, mu = jnp.sqrt(1.0 - mu * mu)[:, None], mu[:, None]
+    return sin_i, mu, mx, my, mz, weight, mx * sin_i + mz * mu
+
+
+def _transmittance_table(alpha: Array, n: Array) -> Array:
+    sin_i, mu, mx, my, mz, weight, c = _facets(alpha, TRANSMITTANCE_NODES)
     cos_t = -_root(1.0 - (1.0 - c * c) / (n * n))
     scale = c / n + cos_t
     ox, oy, oz = mx * scale - sin_i / n, my * scale, mz * scale - mu / n
@@ -133,15 +138,11 @@ def _transmittance_table(alpha: Array, n: Array) -> Array:
 
 
 def _internal_reflectance(alpha: Array, n: Array) -> Array:
-    mu = jnp.asarray(_table_cosines(), alpha.dtype)
-    mx, my, mz, weight = _visible_normals(mu, alpha, REFLECTANCE_NODES)
-    sin_i = jnp.sqrt(1.0 - mu * mu)[:, None]
-    mu_col = mu[:, None]
-    c = mx * sin_i + mz * mu_col
-    ox, oy, oz = 2.0 * c * mx - sin_i, 2.0 * c * my, 2.0 * c * mz - mu_col
+    sin_i, mu, mx, my, mz, weight, c = _facets(alpha, REFLECTANCE_NODES)
+    ox, oy, oz = 2.0 * c * mx - sin_i, 2.0 * c * my, 2.0 * c * mz - mu
     g1 = _smith_g1(ox, oy, oz, c, alpha)
     reflected = jnp.sum(jnp.where(oz > 0, g1 * fresnel(c, 1.0 / n), 0.0) * weight, axis=-1)
-    return 2.0 * jnp.mean(reflected * mu)
+    return 2.0 * jnp.mean(reflected * mu[:, 0])
 
 
 def interpolate(table: Array, cos: ArrayLike) -> Array:
