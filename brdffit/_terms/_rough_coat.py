@@ -119,30 +119,41 @@ def internal_reflectance(alpha: ArrayLike, n: ArrayLike) -> Array:
     return _per_value(_internal_reflectance, alpha, n)
 
 
-def _facets(alpha: Array, size: int) -> tuple[Array, ...]:
-    """For each of the table's incidences (sin_i, mu as columns) and each node: the visible facet (m_x, m_y, m_z),
-    its weight and c = its cosine with the incidence."""
-    mu = jnp.asarray(_table_cosines(), alpha.dtype)
-    mx, my, mz, weight = _visible_normals(mu, alpha, size)
-    sin_i, mu = jnp.sqrt(1.0 - mu * mu)[:, None], mu[:, None]
-    return sin_i, mu, mx, my, mz, weight, mx * sin_i + mz * mu
+def _facets(mu: Array, alpha: Array, size: int) -> tuple[Array, ...]:
+    """For one of the table's incidences mu and each node: sin_i, the visible facet (m_x, m_y, m_z), its weight and
+    c = its cosine with the incidence."""
+    mx, my, mz, weight = _visible_normals(mu[None], alpha, size)
+    mx, my, mz = mx[0], my[0], mz[0]
+    sin_i = jnp.sqrt(1.0 - mu * mu)
+    return sin_i, mx, my, mz, weight, mx * sin_i + mz * mu
+
+
+def _over_incidences(row, alpha: Array) -> Array:
+    """``row(mu)`` for each of the table's cosines, one after another: a row of nodes stays in the cache, which
+    makes the derivative ~5x cheaper than the whole table's at once (38 -> 7 ms for R_int's)."""
+    return jax.lax.map(row, jnp.asarray(_table_cosines(), alpha.dtype))
 
 
 def _transmittance_table(alpha: Array, n: Array) -> Array:
-    sin_i, mu, mx, my, mz, weight, c = _facets(alpha, TRANSMITTANCE_NODES)
-    cos_t = -_root(1.0 - (1.0 - c * c) / (n * n))
-    scale = c / n + cos_t
-    ox, oy, oz = mx * scale - sin_i / n, my * scale, mz * scale - mu / n
-    g1 = _smith_g1(ox, oy, oz, cos_t, alpha)
-    return jnp.sum(jnp.where(oz < 0, g1 * fresnel_transmittance(c, n), 0.0) * weight, axis=-1)
+    def row(mu):
+        sin_i, mx, my, mz, weight, c = _facets(mu, alpha, TRANSMITTANCE_NODES)
+        cos_t = -_root(1.0 - (1.0 - c * c) / (n * n))
+        scale = c / n + cos_t
+        ox, oy, oz = mx * scale - sin_i / n, my * scale, mz * scale - mu / n
+        g1 = _smith_g1(ox, oy, oz, cos_t, alpha)
+        return jnp.sum(jnp.where(oz < 0, g1 * fresnel_transmittance(c, n), 0.0) * weight)
+
+    return _over_incidences(row, alpha)
 
 
 def _internal_reflectance(alpha: Array, n: Array) -> Array:
-    sin_i, mu, mx, my, mz, weight, c = _facets(alpha, REFLECTANCE_NODES)
-    ox, oy, oz = 2.0 * c * mx - sin_i, 2.0 * c * my, 2.0 * c * mz - mu
-    g1 = _smith_g1(ox, oy, oz, c, alpha)
-    reflected = jnp.sum(jnp.where(oz > 0, g1 * fresnel(c, 1.0 / n), 0.0) * weight, axis=-1)
-    return 2.0 * jnp.mean(reflected * mu[:, 0])
+    def row(mu):
+        sin_i, mx, my, mz, weight, c = _facets(mu, alpha, REFLECTANCE_NODES)
+        ox, oy, oz = 2.0 * c * mx - sin_i, 2.0 * c * my, 2.0 * c * mz - mu
+        g1 = _smith_g1(ox, oy, oz, c, alpha)
+        return mu * jnp.sum(jnp.where(oz > 0, g1 * fresnel(c, 1.0 / n), 0.0) * weight)
+
+    return 2.0 * jnp.mean(_over_incidences(row, alpha))
 
 
 def interpolate(table: Array, cos: ArrayLike) -> Array:
