@@ -67,3 +67,18 @@ def test_a_fabric_s_sheen_is_recovered():
         assert abs(r.params[name] - value) < 4 * r.stderr[name], name
     lambert = brdffit.fit(m, "lambert", visual=False)
     assert lambert.unexplained > 5 * r.unexplained  # the rim's brightening is what Lambert cannot do
+
+
+@pytest.mark.slow
+def test_the_posterior_of_a_sheen_covers_the_truth():
+    truth = {"kd": 0.3, "ks_s": 0.6, "r_s": 0.25}
+    rng = np.random.default_rng(11)
+    n = 800
+    ti, to, po = rng.uniform(0, 85, n), rng.uniform(0, 85, n), rng.uniform(0, 360, n)
+    geom = brdffit.Geometry.from_degrees(ti, 0 * ti, to, po)
+    f = np.asarray(brdffit.model(FABRIC).brdf(truth, geom))
+    m = brdffit.Measurements(ti, 0 * ti, to, po, f * (1 + 0.02 * rng.standard_normal(n)))
+    r = brdffit.fit(m, FABRIC, method="mcmc", max_steps=3000, seed=2)
+    assert r.converged, r.message
+    for name, value in truth.items():
+        assert abs(r.params[name] - value) < 3 * r.stderr[name], name

@@ -46,7 +46,8 @@ K_M = Parameter(
     starts=(1.05, 1.4, 2.0, 3.0), prior=("uniform", 1.0, 4.0),
 )
 KS = Parameter("ks", 0.0, math.inf, 1.0, "specular scale (dimensionless)", linear=True)
-KS_S = Parameter("ks_s", 0.0, math.inf, 0.1, "sheen scale (the fibres' colour)", linear=True)
+KS_S = Parameter("ks_s", 0.0, math.inf, 0.1, "sheen scale (the fibres' colour)", linear=True,
+                 prior=("log-uniform", 1e-4, 1e3))
 R_S = Parameter(
     "r_s", 0.0, 1.0, 0.3, "sheen roughness: small puts the fibres' reflection at the silhouette, 1 spreads it",
     open_lower=True, starts=(0.07, 0.15, 0.3, 0.5, 0.8), prior=("uniform", 1e-3, 1.0),
