@@ -58,7 +58,7 @@ def test_a_fit_equal_to_the_material_renders_without_difference_and_a_wrong_one_
 def test_a_white_lambertian_facing_the_light_receives_one_over_pi():
     white = {c: {"kd": 1.0} for c in "RGB"}
     r = _render_of("lambert", white, white)
-    normal, _, inside = _rendered._sphere()
+    normal, _, _, inside = _rendered.sphere_frame()
     a = 0.8
     facing = np.unravel_index(np.argmax(np.where(inside, normal @ np.array([math.sin(a), 0.0, math.cos(a)]), -1)),
                               inside.shape)
@@ -86,7 +86,7 @@ def test_mitsubas_measured_plugin_reads_the_file_as_brdffit_does(satin):
     sel = rng.choice(len(satin), 400, replace=False)
     light = np.asarray(brdffit.direction(satin.theta_i[sel], satin.phi_i[sel]))
     view = np.asarray(brdffit.direction(satin.theta_o[sel], satin.phi_o[sel]))
-    values = _rendered._mitsuba_measured(str(satin.source), light, view, 3)
+    values = _rendered._mitsuba_measured(_rendered._mitsuba_bsdf(str(satin.source)), light, view, 3)
     channel = np.array(["RGB".index(c) for c in np.asarray(satin.channel)[sel]])
     theirs, ours = values[np.arange(sel.size), channel], satin.value[sel]
     shown = ours > 1e-3 * ours.max()

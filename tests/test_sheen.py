@@ -51,18 +51,23 @@ def test_sheen_is_reciprocal_brightest_at_the_rim_and_its_gradients_finite():
         assert all(np.isfinite(float(g)) for g in jax.grad(value, argnums=(0, 1))(r, cos_h))
 
 
+TRUTH = {"kd": 0.3, "ks_s": 0.6, "r_s": 0.25}
+
+
+def _fabric(n: int) -> brdffit.Measurements:
+    """A fabric over scattered directions, 2 % proportional noise."""
+    rng = np.random.default_rng(11)
+    ti, to, po = rng.uniform(0, 85, n), rng.uniform(0, 85, n), rng.uniform(0, 360, n)
+    f = np.asarray(brdffit.model(FABRIC).brdf(TRUTH, brdffit.Geometry.from_degrees(ti, 0 * ti, to, po)))
+    return brdffit.Measurements(ti, 0 * ti, to, po, f * (1 + 0.02 * rng.standard_normal(n)))
+
+
 @pytest.mark.slow
 def test_a_fabric_s_sheen_is_recovered():
-    truth = {"kd": 0.3, "ks_s": 0.6, "r_s": 0.25}
-    rng = np.random.default_rng(11)
-    n = 2500
-    ti, to, po = rng.uniform(0, 85, n), rng.uniform(0, 85, n), rng.uniform(0, 360, n)
-    geom = brdffit.Geometry.from_degrees(ti, 0 * ti, to, po)
-    f = np.asarray(brdffit.model(FABRIC).brdf(truth, geom))
-    m = brdffit.Measurements(ti, 0 * ti, to, po, f * (1 + 0.02 * rng.standard_normal(n)))
+    m = _fabric(2500)
     r = brdffit.fit(m, FABRIC, visual=False)
     assert r.converged, r.message
-    for name, value in truth.items():
+    for name, value in TRUTH.items():
         assert r.params[name] == pytest.approx(value, rel=0.03), name
         assert abs(r.params[name] - value) < 4 * r.stderr[name], name
     lambert = brdffit.fit(m, "lambert", visual=False)
@@ -71,14 +76,8 @@ def test_a_fabric_s_sheen_is_recovered():
 
 @pytest.mark.slow
 def test_the_posterior_of_a_sheen_covers_the_truth():
-    truth = {"kd": 0.3, "ks_s": 0.6, "r_s": 0.25}
-    rng = np.random.default_rng(11)
-    n = 800
-    ti, to, po = rng.uniform(0, 85, n), rng.uniform(0, 85, n), rng.uniform(0, 360, n)
-    geom = brdffit.Geometry.from_degrees(ti, 0 * ti, to, po)
-    f = np.asarray(brdffit.model(FABRIC).brdf(truth, geom))
-    m = brdffit.Measurements(ti, 0 * ti, to, po, f * (1 + 0.02 * rng.standard_normal(n)))
+    m = _fabric(800)
     r = brdffit.fit(m, FABRIC, method="mcmc", max_steps=3000, seed=2)
     assert r.converged, r.message
-    for name, value in truth.items():
+    for name, value in TRUTH.items():
         assert abs(r.params[name] - value) < 3 * r.stderr[name], name

@@ -73,16 +73,17 @@ class Rendered:
                          for r in self.renders) + f" ({self.method})"
 
 
-def _sphere() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each pixel's normal, tangent and bitangent (H, W, 3), and the sphere's mask."""
-    u = (np.arange(SIZE) + 0.5) / SIZE * 2 - 1
+def sphere_frame(size: int = SIZE) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A unit sphere seen orthographically along -z: each pixel's normal, tangent (horizontal: an anisotropic lobe's
+    x axis, brushed left to right) and bitangent n x t (H, W, 3), and the sphere's mask."""
+    u = (np.arange(size) + 0.5) / size * 2 - 1
     x, y = np.meshgrid(u, -u)
     inside = x * x + y * y < 1
     z = np.sqrt(np.clip(1 - x * x - y * y, 0, 1))
     normal = np.stack([x, y, z], axis=-1)
     t = np.stack([z, np.zeros_like(z), -x], axis=-1)
     t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
-    return normal, t, inside
+    return normal, t, np.cross(normal, t), inside
 
 
 def _environment() -> tuple[np.ndarray, np.ndarray]:
@@ -98,8 +99,7 @@ def _environment() -> tuple[np.ndarray, np.ndarray]:
 
 def _pairs(lights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Local (light, view) directions (P, 3) of every lit pixel and light, and each pair's pixel and light."""
-    normal, t, inside = _sphere()
-    b = np.cross(normal, t)
+    normal, t, b, inside = sphere_frame()
     frame = np.stack([t, b, normal], axis=-2)[inside]  # (N, 3, 3): rows t, b, n
     view = frame @ np.array([0.0, 0.0, 1.0])
     local = np.einsum("nij,kj->nki", frame, lights)  # (N, K, 3)
@@ -108,13 +108,19 @@ def _pairs(lights: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return local[pixel, light], view[pixel], pixel, light
 
 
-def _mitsuba_measured(path: str, light: np.ndarray, view: np.ndarray, n_channels: int) -> np.ndarray | None:
+def _mitsuba_bsdf(path: str):
+    """Mitsuba 3's ``measured`` BSDF of the file (scalar_rgb), or None without Mitsuba."""
     try:
         import mitsuba as mi
     except ImportError:
         return None
     mi.set_variant("scalar_rgb")
-    bsdf = mi.load_dict({"type": "measured", "filename": path})
+    return mi.load_dict({"type": "measured", "filename": path})
+
+
+def _mitsuba_measured(bsdf, light: np.ndarray, view: np.ndarray, n_channels: int) -> np.ndarray:
+    import mitsuba as mi
+
     ctx, si = mi.BSDFContext(), mi.SurfaceInteraction3f()
     out = np.empty((len(light), n_channels))
     for j, (wi, wo) in enumerate(zip(light.tolist(), view.tolist())):
@@ -134,12 +140,10 @@ def _fitted(r: FitResult, light: np.ndarray, view: np.ndarray) -> np.ndarray:
 
 
 def _render(scene: str, lights: np.ndarray, power: np.ndarray, evaluate_measured, r: FitResult, factor: float,
-            labels: tuple[str, ...]) -> Render | None:
-    _, _, inside = _sphere()
+            labels: tuple[str, ...]) -> Render:
+    inside = sphere_frame()[3]
     light, view, pixel, k_of_pair = _pairs(lights)
     measured = evaluate_measured(light, view)
-    if measured is None:
-        return None
     fitted = _fitted(r, light, view)
     weight = (light[:, 2] * power[k_of_pair])[:, None]
     n_pixels = int(inside.sum())
@@ -178,17 +182,16 @@ def rendered_verdict(m: Measurements, r: FitResult) -> Rendered:
         return Rendered((), labels, "", "Mitsuba's measured plugin is evaluated in RGB here, and this file's "
                         f"channels are {', '.join(m.channels) or 'one grey'}")
 
+    bsdf = _mitsuba_bsdf(str(m.source))
+    if bsdf is None:
+        return Rendered((), labels, "", "Mitsuba 3 is not installed (pip install 'brdffit[render]')")
+
     def measured(light, view):
-        return _mitsuba_measured(str(m.source), light, view, 3)
+        return _mitsuba_measured(bsdf, light, view, 3)
 
     factor = scale_of(m, r)["factor"]
     a = math.radians(POINT_LIGHT_DEG)
     scenes = (("point light", np.array([[math.sin(a), 0.0, math.cos(a)]]), np.array([1.0])),
               ("environment", *_environment()))
-    renders = []
-    for scene, lights, power in scenes:
-        one = _render(scene, lights, power, measured, r, factor, labels)
-        if one is None:
-            return Rendered((), labels, "", "Mitsuba 3 is not installed (pip install 'brdffit[render]')")
-        renders.append(one)
-    return Rendered(tuple(renders), labels, "measured: Mitsuba 3's measured plugin on the file itself (scalar_rgb)")
+    renders = tuple(_render(scene, lights, power, measured, r, factor, labels) for scene, lights, power in scenes)
+    return Rendered(renders, labels, "measured: Mitsuba 3's measured plugin on the file itself (scalar_rgb)")

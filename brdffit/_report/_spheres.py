@@ -7,6 +7,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from .._judge._rendered import sphere_frame
 from .._models._model import Model
 from .._models._names import model
 from .._terms._geometry import Geometry
@@ -19,17 +20,10 @@ def sphere_image(mod: Model, params: Mapping[str, float], light_angle_deg: float
     perpendicularly (from the camera), ~80 tangentially (grazing from the side). Pixels off
     the sphere or facing away from the light are 0. Value per pixel: brdf (N.L), per unit irradiance.
     """
-    u = (np.arange(size) + 0.5) / size * 2 - 1
-    x, y = np.meshgrid(u, -u)
-    inside = x * x + y * y < 1
-    z = np.sqrt(np.clip(1 - x * x - y * y, 0, 1))
+    normal, t, b, inside = sphere_frame(size)
+    z = normal[..., 2]
     a = math.radians(light_angle_deg)
     light = np.array([math.sin(a), 0.0, math.cos(a)])
-    normal = np.stack([x, y, z], axis=-1)
-    # a tangent frame per pixel: t horizontal (an anisotropic lobe's x axis, brushed left to right), b = n x t
-    t = np.stack([z, np.zeros_like(z), -x], axis=-1)
-    t /= np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12)
-    b = np.cross(normal, t)
 
     def local(v):
         return np.stack([t @ v, b @ v, normal @ v], axis=-1)
