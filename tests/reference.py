@@ -191,3 +191,38 @@ def d_charlie(cos_h, r):
 def sheen_visibility(cos_l, cos_e):
     cos_l, cos_e = _m(cos_l), _m(cos_e)
     return 1 / (4 * (cos_l + cos_e - cos_l * cos_e))
+
+
+def _fujii_albedo(mu, r):
+    """E_FON(mu) as the EON paper writes it (Portsmouth, Kutz & Hill 2025, listing 1), uncancelled: at 50 digits
+    the subtractions cost nothing. At mu = 0 the term sin/mu (1 - sin^3) is its limit 0."""
+    mu, r = _m(mu), _m(r)
+    a = 1 / (1 + (mp.mpf(1) / 2 - 2 / (3 * mp.pi)) * r)
+    si = mp.sqrt(1 - mu * mu)
+    tail = (si / mu) * (1 - si**3) if mu != 0 else mp.mpf(0)
+    g = si * (mp.acos(mu) - si * mu) + mp.mpf(2) / 3 * (tail - si)
+    return a + r * a * g / mp.pi
+
+
+def eon_factor(mu_i, mu_o, l_dot_e, kd, r):
+    """f_EON / (kd/pi) (the paper's listing 1, exact albedos); the multiple-scattering lobe is 0 at r = 0 (its
+    limit: both factors 1 - E vanish as r, their quotient by 1 - E_avg as r)."""
+    mu_i, mu_o, l_dot_e, kd, r = (_m(x) for x in (mu_i, mu_o, l_dot_e, kd, r))
+    c1, c2 = mp.mpf(1) / 2 - 2 / (3 * mp.pi), mp.mpf(2) / 3 - 28 / (15 * mp.pi)
+    s = l_dot_e - mu_i * mu_o
+    t = max(mu_i, mu_o)
+    s_over_t = (s / t if t > 0 else mp.mpf(0)) if s > 0 else s
+    a = 1 / (1 + c1 * r)
+    single = a * (1 + r * s_over_t)
+    if r == 0:
+        return single
+    avg = a * (1 + c2 * r)
+    ms_ratio = kd * avg / (1 - kd * (1 - avg))
+    return single + ms_ratio * (1 - _fujii_albedo(mu_i, r)) * (1 - _fujii_albedo(mu_o, r)) / (1 - avg)
+
+
+def burley_factor(cos_l, cos_e, cos_d, r):
+    """Burley's f_diff + f_retro (Mitsuba 3 principledhelpers.h)."""
+    f_l, f_e = (1 - _m(cos_l)) ** 5, (1 - _m(cos_e)) ** 5
+    retro = 2 * _m(r) * _m(cos_d) ** 2
+    return (1 - f_l / 2) * (1 - f_e / 2) + retro * (f_l + f_e + f_l * f_e * (retro - 1))

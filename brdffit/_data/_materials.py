@@ -51,13 +51,13 @@ class Material:
     def params(self, model_name: str) -> dict[str, float]:
         """The card's true parameters restricted to what ``model_name`` (a Model) uses. The card's index is
         real (the seed's tables): a conductor Fresnel gets k = 0; an anisotropic lobe c3_u = c3_v = c3;
-        later lobes the first lobe's values; Minnaert's k_m = 1, Lambert; no sheen (override them with
-        ``synthesize(params=...)``)."""
+        later lobes the first lobe's values; Minnaert's k_m = 1, Lambert; a diffuse roughness r_d = 0; no sheen
+        (override them with ``synthesize(params=...)``)."""
         from .._models._names import model
         from .._models._parameters import lobe_base
 
         everything = dict(kd=self.kd, ks=self.ks, c3=self.c3, c2=self.c2, shininess=self.shininess, n=self.n, m=self.m,
-                          k=0.0, c3_u=self.c3, c3_v=self.c3, k_m=1.0, ks_s=0.0, r_s=0.3)
+                          k=0.0, c3_u=self.c3, c3_v=self.c3, k_m=1.0, r_d=0.0, ks_s=0.0, r_s=0.3)
         return {k: everything[lobe_base(k)] for k in model(model_name).param_names}
 
 

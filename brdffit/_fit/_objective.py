@@ -117,7 +117,8 @@ def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0, directions: Calla
     carry weight 0 in every channel), so that files of similar size share compiled programs. ``measured``: the
     problem's :func:`sample_directions`, when known (``data`` packs its samples first, padding after)."""
     n_ch = len(spec.channels.labels)
-    if n_ch < 2 or not spec.linear or any(spec.channels.is_per_channel(base_name(n)) for n, _ in spec.nonlinear) or not all(
+    if n_ch < 2 or not spec.linear or spec.model.amplitude_steps or any(  # EON's linearised kd: its basis is per channel
+            spec.channels.is_per_channel(base_name(n)) for n, _ in spec.nonlinear) or not all(
             spec.channels.is_per_channel(n) for n, _, _ in spec.linear):
         return None
     real = np.asarray(data.weight) > 0
@@ -207,8 +208,19 @@ def _project_on_grid(spec: Spec, data: Data, grid: ChannelGrid, params):
 
 
 def project_natural(spec: Spec, data: Data, geom, fixed, params, grid: ChannelGrid | None = None):
-    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``); on the
-    ``grid`` that :func:`channel_grid` laid ``data`` out on, if given."""
+    """:func:`_projected` from the nonlinear parameters in natural units (``params`` includes ``fixed``, and is
+    updated with the amplitudes); on the ``grid`` that :func:`channel_grid` laid ``data`` out on, if given.
+
+    A model not linear in kd (EON) gives its basis linearised about the kd in ``params``: the first solve is
+    about kd = 0, and each of the model's ``amplitude_steps`` solves again about the last solution (Gauss-Newton
+    on the amplitudes, each step exact for the linearised model, converging quadratically)."""
+    params, r = _project_linear(spec, data, geom, fixed, params, grid)
+    for _ in range(spec.model.amplitude_steps):
+        params, r = _project_linear(spec, data, geom, fixed, params, grid)
+    return params, r
+
+
+def _project_linear(spec: Spec, data: Data, geom, fixed, params, grid: ChannelGrid | None = None):
     if grid is not None:
         return _project_on_grid(spec, data, grid, params)
     basis = linear_basis_at(spec, data, geom, params)
@@ -336,7 +348,8 @@ def _cached_spec(m: Model, kind: str, quantity: str, fixed_items: tuple, bounds_
             tr = Transform(lo, min(hi, N_WORKING_MAX), kind="reflectance")
             nonlinear += [(e, tr) for e in channels.names_of(p.name)]
         else:
-            nonlinear += [(e, Transform(lo, hi)) for e in channels.names_of(p.name)]
+            nonlinear += [(e, Transform(lo, hi, kind="sine" if p.transform == "sine" else "auto"))
+                          for e in channels.names_of(p.name)]
     if refine < 1:
         raise ValueError(f"refine must be >= 1, not {refine}")
     return Spec(m, kind, quantity, tuple(nonlinear), tuple(linear), tuple(sorted(fixed)), max_steps, rtol, refine,

@@ -5,11 +5,14 @@
     only upper finite:       x = upper - exp(-z)
     unbounded:               x = z
     n ('reflectance'):       F0 = ((n-1)/(n+1))^2 = F0(lower) + (F0(upper) - F0(lower)) (1 + sin z) / 2
+    'sine' (closed bounds):  x = lower + (upper - lower) (1 + sin z) / 2   (a diffuse roughness r_d whose optimum
+                             is often its bound 0, smooth)
 
 The refractive index is fitted through the normal-incidence reflectance F0,
 the scale the data see, with MINUIT's sine map: the bounds are reached at a
 finite z where dx/dz = 0, so a metal whose optimum is n -> infinity (F0 -> 1)
 converges at the working upper bound instead of crawling towards it. The
+diffuse roughness takes the same map for the same reason at its lower bound. The
 other maps approach their bounds only as z -> +-inf; the fit reports a
 parameter "at its bound" when it gets within a relative 1e-6 of one.
 """
@@ -30,13 +33,15 @@ from .._terms._schlick import normal_reflectance as _f0
 class Transform:
     lower: float
     upper: float
-    kind: str = "auto"  # or "reflectance" (for n: needs 1 <= lower < upper < inf)
+    kind: str = "auto"  # or "reflectance" (for n: needs 1 <= lower < upper < inf), or "sine" (finite bounds)
 
     def __post_init__(self):
         if not self.lower < self.upper:
             raise ValueError(f"bounds ({self.lower}, {self.upper}): lower must be below upper")
         if self.kind == "reflectance" and not (self.lower >= 1.0 and math.isfinite(self.upper)):
             raise ValueError(f"a reflectance transform needs 1 <= lower and a finite upper, got ({self.lower}, {self.upper})")
+        if self.kind == "sine" and not (math.isfinite(self.lower) and math.isfinite(self.upper)):
+            raise ValueError(f"a sine transform needs finite bounds, got ({self.lower}, {self.upper})")
 
     def to_natural(self, z):
         lo, hi = self.lower, self.upper
@@ -46,6 +51,8 @@ class Transform:
             zero = f <= 0
             root = jnp.where(zero, 0.0, jnp.sqrt(jnp.where(zero, 1.0, f)))  # finite gradient at F0 = 0
             return (1.0 + root) / (1.0 - root)
+        if self.kind == "sine":
+            return lo + (hi - lo) * 0.5 * (1.0 + jnp.sin(z))
         if math.isfinite(lo) and math.isfinite(hi):
             return lo + (hi - lo) * jax.nn.sigmoid(z)
         if math.isfinite(lo):
@@ -64,6 +71,8 @@ class Transform:
             f_lo, f_hi = _f0(lo), _f0(hi)
             t = xp.clip((((x - 1.0) / (x + 1.0)) ** 2 - f_lo) / (f_hi - f_lo), 0.0, 1.0)
             return xp.arcsin(2.0 * t - 1.0)
+        if self.kind == "sine":
+            return xp.arcsin(2.0 * xp.clip((x - lo) / (hi - lo), 0.0, 1.0) - 1.0)
         if math.isfinite(lo) and math.isfinite(hi):
             span = hi - lo
             t = xp.clip((x - lo) / span, 1e-9, 1 - 1e-9)

@@ -20,11 +20,9 @@ import jax.numpy as jnp
 from jax import Array
 
 from .._terms._beckmann import d_beckmann
-from .._terms._coated import smooth_coat_factor
 from .._terms._fresnel import fresnel
 from .._terms._fresnel_conductor import fresnel_conductor
 from .._terms._geometry import Geometry
-from .._terms._minnaert import minnaert_factor
 from .._terms._numerics import sin_squared
 from .._terms._phong import d_phong, phong_lobe
 from .._terms._schlick import schlick
@@ -33,14 +31,11 @@ from .._terms._smith import smith_over_cos_e, smith_over_cosines
 from .._terms._torrance_sparrow import d_gaussian
 from .._terms._trowbridge_reitz import _d_aniso, d_trowbridge_reitz
 from .._terms._v_groove import g_over_cosines, g_v_groove
-from ._parameters import C2, C3, C3_U, C3_V, K_M, KD, KS, KS_S, N_CONDUCTOR, R_S, SHININESS, K, M, N, Parameter
+from ._component import OFFSET, Component, ModelError, Params
+from ._diffuse import Burley, CoatedDiffuse, Diffuse, Eon, Lambert, Minnaert
+from ._parameters import C2, C3, C3_U, C3_V, KS, KS_S, N_CONDUCTOR, R_S, SHININESS, K, M, N, Parameter
 
-Params = Mapping[str, Array]
-OFFSET = "offset"  # a linear_basis key: the part of the value with no free amplitude (brdffit._models._presets)
-
-
-class ModelError(ValueError):
-    """An unknown or inconsistent model name; the message lists the valid ones."""
+AMPLITUDE_STEPS = 4  # EON: its kd^2 term is a few percent of the value, so each step shrinks the error ~1000x (tests/test_eon.py)
 
 
 class _LobeParams(Mapping):
@@ -57,47 +52,6 @@ class _LobeParams(Mapping):
 
     def __len__(self) -> int:
         return len(self._params)
-
-
-class Component(eqx.Module):
-    name: ClassVar[str]
-    parameters: ClassVar[tuple[Parameter, ...]] = ()
-
-
-class Diffuse(Component):
-    """The diffuse term: kd/pi times a shape (1 for Lambert); it replaces ``lambert`` in a model string."""
-
-    def shape(self, p: Params, geom: Geometry) -> Array:
-        raise NotImplementedError
-
-
-class Lambert(Diffuse):
-    name = "lambert"
-    parameters = (KD,)
-
-    def shape(self, p, geom):
-        return jnp.ones(geom.shape, jnp.result_type(geom.n_dot_l))
-
-
-class Minnaert(Diffuse):
-    """Limb darkening, (N.L N.E)^(k_m - 1) on Lambert (Minnaert 1941; brdffit._terms._minnaert)."""
-
-    name = "minnaert"
-    parameters = (KD, K_M)
-
-    def shape(self, p, geom):
-        return minnaert_factor(geom.n_dot_l, geom.n_dot_e, p["k_m"])
-
-
-class CoatedDiffuse(Diffuse):
-    """Lambert under a smooth dielectric coat of index n, Mitsuba 3's ``plastic`` away from the mirror direction
-    (brdffit._terms._coated). The index is shared with the first lobe's Fresnel term when it has one."""
-
-    name = "coated-diffuse"
-    parameters = (KD, N)
-
-    def shape(self, p, geom):
-        return smooth_coat_factor(geom.n_dot_l, geom.n_dot_e, p["n"])
 
 
 class Distribution(Component):
@@ -265,8 +219,8 @@ class Sheen(Component):
 
 
 COMPONENTS: dict[str, type[Component]] = {c.name: c for c in (
-    Lambert, Minnaert, CoatedDiffuse, Sheen, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz, TrowbridgeReitzAniso, Beckmann,
-    VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
+    Lambert, Minnaert, CoatedDiffuse, Burley, Eon, Sheen, PhongLobe, BlinnPhongLobe, Gaussian, TrowbridgeReitz,
+    TrowbridgeReitzAniso, Beckmann, VGroove, Smith, SmithCorrelated, Fresnel, Schlick, FresnelConductor)}
 CLASSIC_PRESETS: dict[str, str] = {  # the source page's four models (Blinn 1977)
     "phong": "lambert+phong-lobe",
     "blinn-phong": "lambert+blinn-phong-lobe",
@@ -412,6 +366,11 @@ class Model(eqx.Module):
         return {}
 
     @property
+    def amplitude_steps(self) -> int:
+        """Gauss-Newton steps that solve kd after the first linear solve: 0 where the model is linear in it."""
+        return AMPLITUDE_STEPS if self.diffuse is not None and not self.diffuse.linear_amplitude else 0
+
+    @property
     def anisotropic(self) -> bool:
         return any(isinstance(lobe.distribution, TrowbridgeReitzAniso) for lobe in self.lobes)
 
@@ -425,8 +384,12 @@ class Model(eqx.Module):
             raise ValueError(f"quantity must be 'brdf' or 'intensity', not {quantity!r}")
         basis = {}
         if self.diffuse is not None:
-            basis["kd"] = self.diffuse.shape(params, geom) / math.pi * (
-                geom.n_dot_l if quantity == "intensity" else 1.0)
+            scale = (geom.n_dot_l if quantity == "intensity" else 1.0) / math.pi
+            if self.diffuse.linear_amplitude:
+                basis["kd"] = self.diffuse.shape(params, geom) * scale
+            else:  # linearised about the kd in params (0 before it is solved): exact there
+                column, rest = self.diffuse.linearised(params, geom, params.get("kd", 0.0))
+                basis["kd"], basis[OFFSET] = column * scale, rest * scale
         for lobe in self.lobes:
             basis["ks" + lobe.suffix] = lobe.basis(params, geom, quantity)
         if self.sheen is not None:

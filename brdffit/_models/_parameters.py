@@ -15,7 +15,8 @@ class Parameter:
     unbounded); ``open_lower`` marks a bound the value may approach but not
     reach (c2 > 0, c3 > 0). ``starts`` are the values a multi-start fit tries
     for nonlinear parameters; ``linear`` parameters (kd, ks) are solved exactly.
-    ``transform`` 'reflectance' fits a real index n >= 1 through F0 (brdffit._fit._transforms);
+    ``transform`` 'reflectance' fits a real index n >= 1 through F0, 'sine' a bounded parameter by MINUIT's sine map
+    (brdffit._fit._transforms);
     ``prior`` is the default posterior prior (kind, lower, upper) where the name alone does not fix it.
     """
 
@@ -41,6 +42,10 @@ class Parameter:
 
 
 KD = Parameter("kd", 0.0, 1.0, 0.5, "diffuse albedo (Lambert), 0..1", linear=True)
+R_D = Parameter(
+    "r_d", 0.0, 1.0, 0.3, "diffuse roughness: 0 is smooth (Lambert for eon), 1 the roughest",
+    starts=(0.1, 0.5, 0.9), prior=("uniform", 0.0, 1.0), transform="sine",
+)
 K_M = Parameter(
     "k_m", 1.0, 4.0, 1.2, "Minnaert limb darkening: 1 is Lambert, larger darkens towards grazing light and view",
     starts=(1.05, 1.4, 2.0, 3.0), prior=("uniform", 1.0, 4.0),

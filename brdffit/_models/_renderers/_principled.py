@@ -22,6 +22,7 @@ from collections.abc import Mapping
 import jax.numpy as jnp
 from jax import Array
 
+from ..._terms._burley import burley_factor
 from ..._terms._fresnel import fresnel
 from ..._terms._geometry import Geometry
 from ..._terms._numerics import sin_squared
@@ -39,10 +40,8 @@ def eta_of_specular(specular: Array) -> Array:
 
 
 def burley_diffuse(roughness: Array, geom: Geometry) -> Array:
-    """Burley's diffuse factor f_diff + f_retro (1 for Lambert): the BRDF is base_color / pi times it."""
-    f_l, f_v = schlick_weight(geom.n_dot_l), schlick_weight(geom.n_dot_e)
-    retro = 2.0 * roughness * geom.e_dot_h ** 2
-    return (1.0 - 0.5 * f_l) * (1.0 - 0.5 * f_v) + retro * (f_l + f_v + f_l * f_v * (retro - 1.0))
+    """Burley's diffuse factor f_diff + f_retro (brdffit._terms._burley): the BRDF is base_color / pi times it."""
+    return burley_factor(geom.n_dot_l, geom.n_dot_e, geom.e_dot_h, roughness)
 
 
 def principled_specular(p: Mapping[str, Array], geom: Geometry) -> Array:
