@@ -166,8 +166,9 @@ def _cmd_select(args) -> int:
     _enable_compilation_cache()
     presets = tuple(x.strip() for x in args.presets.split(",") if x.strip())
     data = load(args.file, columns=args.columns)
+    diffuse = tuple(x.strip() for x in args.diffuse.split(",") if x.strip())
     selection = select(data, tolerance=args.tolerance, scene=_scene_of(args),
-                       criterion=args.criterion, presets=presets)
+                       criterion=args.criterion, presets=presets, diffuse=diffuse)
     print(selection.summary())
     if args.json:
         _write_json(args.json, selection.to_json())
@@ -350,6 +351,9 @@ def build_parser() -> argparse.ArgumentParser:
     sel.add_argument("--presets", default="phong,blinn-phong,torrance-sparrow,blinn", metavar="NAMES",
                      help="the families considered, each with its component subsets (default the source page's four; "
                           "add ggx for a renderer's GGX-Smith)")
+    sel.add_argument("--diffuse", default="minnaert", metavar="NAMES",
+                     help="the diffuse terms the visual criterion tries in place of Lambert when no preset is adequate "
+                          "(default minnaert; add eon for OpenPBR's rough diffuse, burley for principled's)")
     sel.add_argument("--json")
     _columns_option(sel)
     sel.set_defaults(func=_cmd_select)

@@ -113,6 +113,11 @@ HEAVY = {
     "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
     "test_noise_and_adequacy.py::test_the_default_on_a_near_mirror_spectral_lacquer_explains_what_an_unweighted_fit_"
     "does_and_twice_the_same",
+    # EON and Burley: recovery, fit_many + compare + MCMC, select's ladder (30-120 s each)
+    "test_eon.py::test_a_rough_diffuse_body_is_recovered_and_lambert_cannot_hide_it[eon+trowbridge-reitz+v-groove+fresnel-truth0]",
+    "test_eon.py::test_a_rough_diffuse_body_is_recovered_and_lambert_cannot_hide_it[burley+trowbridge-reitz+v-groove+fresnel-truth1]",
+    "test_eon.py::test_eon_in_fit_many_compare_and_mcmc",
+    "test_eon.py::test_select_climbs_to_the_rough_diffuse_it_is_asked_to_try",
     # the rendered verdict on a real RGL file: 25-30 s each
     "test_rendered.py::test_the_satin_renders_show_lambert_worse_than_a_lobe_in_both_scenes",
     "test_explorer.py::test_the_explorer_of_an_rgl_file_shows_the_rendered_verdict",

@@ -157,7 +157,19 @@ def test_eon_in_fit_many_compare_and_mcmc():
     for r, t in zip(rs, truths):
         assert r.converged and abs(r.params["r_d"] - t["r_d"]) < max(4 * r.stderr["r_d"], 0.02), (r.params, t)
     ranking = brdffit.compare(ms[1], ["blinn", EON_BLINN])
-    assert ranking.best == EON_BLINN
-    posterior = brdffit.fit(ms[1], EON_BLINN, method="mcmc", max_steps=3000, seed=1)
+    assert min(ranking.results, key=lambda r: r.aic).model == EON_BLINN
+    posterior = brdffit.fit(ms[1], EON_BLINN, method="mcmc", max_steps=6000, seed=1)
     assert posterior.converged, posterior.message
-    assert abs(posterior.params["r_d"] - 0.9) < 3 * posterior.stderr["r_d"]
+    for name, value in truths[1].items():
+        assert abs(posterior.params[name] - value) < 3 * posterior.stderr[name], name
+
+
+@pytest.mark.slow
+def test_select_climbs_to_the_rough_diffuse_it_is_asked_to_try():
+    truth = {"kd": 0.7, "r_d": 0.9, "ks": 0.6, "c3": 0.2, "n": 1.5}
+    m = brdffit.synthesize("mgo", model=EON_BLINN, pattern="in-plane", noise=0.01, seed=4, params=truth)
+    chosen = brdffit.select(m, presets=("blinn",), diffuse=("eon",))
+    assert chosen.selected.startswith("eon+"), chosen.summary()
+    assert chosen.fits[chosen.selected].visual.adequate
+    with pytest.raises(ValueError, match="sheen is not a diffuse term"):
+        brdffit.select(m, diffuse=("sheen",))

@@ -32,6 +32,7 @@ CRITERIA = ("visual", "statistical")
 SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the source page's four: the default
 RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
 FALLBACK_PRESETS = ("ggx", "cook-torrance", "roughplastic")  # tried by the visual criterion when nothing cheaper is
+BETTER_DIFFUSE = ("minnaert",)  # the diffuse terms the visual criterion's ladder tries in place of Lambert
 VISUAL_REFITS = 2  # the closest candidates (by mean ΔE) refitted by the visual objective when none is adequate,
 # and the ladder's richest form (the most parameters): the visual objective lowers a flexible model's mean the most
 
@@ -121,12 +122,13 @@ def _visually_adequate(r: FitResult) -> bool:
 def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float | None = None, *,
            scene: Scene | None = None, criterion: str = "visual", residual: str | None = None,
            costs: dict[str, float] | None = None, presets: tuple[str, ...] = SELECT_PRESETS,
-           programs: str = "family") -> Selection:
+           programs: str = "family", diffuse: tuple[str, ...] = BETTER_DIFFUSE) -> Selection:
     """The cheapest candidate that is good enough for the scene (``scene``, or ``max_theta``: theta_i and
     theta_o within it; the whole measured hemisphere without either).
 
     ``criterion='visual'``: the cheapest visually adequate candidate. The presets are fitted first; when none is
-    adequate, the best with Minnaert's limb-darkened diffuse, its two-lobe form (with either diffuse) and the
+    adequate, the best with each of the ``diffuse`` terms in place of Lambert (Minnaert's limb darkening by default;
+    add ``eon`` or ``burley`` for a renderer's rough diffuse), its two-lobe form (with each diffuse) and the
     renderer presets (ggx, cook-torrance, roughplastic) are tried; when none of those is either, the two closest
     by mean ΔE and the richest of the ladder are fitted again by the visual objective, and the cheapest adequate or
     else the one with the lowest scene-weighted mean ΔE is returned with a sentence saying where it misses and by
@@ -143,6 +145,12 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
     """
     if programs not in ("family", "own"):
         raise ValueError(f"programs must be 'family' or 'own', not {programs!r}")
+    from .._models._diffuse import Diffuse
+
+    wrong = [d for d in diffuse if d == "lambert" or not issubclass(COMPONENTS.get(d, type), Diffuse)]
+    if wrong:
+        names = ", ".join(n for n, c in COMPONENTS.items() if issubclass(c, Diffuse) and n != "lambert")
+        raise ValueError(f"select: {', '.join(wrong)} is not a diffuse term to try in place of Lambert; choose from {names}")
     if criterion not in CRITERIA:
         raise ValueError(f"criterion must be one of {', '.join(CRITERIA)}, not {criterion!r}")
     if not tolerance >= 0:
@@ -213,8 +221,8 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         if not any(good(fitted(f)) for f in preset_forms):
             lowest = min((fitted(f) for f in preset_forms), key=_mean)
             two = second_lobe(lowest) or _two_lobe(lowest)
-            extra = [form for form in (_limb_darkened(lowest.components or lowest.model), two,
-                                            two and _limb_darkened(two)) if form] + [
+            better = [_with_diffuse(f, d) for f in (lowest.components or lowest.model, two) if f for d in diffuse]
+            extra = [form for form in (better[:len(diffuse)] + [two] + better[len(diffuse):]) if form] + [
                 make_model(p).components_form for p in FALLBACK_PRESETS]
             for form in extra:
                 add(form)
@@ -269,13 +277,13 @@ def _fit_for_what_shows(data, form: str, fits: dict, rescued: dict, scene, floor
                          f"{_mean(likelihood):.3g} -> {_mean(visual):.3g}")
 
 
-def _limb_darkened(form: str) -> str | None:
-    """``form`` with Minnaert's limb-darkened diffuse in place of Lambert (a better diffuse, the ladder's next rung:
-    real paints darken towards grazing light and view); None without a Lambert term."""
+def _with_diffuse(form: str, diffuse: str) -> str | None:
+    """``form`` with the ``diffuse`` term in place of Lambert (a better diffuse, the ladder's next rung: real paints
+    darken towards grazing light and view); None without a Lambert term."""
     m = make_model(form)
     if m.diffuse is None or m.diffuse.name != "lambert":
         return None
-    return "+".join(["minnaert"] + [c.name for c in m.components if c is not m.diffuse])
+    return "+".join([diffuse] + [c.name for c in m.components if c is not m.diffuse])
 
 
 def _two_lobe(r: FitResult) -> str | None:

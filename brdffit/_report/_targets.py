@@ -184,7 +184,9 @@ def _source(result: FitResult, renderer: str) -> _Source:
     if m.sheen is not None:
         losses.append("the sheen lobe dropped (the target's own sheen is not written)")
     if m.diffuse is not None and m.diffuse.name != "lambert":
-        what = "the coat's transmission" if m.diffuse.name == "coated-diffuse" else "its limb darkening"
+        what = {"coated-diffuse": "the coat's transmission", "minnaert": "its limb darkening",
+                "burley": "its grazing darkening and retro-reflection",
+                "eon": "its roughness: the retro-reflection and the multiple scattering"}.get(m.diffuse.name, "its shape")
         losses.append(f"the target's diffuse in place of the fit's {m.diffuse.name} term ({what} dropped; its albedo "
                       "taken at normal incidence)")
         at_normal = {c: float(m.diffuse.shape(p, _NORMAL)) for c, p in per.items()}
