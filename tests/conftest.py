@@ -116,7 +116,9 @@ HEAVY = {
     # EON and Burley: recovery, fit_many + compare + MCMC, select's ladder (30-120 s each)
     "test_eon.py::test_a_rough_diffuse_body_is_recovered_and_lambert_cannot_hide_it[eon+trowbridge-reitz+v-groove+fresnel-truth0]",
     "test_eon.py::test_a_rough_diffuse_body_is_recovered_and_lambert_cannot_hide_it[burley+trowbridge-reitz+v-groove+fresnel-truth1]",
-    "test_eon.py::test_eon_in_fit_many_compare_and_mcmc",
+    "test_eon.py::test_a_diffuse_term_in_fit_many_compare_and_mcmc[eon+trowbridge-reitz+v-groove+fresnel-r_d-values0]",
+    "test_eon.py::test_a_diffuse_term_in_fit_many_compare_and_mcmc[burley+trowbridge-reitz+v-groove+fresnel-r_d-values1]",
+    "test_eon.py::test_a_diffuse_term_in_fit_many_compare_and_mcmc[minnaert+trowbridge-reitz+v-groove+fresnel-k_m-values2]",
     "test_eon.py::test_select_climbs_to_the_rough_diffuse_it_is_asked_to_try",
     # the rendered verdict on a real RGL file: 25-30 s each
     "test_rendered.py::test_the_satin_renders_show_lambert_worse_than_a_lobe_in_both_scenes",

@@ -1,6 +1,7 @@
 """EON (energy-preserving Oren-Nayar) and Burley's diffuse as components (docs/conventions.md section 3a): their
 closed forms at 50 digits, EON's white furnace, r_d = 0 as Lambert, Burley against Mitsuba 3, the linearised
-solve of EON's kd against the exact nonlinear least squares, and recovery in fit, fit_many and MCMC."""
+solve of EON's kd against the exact nonlinear least squares; and every diffuse term (Minnaert's too) recovered in
+fit, fit_many, compare, MCMC and select."""
 
 import itertools
 
@@ -147,21 +148,26 @@ def test_a_rough_diffuse_body_is_recovered_and_lambert_cannot_hide_it(form, trut
 
 
 @pytest.mark.slow
-def test_eon_in_fit_many_compare_and_mcmc():
-    """Two problems in one batch recover their r_d; compare ranks EON over Lambert on EON's data; the posterior
-    of r_d covers the truth."""
-    truths = [{"kd": 0.6, "r_d": r_d, "ks": 0.5, "c3": 0.25, "n": 1.5} for r_d in (0.4, 0.9)]
-    ms = [brdffit.synthesize("mgo", model=EON_BLINN, pattern="in-plane", noise=0.01, seed=s, params=t)
+@pytest.mark.parametrize("form, name, values", [
+    (EON_BLINN, "r_d", (0.4, 0.9)),
+    (BURLEY_BLINN, "r_d", (0.3, 0.9)),
+    ("minnaert+trowbridge-reitz+v-groove+fresnel", "k_m", (1.4, 2.2)),
+])
+def test_a_diffuse_term_in_fit_many_compare_and_mcmc(form, name, values):
+    """Two problems in one batch recover their diffuse parameter; compare ranks the term over Lambert on its own
+    data; the posterior covers the truth (every parameter within 3 sigma)."""
+    truths = [{"kd": 0.6, name: v, "ks": 0.5, "c3": 0.25, "n": 1.5} for v in values]
+    ms = [brdffit.synthesize("mgo", model=form, pattern="in-plane", noise=0.01, seed=s, params=t)
           for s, t in enumerate(truths)]
-    rs = brdffit.fit_many(ms, EON_BLINN)
+    rs = brdffit.fit_many(ms, form)
     for r, t in zip(rs, truths):
-        assert r.converged and abs(r.params["r_d"] - t["r_d"]) < max(4 * r.stderr["r_d"], 0.02), (r.params, t)
-    ranking = brdffit.compare(ms[1], ["blinn", EON_BLINN])
-    assert min(ranking.results, key=lambda r: r.aic).model == EON_BLINN
-    posterior = brdffit.fit(ms[1], EON_BLINN, method="mcmc", max_steps=6000, seed=1)
+        assert r.converged and abs(r.params[name] - t[name]) < max(4 * r.stderr[name], 0.02), (r.params, t)
+    ranking = brdffit.compare(ms[1], ["blinn", form])
+    assert min(ranking.results, key=lambda r: r.aic).model == form
+    posterior = brdffit.fit(ms[1], form, method="mcmc", max_steps=6000, seed=1)
     assert posterior.converged, posterior.message
-    for name, value in truths[1].items():
-        assert abs(posterior.params[name] - value) < 3 * posterior.stderr[name], name
+    for key, value in truths[1].items():
+        assert abs(posterior.params[key] - value) < 3 * posterior.stderr[key], key
 
 
 @pytest.mark.slow
