@@ -297,3 +297,28 @@ def test_on_densely_sampled_smooth_data_the_resolution_floor_is_close_to_the_noi
         assert region["resolution_floor"] < 1.5 * region["noise_floor"], name
     flat = brdffit.fit(m, "lambert").visual
     assert not any(region["adequate"] for region in flat.regions.values())
+
+
+def test_fit_judges_visually_and_its_energy_when_first_read_and_once(monkeypatch):
+    """A bare fit() leaves the visual verdict and the energy to be made when read; reading them twice (or from a
+    copy made before) makes each once, and the JSON reads them."""
+    from brdffit._judge import _api
+
+    calls = {"visual": 0, "energy": 0}
+
+    def counted(name, f):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return f(*args, **kwargs)
+        return wrapper
+
+    monkeypatch.setattr(_api, "visual_verdict", counted("visual", _api.visual_verdict))
+    monkeypatch.setattr(_api, "energy", counted("energy", _api.energy))
+    m = brdffit.synthesize("mgo", pattern="in-plane", noise=0.01, seed=3)
+    r = brdffit.fit(m, "blinn")
+    assert calls == {"visual": 0, "energy": 0}
+    copy = r.replace(message="copied before either was read")
+    assert r.visual.adequate and r.visual is copy.visual and r.energy is copy.energy
+    assert calls == {"visual": 1, "energy": 1}
+    out = copy.to_json()
+    assert out["visual"]["adequate"] is True and "energy" in out and calls == {"visual": 1, "energy": 1}

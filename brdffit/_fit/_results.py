@@ -6,7 +6,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -106,7 +106,22 @@ class Posterior:
                 "priors": dict(self.priors), "likelihood_adjustment": dict(self.adjustment)}
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
+class Deferred:
+    """A judgment made when it is first read, once (``fit`` defers the visual verdict and the energy to it): its
+    value is kept, and a result copied before it was read shares it."""
+
+    __slots__ = ("_compute", "_value", "_done")
+
+    def __init__(self, compute: Callable[[], Any]):
+        self._compute, self._value, self._done = compute, None, False
+
+    def value(self) -> Any:
+        if not self._done:
+            self._value, self._done, self._compute = self._compute(), True, None
+        return self._value
+
+
+@dataclasses.dataclass(frozen=True, eq=False, init=False)
 class FitResult:
     """One fitted model. ``params`` is name -> value; ``estimates`` carries stderr and intervals.
 
@@ -130,7 +145,7 @@ class FitResult:
     chi2_dof: float | None = None
     correlation: np.ndarray | None = None
     correlation_names: tuple[str, ...] = ()
-    warnings: tuple[str, ...] = ()
+    _warnings: tuple[str, ...] = ()  # read as ``warnings``, with the energy's when that is implausible
     quantity: str = "brdf"
     source: str = ""
     channels: tuple[str, ...] = ()
@@ -145,12 +160,45 @@ class FitResult:
     steps: int = 0
     continuation: str = ""  # the solver that finished the fit ('GaussNewton', or LM after a GN failure)
     posterior: Posterior | None = None  # MCMC only
-    energy: Any = None  # brdffit._models._energy.Energy: the albedo over theta_i (fit() computes it)
+    _energy: Any = dataclasses.field(default=None, repr=False)  # read as ``energy`` (a Deferred until then)
     uncertainty: Any = None  # brdffit._fit._sandwich.Uncertainty: how the stated errors were made
     relative_meaningful: bool = True  # positive data within four decades: the relative RMSE is worth stating
     search: str = "grid"  # how the starts were searched (brdffit.fit_many's ``search``)
     basins: tuple = ()  # search="thorough": the basins within 5 % of the best cost (brdffit._judge._basins)
-    visual: Any = None  # brdffit._judge._visual.Visual: whether the misfit is visible (fit() computes it)
+    _visual: Any = dataclasses.field(default=None, repr=False)  # read as ``visual`` (a Deferred until then)
+
+    def __init__(self, **values):
+        given = {_ALIASES.get(k, k): v for k, v in values.items()}
+        for f in dataclasses.fields(self):
+            if f.name in given:
+                value = given.pop(f.name)
+            elif f.default is not dataclasses.MISSING:
+                value = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                value = f.default_factory()
+            else:
+                raise TypeError(f"FitResult needs {f.name}")
+            object.__setattr__(self, f.name, value)
+        if given:
+            raise TypeError(f"FitResult has no field {', '.join(sorted(given))}")
+
+    @property
+    def energy(self):
+        """brdffit._models._energy.Energy: the albedo over theta_i, made when first read (``fit`` asks for it)."""
+        return _resolved(self._energy)
+
+    @property
+    def visual(self):
+        """brdffit._judge._visual.Visual: whether the misfit is visible, judged when first read (``fit`` asks for
+        it; the command line, the JSON and the reports read it)."""
+        return _resolved(self._visual)
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The notes of the solve and of its judges; the energy's verdict among them when the albedo exceeds 1."""
+        e = self.energy
+        extra = () if e is None or e.plausible or e.verdict() in self._warnings else (e.verdict(),)
+        return self._warnings + extra
 
     @property
     def params(self) -> dict[str, float]:
@@ -197,7 +245,8 @@ class FitResult:
         return sum(not e.fixed for e in self.estimates.values())
 
     def replace(self, **changes) -> FitResult:
-        return dataclasses.replace(self, **changes)
+        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return FitResult(**{**fields, **{_ALIASES.get(k, k): v for k, v in changes.items()}})
 
     def to_json(self) -> dict[str, Any]:
         out = {
@@ -270,6 +319,13 @@ class FitResult:
             lines.append(f"  {self.energy.verdict()}")
         lines += [f"  note: {w}" for w in self.warnings]
         return "\n".join(lines)
+
+
+_ALIASES = {"warnings": "_warnings", "energy": "_energy", "visual": "_visual"}  # FitResult's deferred judgments
+
+
+def _resolved(value: Any) -> Any:
+    return value.value() if isinstance(value, Deferred) else value
 
 
 def describe_basins(found: tuple[dict, ...], nonlinear: tuple[str, ...]) -> str:

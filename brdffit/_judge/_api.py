@@ -6,7 +6,7 @@ import math
 
 from .._data._measurements import Measurements
 from .._data._scene import Scene
-from .._fit._results import FitResult
+from .._fit._results import Deferred, FitResult
 from .._models._energy import energy
 from .._models._model import Model
 from .._models._names import model as make_model
@@ -75,14 +75,14 @@ def in_scene(m: Measurements, scene: Scene) -> Measurements:
 
 def with_visual(m: Measurements, r: FitResult, scene: Scene | None = None, floor: dict | None = None) -> FitResult:
     """``r`` with its visual verdict on ``m`` within ``scene`` (brdffit._judge._visual; ``floor``: a noise floor to
-    judge it against, e.g. the best candidate's, instead of its own)."""
-    return r.replace(visual=visual_verdict(m, r, scene, floor=floor))
+    judge it against, e.g. the best candidate's, instead of its own), judged when ``visual`` is first read."""
+    return r.replace(visual=Deferred(lambda: visual_verdict(m, r, scene, floor=floor)))
 
 
 def with_energy(r: FitResult) -> FitResult:
-    """``r`` with its albedo over theta_i, and a warning when it exceeds 1 (not for a fit that has no finite answer)."""
+    """``r`` with its albedo over theta_i, made when ``energy`` (or ``warnings``, which then carry a warning when it
+    exceeds 1) is first read; not for a fit that has no finite answer."""
     if not all(math.isfinite(v) for v in r.params.values()):
         return r
     per = {c: r.channel_params(c) for c in r.channels} if r.channels else {"": r.params}
-    e = energy(make_model(r.components or r.model), per)
-    return r.replace(energy=e, warnings=r.warnings + (() if e.plausible else (e.verdict(),)))
+    return r.replace(energy=Deferred(lambda: energy(make_model(r.components or r.model), per)))
