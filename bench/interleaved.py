@@ -48,7 +48,8 @@ def _row(case: str, times: list[float], **ratios: dict[str, float]) -> dict:
 
 
 def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
-    """One default fit (no sigma) and the same without its judgments' extras, and fit_many without sigma, each
+    """One default fit (no sigma), read bare and with its judgments read, the same without its judgments' extras,
+    and fit_many without sigma, each
     against scipy's trf on the same data, interleaved."""
     import numpy as np
     from brdffit_bench import _problems, _scipy_fit
@@ -57,14 +58,20 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
 
     m = synthesize("mgo", pattern="hemisphere", samples=500 if quick else 2000, seed=100)
     bare = m.replace(sigma=None)
-    cases = {"default": lambda: fit(bare, "blinn"), "no_visual": lambda: fit(bare, "blinn", visual=False),
+    def read(r):  # what the command line and the JSON read: the judgments fit() leaves until then
+        return r.visual, r.energy
+
+    cases = {"default": lambda: fit(bare, "blinn"), "read": lambda: read(fit(bare, "blinn")),
+             "no_visual": lambda: fit(bare, "blinn", visual=False),
              "solve": lambda: fit(bare, "blinn", visual=False, check_energy=False, uncertainty="model"),
              "scipy": lambda: _scipy_fit(m, "trf")}
     for fn in cases.values():
         fn()  # compiled first
     t = interleaved(cases, repeats)
-    rows = [_row(f"brdffit fit, no sigma, default ({len(m)} samples)", t["default"],
+    rows = [_row(f"brdffit fit, no sigma, default: the result's judgments not read ({len(m)} samples)", t["default"],
                  x_scipy_trf_time=ratio(t["default"], t["scipy"])),
+            _row(f"brdffit fit, no sigma, default, its visual verdict and energy read ({len(m)} samples)", t["read"],
+                 x_scipy_trf_time=ratio(t["read"], t["scipy"])),
             _row(f"brdffit fit, no sigma, visual=False ({len(m)} samples)", t["no_visual"],
                  x_scipy_trf_time=ratio(t["no_visual"], t["scipy"])),
             _row(f"brdffit fit, no sigma, the solve alone (textbook errors, no visual verdict, no energy; "

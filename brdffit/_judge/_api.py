@@ -33,14 +33,15 @@ def fit(
     ``scene`` (a :class:`brdffit.Scene`): fit only the directions the scene shows, and judge the visual
     verdict (``result.visual``, ΔE_ITP) with its weights; without it, over the whole measured hemisphere.
 
-    ``visual`` (default True): judge the visual verdict; ``select`` judges its candidates itself, against one floor.
+    ``visual`` (default True): judge the visual verdict, when ``result.visual`` is first read (the command line,
+    the JSON and the reports read it); ``select`` judges its candidates itself, against one floor.
 
     ``objective`` (docs/conventions.md section 5e): 'likelihood' (the default) or 'visual', the likelihood fit
     refitted to minimise the scene-weighted squared ΔE_ITP components (brdffit._judge._visual_fit), with the
     cluster-robust sandwich of that estimator as its errors; its visual verdict meets the likelihood fit's bar.
 
-    ``check_energy`` (default True): the fitted model's directional albedo over theta_i
-    (``result.energy``); a fit that reflects more than it receives anywhere says so in its warnings.
+    ``check_energy`` (default True): the fitted model's directional albedo over theta_i (``result.energy``, made
+    when first read); a fit that reflects more than it receives anywhere says so in its warnings.
     """
     if method not in METHODS:
         raise ValueError(f"unknown method {method!r}; choose 'lsq' or 'mcmc'")
