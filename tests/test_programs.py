@@ -148,6 +148,7 @@ def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
             _solve._solve_one = refuse
             _solve._continue_one = refuse
         r = brdffit.fit(brdffit.load({str(DATA / "aluminium_blinn_in-plane.csv")!r}), "blinn")
+        assert r.energy is not None  # made when read, as the command line reads it
         if sys.argv[1] == "warm":
             assert "optimistix" not in sys.modules and "lineax" not in sys.modules
         print(json.dumps({{k: v for k, v in r.params.items()}}))
