@@ -151,6 +151,11 @@ SLOW = {
     "test_batch.py::test_worker_threads_give_the_same_fits_as_one",
     "test_batch.py::test_a_batch_runs_on_one_thread_unless_asked",
     "test_search.py::test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_optimum",
+    # a fit, or EON's solve compiled, each (3-18 s)
+    "test_visual.py::test_fit_judges_visually_and_its_energy_when_first_read_and_once",
+    "test_eon.py::test_eon_kd_solved_by_linearised_steps_equals_the_exact_nonlinear_least_squares",
+    "test_eon.py::test_burley_equals_mitsuba_principled_without_its_specular",
+    "test_eon.py::test_eon_at_zero_roughness_is_lambert_and_is_reciprocal",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak",
