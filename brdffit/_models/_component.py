@@ -18,7 +18,6 @@ class ModelError(ValueError):
     """An unknown or inconsistent model name; the message lists the valid ones."""
 
 
-
 class Component(eqx.Module):
     name: ClassVar[str]
     parameters: ClassVar[tuple[Parameter, ...]] = ()
