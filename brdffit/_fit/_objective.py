@@ -213,7 +213,7 @@ def project_natural(spec: Spec, data: Data, geom, fixed, params, grid: ChannelGr
 
     A model not linear in kd (EON) gives its basis linearised about the kd in ``params``: the first solve is
     about kd = 0, and each of the model's ``amplitude_steps`` solves again about the last solution (Gauss-Newton
-    on the amplitudes, each step exact for the linearised model, converging quadratically)."""
+    on the amplitudes, each step exact for the linearised model and about 1000x closer: tests/test_eon.py)."""
     params, r = _project_linear(spec, data, geom, fixed, params, grid)
     for _ in range(spec.model.amplitude_steps):
         params, r = _project_linear(spec, data, geom, fixed, params, grid)

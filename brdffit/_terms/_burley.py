@@ -19,14 +19,11 @@ import jax.numpy as jnp
 from jax import Array
 from jax.typing import ArrayLike
 
-
-def _schlick_weight(cos: Array) -> Array:
-    m = jnp.clip(1.0 - cos, 0.0, 1.0)
-    return (m * m) * (m * m) * m
+from ._schlick import schlick_weight
 
 
 def burley_factor(n_dot_l: ArrayLike, n_dot_e: ArrayLike, e_dot_h: ArrayLike, r_d: ArrayLike) -> Array:
     """f_diff + f_retro, the factor on Lambert's kd/pi (a polynomial: finite gradients everywhere)."""
-    f_l, f_e = _schlick_weight(jnp.asarray(n_dot_l)), _schlick_weight(jnp.asarray(n_dot_e))
+    f_l, f_e = schlick_weight(n_dot_l), schlick_weight(n_dot_e)
     retro = 2.0 * jnp.asarray(r_d) * jnp.asarray(e_dot_h) ** 2
     return (1.0 - 0.5 * f_l) * (1.0 - 0.5 * f_e) + retro * (f_l + f_e + f_l * f_e * (retro - 1.0))

@@ -37,3 +37,9 @@ def schlick(c: ArrayLike, n: ArrayLike) -> Array:
     c = clip(c, 0.0, 1.0)
     f0 = normal_reflectance(n)
     return f0 + (1.0 - f0) * (1.0 - c) ** 5
+
+
+def schlick_weight(cos: ArrayLike) -> Array:
+    """(1 - cos)^5, clipped to [0, 1]: Schlick's weight, shared by the renderers' Fresnel and Burley's diffuse."""
+    m = jnp.clip(1.0 - jnp.asarray(cos), 0.0, 1.0)
+    return (m * m) * (m * m) * m

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import math
 
-import jax.numpy as jnp
 from jax import Array
 
 
@@ -18,9 +17,3 @@ def d_ggx(n_dot_h: Array, alpha: Array) -> Array:
     a2 = alpha * alpha
     denominator = (1.0 - c2) + a2 * c2
     return a2 / (math.pi * denominator * denominator)
-
-
-def schlick_weight(cos: Array) -> Array:
-    """(1 - cos)^5, clipped to [0, 1]."""
-    m = jnp.clip(1.0 - cos, 0.0, 1.0)
-    return (m * m) * (m * m) * m

@@ -28,8 +28,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from ..._terms._geometry import Geometry
-from ..._terms._schlick import normal_reflectance
-from ._common import d_ggx, schlick_weight
+from ..._terms._schlick import normal_reflectance, schlick_weight
+from ._common import d_ggx
 
 PARAMETERS = ("base_color", "metallic", "roughness", "ior", "specular", "specular_color", "specular_color_max")
 DEFAULTS = {"metallic": 0.0, "ior": 1.5, "specular": 1.0, "specular_color": 1.0}

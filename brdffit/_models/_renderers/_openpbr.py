@@ -30,8 +30,8 @@ from jax import Array
 
 from ..._terms._fresnel import fresnel
 from ..._terms._geometry import Geometry
-from ..._terms._schlick import normal_reflectance
-from ._common import d_ggx, schlick_weight
+from ..._terms._schlick import normal_reflectance, schlick_weight
+from ._common import d_ggx
 from ._materialx import compensation, dielectric_throughput, g2_correlated
 
 PARAMETERS = ("base_weight", "base_color", "base_metalness", "specular_weight", "specular_color",

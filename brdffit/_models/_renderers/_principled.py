@@ -26,8 +26,9 @@ from ..._terms._burley import burley_factor
 from ..._terms._fresnel import fresnel
 from ..._terms._geometry import Geometry
 from ..._terms._numerics import sin_squared
+from ..._terms._schlick import schlick_weight
 from ..._terms._smith import smith_over_cosines
-from ._common import d_ggx, schlick_weight
+from ._common import d_ggx
 
 PARAMETERS = ("base_color", "metallic", "roughness", "eta")
 DEFAULTS = {"metallic": 0.0, "eta": 1.5}
