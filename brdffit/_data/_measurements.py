@@ -33,6 +33,20 @@ def unit_vectors(theta_deg, phi_deg) -> np.ndarray:
     return np.stack(np.broadcast_arrays(np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)), axis=-1)
 
 
+def unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The distinct rows of the 2-D ``a`` in lexicographic order and each row's index into them: what
+    ``np.unique(a, axis=0, return_inverse=True)`` returns, by one lexsort of the columns (numpy sorts the rows as
+    records: on a 31-channel file's 44 609 x 4 angles 69 ms, against 7 ms here)."""
+    a = np.asarray(a)
+    order = np.lexsort(a.T[::-1])
+    ordered = a[order]
+    new = np.ones(len(a), dtype=bool)
+    np.any(ordered[1:] != ordered[:-1], axis=1, out=new[1:])
+    inverse = np.empty(len(a), dtype=np.intp)
+    inverse[order] = np.cumsum(new) - 1
+    return ordered[new], inverse
+
+
 def _near(angle: np.ndarray, target: float) -> np.ndarray:
     return np.abs(angle - target) <= ANGLE_TOLERANCE
 
@@ -271,7 +285,7 @@ class Measurements:
         key = np.stack([self.theta_i, np.mod(self.phi_i, 360), self.theta_o, np.mod(self.phi_o, 360)], axis=1)
         labels = self.channel_codes[1]
         full = np.concatenate([key, labels[:, None].astype(float)], axis=1)
-        n_unique = len(np.unique(full, axis=0)) if len(self) else 0
+        n_unique = len(unique_rows(full)[0]) if len(self) else 0
         if n_unique < len(self):
             warnings.warn(f"{self.source}: {len(self) - n_unique} samples repeat an earlier geometry "
                           "(kept; they count as independent measurements)", MeasurementWarning, stacklevel=3)

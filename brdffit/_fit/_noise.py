@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from .._data._measurements import Measurements
+from .._data._measurements import Measurements, unique_rows
 
 MAX_PASSES = 5  # weighted passes at most; two or three usually settle (Carroll & Ruppert's advice)
 SETTLED = 0.02  # relative change of every sample's sigma between passes below which the weights have settled
@@ -239,7 +239,7 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
     labels = m.channels or ("all",)
     index = m.channel_codes[1] if m.channels else np.zeros(len(m), dtype=np.int32)
     key = np.round(np.stack([m.theta_i, m.phi_i], axis=1), 2)
-    incidence = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+    incidence = unique_rows(key)[1]
     group = incidence * len(labels) + index
     sizes = np.bincount(group)
     if np.median(sizes[sizes > 0]) < MIN_SCAN:
@@ -252,9 +252,15 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
     e = np.zeros(len(m))
     local = np.abs(y).astype(float)
     usable = np.zeros(len(m), dtype=bool)
+    neighbours: dict[bytes, np.ndarray] = {}  # a spectral file's channels share an incidence's directions: one search
+    order = np.argsort(group, kind="stable")
+    starts = np.searchsorted(group[order], np.arange(len(sizes) + 1))
     for g in np.flatnonzero(sizes >= 3):
-        members = np.flatnonzero(group == g)
-        _, near = cKDTree(vectors[members]).query(vectors[members], k=3)
+        members = order[starts[g]:starts[g + 1]]
+        points = vectors[members]
+        near = neighbours.get(points.tobytes())
+        if near is None:
+            near = neighbours[points.tobytes()] = cKDTree(points).query(points, k=3)[1]
         mean = 0.5 * (y[members[near[:, 1]]] + y[members[near[:, 2]]])
         e[members] = (y[members] - mean) / math.sqrt(1.5)
         local[members] = np.abs(mean)

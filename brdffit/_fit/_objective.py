@@ -19,7 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
-from .._data._measurements import Measurements
+from .._data._measurements import Measurements, unique_rows
 from .._models._model import OFFSET, Model
 from .._models._parameters import lobe_base
 from .._terms._geometry import Geometry
@@ -106,8 +106,7 @@ def sample_directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """The distinct directions (D, 4) of ``m``'s samples, in degrees, and each sample's index into them (for
     :func:`grid_layout`: a sort of every sample, kept per set of directions with ``m.by_direction``)."""
     angles = np.stack([np.asarray(a, np.float64) for a in (m.theta_i, m.phi_i, m.theta_o, m.phi_o)], axis=1)
-    distinct, index = np.unique(angles, axis=0, return_inverse=True)
-    return distinct, index.reshape(-1)
+    return unique_rows(angles)
 
 
 def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0, directions: Callable[[int], int] | None = None,
@@ -127,8 +126,7 @@ def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0, directions: Calla
     else:
         angles = np.stack([np.asarray(a, np.float64)[real] for a in (data.theta_i, data.phi_i, data.theta_o,
                                                                        data.phi_o)], axis=1)
-        distinct, d = np.unique(angles, axis=0, return_inverse=True)
-        d = d.reshape(-1)
+        distinct, d = unique_rows(angles)
     if directions is not None and len(distinct):
         distinct = np.concatenate([distinct, np.repeat(distinct[:1], directions(len(distinct)) - len(distinct), 0)])
     c = np.asarray(data.channel)[real]

@@ -184,7 +184,7 @@ def cr3_steps(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.ndarr
     w, v = np.linalg.eigh(lnorm)
     lost = w < 1e-10 * np.max(np.abs(w), axis=-1, keepdims=True)
     inv_w = np.where(lost, 0.0, 1.0 / np.where(lost, 1.0, w))
-    steps = np.einsum("gij,gj,gkj,gk->gi", v, inv_w, v, scores / scale) / scale
+    steps = (v @ (inv_w * (np.swapaxes(v, -1, -2) @ (scores / scale)[:, :, None])[:, :, 0])[:, :, None])[:, :, 0] / scale
     try:
         li = np.linalg.inv(np.linalg.cholesky(tnorm))
         leverage = np.linalg.eigvalsh(li @ bnorm @ li.T)[:, -1]
@@ -272,19 +272,20 @@ def cr2_covariance(jac: np.ndarray, r: np.ndarray, cl: Clusters, determined: np.
         which = np.flatnonzero(sizes == size)
         if size == 1:  # H_gg = h_g, a number: no SVD
             jg, rg = j[cl.starts[which]], rr[cl.starts[which]]
-            h = np.einsum("ck,kl,cl->c", jg, a, jg)
+            h = np.sum((jg @ a) * jg, axis=1)
             scores[which] = jg * (rg / np.sqrt(np.maximum(1.0 - h, 1e-12)))[:, None]
             continue
         rows = cl.starts[which][:, None] + np.arange(size)[None, :]
         jg, rg = j[rows], rr[rows]  # (c, size, k), (c, size)
         u, sv, wt = np.linalg.svd(jg, full_matrices=False)
         ws = np.swapaxes(wt, -1, -2) * sv[:, None, :]  # W S: (c, k, q)
-        m = np.einsum("cki,kl,clj->cij", ws, a, ws)
+        # as matrix products: einsum contracts a chain of three or more operands in one loop (k^4 a cluster)
+        m = np.swapaxes(ws, -1, -2) @ a @ ws
         mu, ev = np.linalg.eigh(0.5 * (m + np.swapaxes(m, -1, -2)))
         adjust = 1.0 / np.sqrt(np.maximum(1.0 - mu, 1e-12)) - 1.0
-        ur = np.einsum("csq,cs->cq", u, rg)
-        corr = np.einsum("cqi,ci,cpi,cp->cq", ev, adjust, ev, ur)
-        scores[which] = np.einsum("csk,cs->ck", jg, rg) + np.einsum("ckq,cq->ck", ws, corr)
+        ur = (np.swapaxes(u, -1, -2) @ rg[:, :, None])[:, :, 0]
+        corr = (ev @ (adjust[:, :, None] * (np.swapaxes(ev, -1, -2) @ ur[:, :, None])))[:, :, 0]
+        scores[which] = (np.swapaxes(jg, -1, -2) @ rg[:, :, None])[:, :, 0] + (ws @ corr[:, :, None])[:, :, 0]
     meat = scores.T @ scores
     out[np.ix_(idx, idx)] = a @ meat @ a
     return out

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .._data._measurements import unique_rows
+
 NEIGHBOURS = 4
 MIRROR_CONE = 10.0  # degrees from the mirror direction that count as the highlight
 GRAZING = 70.0  # degrees of view or incidence beyond which a direction is grazing
@@ -91,7 +93,7 @@ def references(values: np.ndarray, geometry: np.ndarray) -> dict[str, np.ndarray
     alone and scattered directions are dense. Rows without neighbours keep their own values."""
     out = {}
     key = np.round(geometry[:, :2], 2)
-    incidence = np.unique(key, axis=0, return_inverse=True)[1].reshape(-1)
+    incidence = unique_rows(key)[1]
     sizes = np.bincount(incidence)
     if np.median(sizes) >= MIN_VIEWS:
         _, wo = _frame(geometry)

@@ -37,7 +37,7 @@ from .._data._colour import colour_kind, to_xyz
 from .._data._colour_tables import PEAK as PEAK
 from .._data._colour_tables import delta_e_itp as itp_difference
 from .._data._colour_tables import pq_encode, xyz_ictcp
-from .._data._measurements import Measurements
+from .._data._measurements import Measurements, unique_rows
 from .._data._scene import Scene
 from ._reference import NEIGHBOURS, REGION_WORDS, references, region_masks
 
@@ -136,8 +136,8 @@ def _bar_words(region: dict[str, Any]) -> str:
 def directions(m: Measurements) -> tuple[np.ndarray, np.ndarray]:
     """(each sample's direction index, the (D, 4) geometry of the distinct directions) - channels share them."""
     key = np.round(np.stack([m.theta_i, m.phi_i, m.theta_o, m.phi_o], axis=1), 4)
-    geometry, index = np.unique(key, axis=0, return_inverse=True)
-    return index.reshape(-1), geometry
+    geometry, index = unique_rows(key)
+    return index, geometry
 
 
 def _matrix(values: np.ndarray, index: np.ndarray, channel: np.ndarray, n_dir: int, n_chan: int) -> np.ndarray:
@@ -187,7 +187,7 @@ def incidence_keys(geometry: np.ndarray, max_groups: int = 12) -> np.ndarray:
     """A group per incidence direction, or per 10-degree range of theta_i for scattered incidences."""
     ti = np.round(geometry[:, 0], 2)
     if np.unique(ti).size <= max_groups:
-        return np.unique(np.round(geometry[:, :2], 2), axis=0, return_inverse=True)[1].reshape(-1)
+        return unique_rows(np.round(geometry[:, :2], 2))[1]
     return np.floor(geometry[:, 0] / 10.0).astype(int)
 
 

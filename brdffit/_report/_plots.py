@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .._data._measurements import ANGLE_TOLERANCE  # noqa: E402
+from .._data._measurements import ANGLE_TOLERANCE, unique_rows  # noqa: E402
 from .._models._model import Model  # noqa: E402
 from .._models._names import model  # noqa: E402
 from .._terms._geometry import Geometry  # noqa: E402
@@ -249,8 +249,7 @@ def residual_map(m, result, path) -> list[Path]:
     else:
         z, label = (y - f) / np.where(y > 0, y, 1.0), "(data - model) / data"
     key = np.stack([m.theta_i, m.phi_i, m.theta_o, m.phi_o], axis=1)
-    geometries, inverse = np.unique(key, axis=0, return_inverse=True)
-    inverse = inverse.reshape(-1)
+    geometries, inverse = unique_rows(key)
     mean_z = np.bincount(inverse, z) / np.bincount(inverse)
     lim = float(np.percentile(np.abs(mean_z), 98)) or 1.0
     colour = dict(c=mean_z, cmap="RdBu_r", vmin=-lim, vmax=lim)
