@@ -241,3 +241,19 @@ def test_a_copy_with_another_sigma_checks_it_and_keeps_what_the_directions_give(
         m.replace(sigma=bad)
     with pytest.raises(brdffit.MeasurementError, match="sigma has 2 entries"):
         m.replace(sigma=[1.0, 2.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(*[st.sampled_from([0.0, -0.0, 1.5, 2.0, 30.0, 89.99, 1e-300]) for _ in range(4)]),
+                min_size=1, max_size=40))
+def test_unique_rows_is_numpy_s_unique_over_rows(rows):
+    """The directions' distinct rows and each sample's index, by one lexsort: numpy's np.unique(axis=0) exactly
+    (repeated rows, signed zeros, tiny values)."""
+    from brdffit._data._measurements import unique_rows
+
+    a = np.asarray(rows, dtype=float)
+    distinct, inverse = unique_rows(a)
+    want, want_inverse = np.unique(a, axis=0, return_inverse=True)
+    np.testing.assert_array_equal(distinct, want)
+    np.testing.assert_array_equal(inverse, want_inverse.reshape(-1))
+    np.testing.assert_array_equal(distinct[inverse], a)

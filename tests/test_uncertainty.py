@@ -313,3 +313,29 @@ def test_stacked_sandwiches_equal_each_problem_s_own():
                              (out[p].cr2, cr2_covariance(jac, r, cls[p], det))):
             unit = np.sqrt(np.outer(np.diag(theirs), np.diag(theirs)))
             np.testing.assert_allclose(mine / unit, theirs / unit, rtol=0, atol=1e-7)
+
+
+def test_stacked_standard_errors_from_the_gram_equal_the_svd_s_and_defer_to_it_when_ill_conditioned():
+    """The textbook errors of a batch (the noise passes' moved test) from J^T J where its equilibrated condition
+    allows, against the SVD of J: equal to 1e-10 on columns whose scales span 1e6; a problem with two collinear
+    columns is left to the SVD, which calls both undetermined; a nearly collinear one (condition ~1e14) too."""
+    from brdffit._fit._stacked import _inverse_information, _padded, _well_conditioned_inverse_diagonal, stacked_standard_errors
+
+    rng = np.random.default_rng(11)
+    n, k = 5000, 12
+    good = rng.normal(size=(n, k)) * np.logspace(-3, 3, k)
+    collinear = good.copy()
+    collinear[:, 4] = 3.0 * collinear[:, 7]
+    near = good.copy()
+    near[:, 4] = 3.0 * near[:, 7] * (1.0 + 1e-7 * rng.normal(size=n))
+    jacs, rs = [good, collinear, near], [rng.normal(size=n) for _ in range(3)]
+    jac, r, _ = _padded(jacs, rs, [n] * 3)
+    diagonal, _ = _well_conditioned_inverse_diagonal(jac)
+    assert np.all(np.isfinite(diagonal[0])) and np.all(np.isnan(diagonal[1:]))  # the SVD decides the other two
+    out = stacked_standard_errors(jacs, rs, [n] * 3)
+    a_inv, _, undetermined = _inverse_information(jac)
+    svd = np.sqrt(np.diagonal(a_inv, axis1=1, axis2=2) * (np.sum(r * r, axis=1) / (n - k))[:, None])
+    np.testing.assert_allclose(out[0], svd[0], rtol=1e-10)
+    assert np.isinf(out[1, [4, 7]]).all() and np.isfinite(np.delete(out[1], [4, 7])).all()
+    np.testing.assert_array_equal(np.isinf(out[2]), undetermined[2])
+    np.testing.assert_allclose(out[2][~undetermined[2]], svd[2][~undetermined[2]], rtol=1e-12)

@@ -153,6 +153,17 @@ def _estimate_rows(r2: np.ndarray, f2: np.ndarray, s2: np.ndarray, mask: np.ndar
     return a, np.where(count > 0, rho * np.sqrt(a2), 0.0)  # b from the profile's own a (not the kept-positive one)
 
 
+def _estimate_groups(rs: Sequence[np.ndarray], fs: Sequence[np.ndarray], ss: Sequence[np.ndarray]):
+    """(a, b) of each group of residuals ``rs[i]``, predictions ``fs[i]`` and floor scales ``ss[i]``, on one padded
+    array (:func:`_estimate_rows`)."""
+    width = max((r.size for r in rs), default=1) or 1
+    r2, f2, s2 = (np.zeros((len(rs), width)) for _ in range(3))
+    mask = np.zeros((len(rs), width), dtype=bool)
+    for i, (r, f, s) in enumerate(zip(rs, fs, ss)):
+        r2[i, :r.size], f2[i, :r.size], s2[i, :r.size], mask[i, :r.size] = r * r, f * f, s * s, True
+    return _estimate_rows(r2, f2, s2, mask)
+
+
 def _groups_of(y: np.ndarray, index: np.ndarray, n_labels: int) -> list[np.ndarray]:
     """Each channel's samples, values that are exactly 0 left out (unless a channel has nothing else): an instrument
     that clamps its readings at 0, or subtracts a dark level and clamps, reports them, and their residual -f is the
@@ -179,13 +190,8 @@ def estimate_batch(ys, fs, ss, indices, labels: Sequence[str], passes: int = 0) 
     same profile as :func:`estimate_one` (:func:`_estimate_rows`), a few NumPy calls in all rather
     than a few per problem (per problem in a batch of 200-sample fits: 0.8 ms of host work a pass)."""
     rows = [(k, g) for k, (y, index) in enumerate(zip(ys, indices)) for g in _groups_of(y, index, len(labels))]
-    width = max((g.size for _, g in rows), default=1) or 1
-    r2, f2, s2 = (np.zeros((len(rows), width)) for _ in range(3))
-    mask = np.zeros((len(rows), width), dtype=bool)
-    for i, (k, g) in enumerate(rows):
-        r = ys[k][g] - fs[k][g]
-        r2[i, :g.size], f2[i, :g.size], s2[i, :g.size], mask[i, :g.size] = r * r, fs[k][g] ** 2, ss[k][g] ** 2, True
-    a, b = _estimate_rows(r2, f2, s2, mask)
+    a, b = _estimate_groups([ys[k][g] - fs[k][g] for k, g in rows], [fs[k][g] for k, g in rows],
+                            [ss[k][g] for k, g in rows])
     out, i = [], 0
     for _ in ys:
         n = len(labels)
@@ -265,15 +271,22 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
         e[members] = (y[members] - mean) / math.sqrt(1.5)
         local[members] = np.abs(mean)
         usable[members] = True
-    floors, proportionals = [], []
+    takes = []
     for c in range(len(labels)):
-        take = usable & away & (index == c)
-        if take.sum() < 3:  # every sample near the mirror direction: nothing else to estimate from
-            take = usable & (index == c)
-        a, b = estimate_one(e[take], local[take], s[take])
-        inside = np.abs(e[take]) <= CLIP * np.sqrt((a * s[take]) ** 2 + (b * local[take]) ** 2)
+        take = np.flatnonzero(usable & away & (index == c))
+        if take.size < 3:  # every sample near the mirror direction: nothing else to estimate from
+            take = np.flatnonzero(usable & (index == c))
+        takes.append(take)
+    floors, proportionals = _estimate_groups([e[t] for t in takes], [local[t] for t in takes], [s[t] for t in takes])
+    clipped = {}  # then without the e beyond CLIP sigma, every channel at once
+    for c, (t, a, b) in enumerate(zip(takes, floors, proportionals)):
+        inside = np.abs(e[t]) <= CLIP * np.sqrt((a * s[t]) ** 2 + (b * local[t]) ** 2)
         if 3 <= inside.sum() < inside.size:
-            a, b = estimate_one(e[take][inside], local[take][inside], s[take][inside])
-        floors.append(a)
-        proportionals.append(b)
-    return NoiseModel(tuple(labels), tuple(floors), tuple(proportionals), applied=True)
+            clipped[c] = t[inside]
+    if clipped:
+        again = _estimate_groups([e[t] for t in clipped.values()], [local[t] for t in clipped.values()],
+                                 [s[t] for t in clipped.values()])
+        for c, a, b in zip(clipped, *again):
+            floors[c], proportionals[c] = a, b
+    return NoiseModel(tuple(labels), tuple(float(a) for a in floors), tuple(float(b) for b in proportionals),
+                      applied=True)

@@ -132,7 +132,7 @@ def grid_layout(spec: Spec, data: Data, max_fill: float = 2.0, directions: Calla
     c = np.asarray(data.channel)[real]
     size = n_ch * len(distinct)
     cell = c * len(distinct) + d
-    if size > max_fill * len(cell) or len(np.unique(cell)) < len(cell):
+    if size > max_fill * len(cell) or (len(cell) and np.bincount(cell, minlength=size).max() > 1):
         return None
     fields = {}
     for f in dataclasses.fields(data):

@@ -76,10 +76,35 @@ def stacked_standard_errors(jacobians: Sequence[np.ndarray], residuals: Sequence
     """(P, k) textbook standard errors, the residuals' own variance as the scale; inf where undetermined or not
     finite."""
     jac, r, finite = _padded(jacobians, residuals, counts)
-    a_inv, _, undetermined = _inverse_information(jac)
+    diagonal, undetermined = _well_conditioned_inverse_diagonal(jac)
+    rest = np.flatnonzero(np.isnan(diagonal[:, 0]))
+    if rest.size:
+        a_inv, _, undetermined[rest] = _inverse_information(jac[rest])
+        diagonal[rest] = np.diagonal(a_inv, axis1=1, axis2=2)
     dof = np.maximum(np.asarray(counts) - jac.shape[2], 1)
-    var = np.diagonal(a_inv, axis1=1, axis2=2) * (np.sum(r * r, axis=1) / dof)[:, None]
+    var = diagonal * (np.sum(r * r, axis=1) / dof)[:, None]
     return np.where(undetermined | ~finite[:, None], np.inf, np.sqrt(np.maximum(var, 0.0)))
+
+
+GRAM_CONDITION = 1e6  # the largest condition number of the equilibrated J^T J whose inverse is taken from it
+
+
+def _well_conditioned_inverse_diagonal(jac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """diag((J^T J)^-1) of each problem from J^T J itself (one matrix product and a k x k eigh, against the QR of
+    every block of a tall J), where that is exact enough: the equilibrated J^T J's condition number at most
+    GRAM_CONDITION, so that forming it costs at most k eps GRAM_CONDITION (1.4e-8 for 64 parameters) in the
+    variances, and J's own singular values within 1e-10 of each other, far inside the rule that calls a
+    direction undetermined (below 1e-12 of the largest). Elsewhere NaN rows, for the SVD of J to decide."""
+    gram = np.swapaxes(jac, 1, 2) @ jac
+    scale = np.sqrt(np.diagonal(gram, axis1=1, axis2=2))
+    positive = np.all(scale > 0, axis=1)
+    safe = np.where(positive[:, None], scale, 1.0)
+    w, v = np.linalg.eigh(gram / (safe[:, :, None] * safe[:, None, :]))
+    spread = (safe.max(axis=1) / safe.min(axis=1)) ** 2
+    good = positive & (w[:, 0] > 0) & (w[:, -1] <= GRAM_CONDITION * w[:, 0]) & (
+        w[:, -1] * spread <= 1e20 * w[:, 0])
+    diagonal = np.einsum("pij,pj->pi", v * v, 1.0 / np.where(good[:, None], w, 1.0)) / safe ** 2
+    return np.where(good[:, None], diagonal, np.nan), np.zeros(diagonal.shape, dtype=bool)
 
 
 def stacked_sandwiches(jacobians: Sequence[np.ndarray], residuals: Sequence[np.ndarray], counts: Sequence[int],
