@@ -19,7 +19,7 @@ from jax.sharding import NamedSharding, PartitionSpec
 from .._data._measurements import Measurements
 from ._objective import Spec, grid_layout, sample_directions
 from ._problem import pack, padded_length
-from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _continue_single, _solve_batch, _solve_single, to_float32
+from ._solve import RESULT_NAMES, Search, Solution, _continue_batch, _solve_batch, _solve_single, to_float32
 
 if TYPE_CHECKING:
     from ._family import Route
@@ -164,6 +164,13 @@ def optimum_as_starts(spec: Spec, raws: Sequence[Solution]) -> list[Search]:
     return out
 
 
+def _as_search(search: Search, dtype) -> Search:
+    """A search's leaves as host arrays of one set of dtypes, so that a first solve and a continuation meet the one
+    compiled single-problem program."""
+    return Search(np.asarray(search.u_start, dtype=np.dtype(dtype)), *(np.asarray(x, dtype=np.int32) for x in (
+        search.search_steps, search.agree, search.search_stride)))
+
+
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
                route: Route | None = None, starts: Sequence[Search] | None = None,
@@ -179,12 +186,9 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
                           progress)
         return [route.member(raw) for raw in raws]
-    if starts is None:
-        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups), progress=progress,
-                           length=length, directions=directions)
-    else:
-        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, searches=list(starts), progress=progress,
-                           length=length, directions=directions)
+    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups),
+                       searches=None if starts is None else list(starts), progress=progress, length=length,
+                       directions=directions)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws
@@ -193,8 +197,8 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     retry_chunk = 1 if len(ms) == 1 else min(chunk_size, RETRY_CHUNK)
     picked = retry + [retry[-1]] * (-len(retry) % retry_chunk)
     searches = [raws[i].search for i in picked]
-    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, searches=searches,
-                        length=length, directions=directions)
+    again = _run_chunks(safe, [ms[i] for i in picked], fixed, cosine_weight, retry_chunk, dtype, (grid, groups),
+                        searches=searches, length=length, directions=directions)
     for i, raw in zip(retry, again):
         why = RESULT_NAMES[int(raws[i].code)] if int(raws[i].code) < len(RESULT_NAMES) else "another outcome"
         raws[i] = dataclasses.replace(raw, continuation=f"LevenbergMarquardt (after GaussNewton: {why})")
@@ -205,7 +209,8 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 chunk_size: int, dtype, grid_and_groups=None, searches: Sequence[Search] | None = None,
                 progress=None, length: int | None = None, directions: int = 0) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
-    ``searches``, one per problem) only the finish from each problem's search result."""
+    ``searches``, one per problem) only the finish from each problem's search result. One problem alone goes
+    through the one program that does both (``_solve_single``), told which by a flag."""
     sharding, n_dev = _mesh_sharding()
     out: list[dict] = []
     length = max(length or 0, padded_length(max(len(m) for m in ms)))
@@ -220,19 +225,28 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         part += [part[-1]] * (chunk - n_real)  # padding problems, dropped below
         data = pack(part, spec.kind, spec.quantity, cosine_weight, length=length, dtype=dtype, channels=spec.channels)
         fixed_arr = {k: np.full((len(part),), v, dtype=np.dtype(dtype)) for k, v in fixed.items()}
-        if searches is None:
-            grid, groups = grid_and_groups
-            rest = (np.asarray(grid, dtype=np.dtype(dtype)), groups)  # NumPy: jit transfers it with the call
-            solve = _solve_single if len(part) == 1 else _solve_batch
+        grid, groups = grid_and_groups
+        grid = np.asarray(grid, dtype=np.dtype(dtype))  # NumPy: jit transfers it with the call
+        if len(part) == 1:  # searching or continuing, in one program: the search as one of its arguments
+            found = _as_search(searches[lo], dtype) if searches is not None else _as_search(
+                Search(np.zeros(grid.shape[1]), 0, 1, 1), dtype)
+            rest = (grid, groups, jax.tree_util.tree_map(lambda x: x[None], found), np.bool_(searches is None))
+            solve = _solve_single
+        elif searches is None:
+            rest = (grid, groups)
+            solve = _solve_batch
         else:
             block = list(searches[lo:lo + chunk])
             block += [block[-1]] * (chunk - n_real)
             rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
-            solve = _continue_single if len(part) == 1 else _continue_batch
+            solve = _continue_batch
         on_grid = _on_grid(spec, data, part[0], directions) if len(part) == 1 and n_dev == 1 else None
         if dtype == jnp.float32:
             data, fixed_arr, rest, on_grid = to_float32((data, fixed_arr, rest, on_grid))
-        batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
+        if solve is _solve_single:
+            batched, replicated = (data, fixed_arr, rest[2]), (rest[0], rest[1], rest[3])
+        else:
+            batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
         if on_grid is not None:
             replicated = (*replicated, on_grid)
         args = (solve, spec, batched, replicated, sharding, n_dev)

@@ -20,6 +20,7 @@ thinning tau_min / 2 (emcee's documented recipe).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import warnings
@@ -97,10 +98,26 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
     return jax.vmap(one)(walkers)
 
 
-@functools.partial(jax.jit, static_argnums=(0, 1, 2, 3, 4, 5))
-def _log_prob_flat(spec, names, priors, infer_noise, marginal, treedef, walkers, centre, stretch, *leaves):
+@dataclasses.dataclass(frozen=True)
+class _Statics:
+    """The log-probability's compile-time arguments, hashed once: jit hashes its static arguments at every call,
+    and an equinox model's hash walks the whole model (0.2 ms a call, 1.1 s of a 31-channel file's 5500 calls)."""
+
+    values: tuple
+    digest: int = dataclasses.field(init=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "digest", hash(self.values))
+
+    def __hash__(self) -> int:
+        return self.digest
+
+
+@functools.partial(jax.jit, static_argnums=(0,))
+def _log_prob_flat(statics: _Statics, walkers, centre, stretch, *leaves):
     """Jitted once per model, priors and shapes; the data come as flat arrays, which makes each of
     emcee's many calls cheaper to dispatch than passing the pytrees."""
+    spec, names, priors, infer_noise, marginal, treedef = statics.values
     data, geom, fixed, grid = jax.tree_util.tree_unflatten(treedef, leaves)
     return _log_prob_batch(spec, names, priors, infer_noise, marginal, walkers, centre, stretch, data, geom, fixed,
                            grid)
@@ -111,11 +128,11 @@ def _log_prob_factory(spec, data, fixed, names, priors: dict[str, Prior], infer_
     """emcee's vectorised log-probability: NumPy walkers in, NumPy values out, one conversion per call."""
     leaves, treedef = jax.tree_util.tree_flatten((data, data.geometry, fixed, grid))
     leaves = [jnp.asarray(x) for x in leaves]  # on the device once, not at every call
-    static = (spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef)
+    static = _Statics((spec, tuple(names), tuple(priors[k] for k in names), infer_noise, marginal, treedef))
     ones = np.ones(len(names))
     centre = jnp.asarray(ones if centre is None else centre, dtype=leaves[0].dtype)
     stretch = jnp.asarray(ones if stretch is None else stretch, dtype=leaves[0].dtype)
-    return lambda walkers: np.asarray(_log_prob_flat(*static, walkers, centre, stretch, *leaves))
+    return lambda walkers: np.asarray(_log_prob_flat(static, walkers, centre, stretch, *leaves))
 
 
 
@@ -277,13 +294,14 @@ def _linear_draws(spec, data, fixed, names, natural, infer_noise, rng, widen=Non
     upper = np.array([hi for _, _, hi in spec.linear])
     flat = natural.reshape(-1, natural.shape[-1])
     keys = [k for k in names if k != "noise"]
-    cols = jnp.asarray(flat[:, [names.index(k) for k in keys]])
+    cols = np.asarray(flat[:, [names.index(k) for k in keys]])  # sliced on the host: one block a call, no eager ops
     scale = flat[:, names.index("noise")] if infer_noise else np.ones(len(flat))
     # in blocks of draws: each draw's projection holds the whole data set (a 44 609-sample file, 6000 draws at once:
     # 45 GB); every block but the last has one shape, so one compilation
     n_draws = cols.shape[0]
-    padded = jnp.concatenate([cols, jnp.repeat(cols[-1:], -n_draws % LINEAR_DRAW_BLOCK, axis=0)])
-    parts = [_conditional_linear(spec, tuple(keys), data, data.geometry, fixed, padded[i:i + LINEAR_DRAW_BLOCK], grid)
+    padded = np.concatenate([cols, np.repeat(cols[-1:], -n_draws % LINEAR_DRAW_BLOCK, axis=0)])
+    geom = data.geometry  # once: built eagerly, op by op, it cost 18 ms a block (229 blocks on a 31-channel file)
+    parts = [_conditional_linear(spec, tuple(keys), data, geom, fixed, padded[i:i + LINEAR_DRAW_BLOCK], grid)
              for i in range(0, padded.shape[0], LINEAR_DRAW_BLOCK)]
     betas = np.concatenate([np.asarray(b) for b, _ in parts])[:n_draws]  # (draws, C, k)
     grams = np.concatenate([np.asarray(g) for _, g in parts])[:n_draws]  # (draws, C, k, k)

@@ -228,6 +228,24 @@ def _continue_one(spec: Spec, data: Data, fixed, search: Search, on_grid=None):
                    search.search_stride, scale_free(data, SOLVER_SCALE), on_grid)
 
 
+def _search_or_continue(spec: Spec, data: Data, fixed, starts, groups, search: Search, searching, on_grid=None):
+    """:func:`_solve_one` where ``searching`` (traced), else :func:`_continue_one` from ``search``: both in one
+    program, which a process loads once (for a 31-channel file's solver, 0.15-0.25 s a program loaded)."""
+    geom = data.geometry
+    scaled = scale_free(data, SOLVER_SCALE)
+    given = (search.u_start, search.search_steps, search.agree, search.search_stride)
+    if spec.nonlinear:
+        def searched():
+            return tuple(jnp.asarray(x).astype(g.dtype) for x, g in
+                         zip(_search(spec, scaled, geom, fixed, starts, groups), given))
+
+        u, steps, agree, stride = jax.lax.cond(searching, searched, lambda: given)
+    else:
+        u = given[0]
+        steps, agree, stride = (jnp.where(searching, x, g).astype(g.dtype) for x, g in zip((0, 1, 1), given[1:]))
+    return _finish(spec, data, geom, fixed, u, steps, agree, stride, scaled, on_grid)
+
+
 def _grid_costs(spec: Spec, data: Data, geom, fixed, starts):
     """The cost of each start, in float32, on :func:`scale_free` data (which keeps any sigma's costs within
     float32's range)."""
@@ -263,22 +281,18 @@ def _solve_batch(spec: Spec, data: Data, fixed, starts, groups):
 
 
 @program(_solution_structure, cpu_options=QUICK_COMPILE)
-def _solve_single(spec: Spec, data: Data, fixed, starts, groups, on_grid=None):
-    """One problem without the batch vmap: the same numbers, about half the tracing and compile time.
+def _solve_single(spec: Spec, data: Data, fixed, search, starts, groups, searching, on_grid=None):
+    """One problem without the batch vmap, searching or continuing from ``search`` as ``searching`` says (one
+    program for both): the same numbers as the batch's, about half the tracing and compile time.
     ``on_grid``: its data on their channel grid (no batch axis), where the continuation runs."""
-    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed))
-    return jax.tree_util.tree_map(lambda x: x[None], _solve_one(spec, *one, starts, groups, on_grid))
+    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
+    return jax.tree_util.tree_map(lambda x: x[None], _search_or_continue(spec, *one[:2], starts, groups, one[2],
+                                                                         searching, on_grid))
 
 
 @program(_solution_structure)
 def _continue_batch(spec: Spec, data: Data, fixed, search):
     return jax.vmap(lambda d, f, s: _continue_one(spec, d, f, s))(data, fixed, search)
-
-
-@program(_solution_structure, cpu_options=QUICK_COMPILE)
-def _continue_single(spec: Spec, data: Data, fixed, search, on_grid=None):
-    one = jax.tree_util.tree_map(lambda x: x[0], (data, fixed, search))
-    return jax.tree_util.tree_map(lambda x: x[None], _continue_one(spec, *one, on_grid))
 
 
 @functools.lru_cache(maxsize=64)
