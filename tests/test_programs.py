@@ -198,3 +198,25 @@ def test_cpu_options_reach_xlas_compile(kept, cache_dir, monkeypatch):
     bogus = Program(_scaled, SCALED._structure, name="tests.bogus", cpu_options={"xla_no_such_option": True})
     with pytest.raises(Exception, match="xla_no_such_option"):
         bogus(3.0, x)
+
+
+def test_a_single_fit_searches_and_continues_in_one_program(monkeypatch):
+    """One problem's search (the noise model's first pass) and its continuation (a later pass) run in one program,
+    told apart by a flag: the solver is loaded once a process, not twice."""
+    import brdffit
+    from brdffit._fit import _batch, _solve
+
+    real = _solve._solve_single
+    flags = []
+
+    def spy(spec, data, fixed, search, starts, groups, searching, *rest):
+        flags.append(bool(searching))
+        return real(spec, data, fixed, search, starts, groups, searching, *rest)
+
+    monkeypatch.setattr(_batch, "_solve_single", spy)
+    before = set(real._live)
+    m = brdffit.synthesize("mgo", pattern="hemisphere", samples=333, seed=3).replace(sigma=None)  # a length of its own
+    r = brdffit.fit(m, "blinn", visual=False, check_energy=False)
+    assert flags[0] and False in flags  # a search, then a continuation
+    assert len(set(real._live) - before) == 1  # ... in one compiled program
+    assert r.converged and r.params["c3"] == pytest.approx(0.35, rel=0.1)
