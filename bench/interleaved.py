@@ -97,15 +97,24 @@ def _process(argv: list[str], env: Mapping[str, str]) -> Callable[[], None]:
     return lambda: subprocess.run(argv, check=True, env=dict(env), capture_output=True)
 
 
+def without_sigma(source: Path, folder: str | Path) -> Path:
+    """A copy of the CSV ``source`` without its sigma column, in ``folder``: the default path a user's file takes
+    (the noise model estimated, its passes continuing the fit), not the easy one that states its noise."""
+    from brdffit import load, save
+
+    m = load(source)
+    return save(m.replace(sigma=None), Path(folder) / f"{source.stem}_no_sigma.csv")
+
+
 def bench_cli(repeats: int = 3) -> list[dict]:
     """Fresh processes, in turn: JAX's start-up (import jax and one tiny computation), warm ``brdffit fit`` and
     ``brdffit select`` of the 2000-sample file without sigma; and cold (empty caches) once each, after the rounds."""
-    data = ROOT / "data_synthetic" / "mgo_blinn_hemisphere.csv"
     py = sys.executable
     jax_floor = [py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"]
-    fit_cmd = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
-    select_cmd = [py, "-m", "brdffit._cli", "select", str(data)]
     with tempfile.TemporaryDirectory() as cache:
+        data = without_sigma(ROOT / "data_synthetic" / "mgo_blinn_hemisphere.csv", cache)
+        fit_cmd = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
+        select_cmd = [py, "-m", "brdffit._cli", "select", str(data)]
         env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
         for cmd in (fit_cmd, select_cmd):
             _process(cmd, env)()  # the warm rounds' caches filled
