@@ -130,8 +130,8 @@ def solve_visual(model, problem: VisualProblem, start: Mapping[str, float], free
     def by_natural(x):
         return visual_residuals(model, {**held, **dict(zip(free, x))}, plain, labels, problem)
 
-    r = np.asarray(by_natural(x))
-    jac = np.asarray(jax.jacfwd(by_natural)(x))
+    # one program: run eagerly, the forward Jacobian compiles each of its hundreds of operations in every process
+    r, jac = (np.asarray(a) for a in jax.jit(lambda x: (by_natural(x), jax.jacfwd(by_natural)(x)))(x))
     per_direction = r.size // len(problem.cluster)
     textbook = np.linalg.pinv(jac.T @ jac)
     determined = np.isfinite(np.diag(textbook)) & (np.diag(textbook) > 0) & (np.abs(jac).sum(axis=0) > 0)
