@@ -230,23 +230,19 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         if len(part) == 1:  # searching or continuing, in one program: the search as one of its arguments
             found = _as_search(searches[lo], dtype) if searches is not None else _as_search(
                 Search(np.zeros(grid.shape[1]), 0, 1, 1), dtype)
-            rest = (grid, groups, jax.tree_util.tree_map(lambda x: x[None], found), np.bool_(searches is None))
+            batched = (data, fixed_arr, jax.tree_util.tree_map(lambda x: x[None], found))
+            replicated = (grid, groups, np.bool_(searches is None))
             solve = _solve_single
         elif searches is None:
-            rest = (grid, groups)
-            solve = _solve_batch
+            batched, replicated, solve = (data, fixed_arr), (grid, groups), _solve_batch
         else:
             block = list(searches[lo:lo + chunk])
             block += [block[-1]] * (chunk - n_real)
-            rest = (jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block),)
-            solve = _continue_batch
+            batched = (data, fixed_arr, jax.tree_util.tree_map(lambda *leaves: np.stack(leaves), *block))
+            replicated, solve = (), _continue_batch
         on_grid = _on_grid(spec, data, part[0], directions) if len(part) == 1 and n_dev == 1 else None
         if dtype == jnp.float32:
-            data, fixed_arr, rest, on_grid = to_float32((data, fixed_arr, rest, on_grid))
-        if solve is _solve_single:
-            batched, replicated = (data, fixed_arr, rest[2]), (rest[0], rest[1], rest[3])
-        else:
-            batched, replicated = ((data, fixed_arr), rest) if searches is None else ((data, fixed_arr, *rest), ())
+            batched, replicated, on_grid = to_float32((batched, replicated, on_grid))
         if on_grid is not None:
             replicated = (*replicated, on_grid)
         args = (solve, spec, batched, replicated, sharding, n_dev)
