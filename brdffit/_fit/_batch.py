@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING
@@ -30,6 +31,9 @@ RETRY_CHUNK = 32  # the batch size of the Levenberg-Marquardt second pass (about
 # 0.80 ms with sigma and 1.6 ms without (the noise model's passes), 256 -> 1.0-1.2 and 1.9-2.5 ms; 16 and 32 no
 # faster than 64. On an accelerator the wide batch is what fills it (256, not measured there).
 CPU_CHUNK, ACCELERATOR_CHUNK = 64, 256
+# Chunks dispatched and not yet fetched: the next one packs (and the last one's solutions are taken apart) while
+# the device solves; more would only hold more results in device memory.
+IN_FLIGHT = 2
 
 
 def default_chunk_size() -> int:
@@ -79,12 +83,13 @@ def _on_grid(spec: Spec, data, m: Measurements, directions: int = 0) -> tuple | 
                        measured=m.by_direction(sample_directions))
 
 
-def _solve_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
-    """One chunk through ``solve`` (a batch Program), on the one device or each device its own slice; fetched."""
+def _dispatch_chunk(solve, spec: Spec, batched: tuple, replicated: tuple, sharding, n_dev: int):
+    """One chunk through ``solve`` (a batch Program), on the one device or each device its own slice: dispatched,
+    not waited for (JAX's asynchronous dispatch); :func:`_fetch` waits."""
     call = functools.partial(solve, spec)
     if n_dev == 1:
-        return _fetch(call(*batched, *replicated))
-    return _fetch(_on_each_device(call, batched, replicated, sharding, n_dev))
+        return call(*batched, *replicated)
+    return _on_each_device(call, batched, replicated, sharding, n_dev)
 
 
 def _fetch(tree):
@@ -219,6 +224,7 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
     # size, and a chunk of each size was a compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s
     # solving). A short call pads with copies of its last problem, as the last chunk of every call does.
     chunk = -(-(chunk_size if len(ms) > 1 else 1) // n_dev) * n_dev
+    in_flight: deque = deque()
     for lo in range(0, len(ms), chunk):
         part = list(ms[lo:lo + chunk])
         n_real = len(part)
@@ -249,11 +255,19 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                raw = _solve_chunk(*args)
+                in_flight.append((_dispatch_chunk(*args), n_real))
         else:
-            raw = _solve_chunk(*args)
-        raw = dataclasses.replace(raw, continuation=spec.continuation)  # once a chunk, not once a problem
-        out += [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]
-        if progress is not None:
-            progress(n_real)
+            in_flight.append((_dispatch_chunk(*args), n_real))
+        if len(in_flight) > IN_FLIGHT:
+            out += _collected(spec, *in_flight.popleft(), progress)
+    while in_flight:
+        out += _collected(spec, *in_flight.popleft(), progress)
     return out
+
+
+def _collected(spec: Spec, raw, n_real: int, progress) -> list[Solution]:
+    """A dispatched chunk's solutions, fetched, one a problem (its padding dropped)."""
+    raw = dataclasses.replace(_fetch(raw), continuation=spec.continuation)  # once a chunk, not once a problem
+    if progress is not None:
+        progress(n_real)
+    return [jax.tree_util.tree_map(lambda v, i=i: np.asarray(v[i]), raw) for i in range(n_real)]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -169,16 +170,16 @@ class FitResult:
 
     def __init__(self, **values):
         given = {_ALIASES.get(k, k): v for k, v in values.items()}
-        for f in dataclasses.fields(self):
-            if f.name in given:
-                value = given.pop(f.name)
-            elif f.default is not dataclasses.MISSING:
-                value = f.default
-            elif f.default_factory is not dataclasses.MISSING:
-                value = f.default_factory()
+        for name, default, factory in _fields_of(FitResult):
+            if name in given:
+                value = given.pop(name)
+            elif factory is not None:
+                value = factory()
+            elif default is not dataclasses.MISSING:
+                value = default
             else:
-                raise TypeError(f"FitResult needs {f.name}")
-            object.__setattr__(self, f.name, value)
+                raise TypeError(f"FitResult needs {name}")
+            object.__setattr__(self, name, value)
         if given:
             raise TypeError(f"FitResult has no field {', '.join(sorted(given))}")
 
@@ -245,8 +246,15 @@ class FitResult:
         return sum(not e.fixed for e in self.estimates.values())
 
     def replace(self, **changes) -> FitResult:
-        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        return FitResult(**{**fields, **{_ALIASES.get(k, k): v for k, v in changes.items()}})
+        new = object.__new__(FitResult)
+        new.__dict__.update(self.__dict__)  # every field set (frozen: object.__setattr__ in __init__)
+        names = {name for name, _, _ in _fields_of(FitResult)}
+        for k, v in changes.items():
+            name = _ALIASES.get(k, k)
+            if name not in names:
+                raise TypeError(f"FitResult has no field {name}")
+            object.__setattr__(new, name, v)
+        return new
 
     def to_json(self) -> dict[str, Any]:
         out = {
@@ -322,6 +330,14 @@ class FitResult:
 
 
 _ALIASES = {"warnings": "_warnings", "energy": "_energy", "visual": "_visual"}  # FitResult's deferred judgments
+
+
+@functools.cache
+def _fields_of(cls) -> tuple[tuple[str, Any, Any], ...]:
+    """A dataclass's fields as (name, default, default factory or None), read once (a fit_many of 2000 problems
+    built 8000 results, and ``dataclasses.fields`` on each was a tenth of its host time)."""
+    return tuple((f.name, f.default, None if f.default_factory is dataclasses.MISSING else f.default_factory)
+                 for f in dataclasses.fields(cls))
 
 
 def _resolved(value: Any) -> Any:

@@ -2,8 +2,9 @@
 
 Pass 0 weights by the floor alone (least squares in the detector's units) with the full search; each later pass
 weights by the noise model estimated from the previous pass's residuals and predictions and continues from the
-previous pass's optimum (no search), unless that moved a nonlinear parameter by more than its error: then the
-new weights may favour another basin, and that problem is searched again (docs/conventions.md §5d).
+previous pass's optimum (no search), unless that moved a nonlinear parameter by more than three of its errors (out
+of its basin, by the rule of brdffit._judge._basins): then the new weights may favour another basin, and that problem
+is searched again (docs/conventions.md §5d).
 """
 
 from __future__ import annotations
@@ -25,9 +26,17 @@ from .._fit._results import FitResult
 from .._fit._solve import Search, Solution
 from .._fit._stacked import stacked_standard_errors
 from ._adequacy import judge
+from ._basins import SAME_BASIN
 
 CLEARLY_BETTER = 1.25  # the floor-weighted fit replaces an inadequate weighted one if it leaves 1/1.25 of its misfit
 SIGNAL_LOST = 2.0  # ... and an adequate one if it leaves half of its misfit (the weights took the signal for noise)
+# A continuation that stayed within SAME_BASIN of its standard errors stayed in its basin: searching again from the
+# grid is for those that left it. Measured (1024 varied mgo problems under blinn, no sigma): at one error 353 were
+# searched again and none found an optimum lower by more than 6e-15 of its cost; at three, about 7 %. Every real
+# file that searched again at one error moved by more than four.
+SEARCH_AGAIN = SAME_BASIN
+FOUND_LOWER = 1e-9  # the search's optimum replaces the continuation's if its cost is lower by this fraction (else
+# the two are one optimum, to rounding)
 
 
 def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
@@ -83,7 +92,7 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
                     n = len(ms[todo[k]])
                     # the search can end in a worse basin than the continuation (a local search from the grid's
                     # ranking: 6 of 228 aluminium problems under blinn, by up to 52 % in cost): the lower one stands
-                    found = _cost_of(raw, n) < _cost_of(again[k], n)
+                    found = _cost_of(raw, n) < _cost_of(again[k], n) * (1 - FOUND_LOWER)
                     researched[todo[k]] = (n_pass, found)
                     if found:
                         again[k] = raw
@@ -123,8 +132,9 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
 
 
 def _moved(spec: Spec, before: Sequence[Solution], after: Sequence[Solution], ns: Sequence[int]) -> np.ndarray:
-    """Whether each continuation moved a nonlinear parameter by more than its (textbook) standard error: then the
-    new weights may favour another basin, and the problem is searched again (every problem's errors stacked)."""
+    """Whether each continuation moved a nonlinear parameter by more than SEARCH_AGAIN of its (textbook) standard
+    errors: then the new weights may favour another basin, and the problem is searched again (every problem's errors
+    stacked)."""
     names = list(spec.free_names)
     picked = [names.index(name) for name, _ in spec.nonlinear]
     if not after or not picked:
@@ -132,7 +142,7 @@ def _moved(spec: Spec, before: Sequence[Solution], after: Sequence[Solution], ns
     estimate = np.stack([np.asarray(a.estimate) for a in after])
     se = stacked_standard_errors([a.jacobian for a in after], [a.residual for a in after], ns)[:, picked]
     step = np.abs(estimate[:, picked] - np.stack([np.asarray(b.estimate) for b in before])[:, picked])
-    return ~np.all(np.isfinite(estimate), axis=1) | np.any(~np.isfinite(se) | (step > se), axis=1)
+    return ~np.all(np.isfinite(estimate), axis=1) | np.any(~np.isfinite(se) | (step > SEARCH_AGAIN * se), axis=1)
 
 
 def _cost_of(raw: Solution, n: int) -> float:
@@ -158,7 +168,7 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
         else:
             n_pass, found = researched
             passes += (f" (the later ones continuing from the previous optimum; pass {n_pass} searched again, its "
-                       "weights having moved the optimum by more than its error: "
+                       "weights having moved the optimum by more than three of its errors: "
                        + ("the search found a lower optimum)" if found else "the continuation's optimum stood)"))
     return r.replace(residual=NOISE_MODEL, noise=noise, aic=m2ll + 2 * k, bic=m2ll + k * math.log(len(x)),
                      warnings=notes, message=f"{r.message}; noise model estimated in {passes}")
