@@ -54,6 +54,38 @@ def test_groups_are_whole_chunks_in_order():
     assert all(n % 16 == 0 for n in seen[:-1]) and sorted(seen) != [300]  # several groups, whole chunks but the last
 
 
+@pytest.mark.parametrize("with_sigma", [False, True])
+def test_the_next_group_s_search_runs_while_the_last_group_is_judged_and_changes_nothing(monkeypatch, with_sigma):
+    """On one thread, each group's first search is dispatched before the group before it is judged (the device
+    solves it meanwhile); the fits are those of groups solved one after another."""
+    from brdffit._fit import _batch
+    from brdffit._judge import _lsq
+
+    ms = _problems(40, seed=5)
+    if with_sigma:
+        ms = [m.replace(sigma=np.full(len(m), 0.01)) for m in ms]
+    events = []
+    dispatch, judge = _lsq.dispatch_ahead, _lsq._results
+    monkeypatch.setattr(_lsq, "dispatch_ahead", lambda spec, part, *a: events.append(("search", len(part))) or
+                        dispatch(spec, part, *a))
+    from brdffit._judge import _noise_passes
+
+    def judged(spec, part, *a, **k):
+        events.append(("judge", len(part)))
+        return judge(spec, part, *a, **k)
+
+    monkeypatch.setattr(_lsq, "_results", judged)
+    monkeypatch.setattr(_noise_passes, "_results", judged)
+    piped = brdffit.fit_many(ms, "blinn", chunk_size=4, uncertainty="model")
+    assert events[:3] == [("search", 16), ("search", 16), ("judge", 16)], events  # groups of 4 chunks of 4
+    assert events.count(("search", 16)) == 2 and ("search", 8) in events
+    monkeypatch.setattr(_lsq, "in_groups", lambda solve, items, chunk, workers, ahead=None: _batch.in_groups(
+        solve, items, chunk, workers))
+    plain = brdffit.fit_many(ms, "blinn", chunk_size=4, uncertainty="model")
+    for a, b in zip(piped, plain):
+        assert a.message == b.message and a.params == b.params and a.stderr == b.stderr
+
+
 def test_a_small_batch_runs_at_the_power_of_two_that_holds_it():
     from brdffit._fit._batch import batch_width
 

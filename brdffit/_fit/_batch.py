@@ -117,12 +117,30 @@ def usable_workers(workers: int) -> int:
 GROUP_CHUNKS = 4  # chunks a group at most: 1024 problems on 2 threads, groups of 256 -> 3.1, of 512 -> 3.2 ms a problem
 
 
-def in_groups(solve: Callable[[list], list], items: Sequence, chunk_size: int, workers: int) -> list:
+def in_groups(solve: Callable[..., list], items: Sequence, chunk_size: int, workers: int,
+              ahead: Callable[[list], object] | None = None) -> list:
     """``solve(group)`` for contiguous groups of ``items`` of whole chunks, on ``workers`` threads, the results in
-    order (the same as one call: every problem's solve is its own, whichever chunk it is in)."""
+    order (the same as one call: every problem's solve is its own, whichever chunk it is in).
+
+    On one thread, given ``ahead`` (a group -> its first solve, dispatched: :func:`dispatch_ahead`), each group is
+    ``solve(group, dispatched, next_ahead)``, and ``solve`` calls ``next_ahead()`` when its device work is done and
+    its host work (judging its results) begins: the device solves the next group's search meanwhile."""
     items = list(items)
     span = chunk_size * max(1, min(GROUP_CHUNKS, -(-len(items) // (chunk_size * max(workers, 1)))))
     groups = [items[lo:lo + span] for lo in range(0, len(items), span)]
+    if (workers <= 1 or len(groups) == 1) and ahead is not None:
+        out: list = []
+        dispatched = [ahead(groups[0])]
+        for k, group in enumerate(groups):
+            current, dispatched = dispatched[0], []
+
+            def next_ahead(k=k, box=dispatched):
+                if k + 1 < len(groups) and not box:
+                    box.append(ahead(groups[k + 1]))
+
+            out += solve(group, current, next_ahead)
+            next_ahead()  # solve did not ask: the next group's search goes now
+        return out
     if workers <= 1 or len(groups) == 1:
         return [r for g in groups for r in solve(g)]
     pool = ThreadPoolExecutor(min(workers, len(groups)))
@@ -179,21 +197,24 @@ def _as_search(search: Search, dtype) -> Search:
 def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
                chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray, progress=None,
                route: Route | None = None, starts: Sequence[Search] | None = None,
-               length: int | None = None, directions: int = 0) -> list[Solution]:
+               length: int | None = None, directions: int = 0, ahead: list | None = None) -> list[Solution]:
     """Solve every problem; those whose Gauss-Newton continuation failed continue again, from the same
     start, with Levenberg-Marquardt (a second, smaller compilation, paid only when some problem needs it).
     With a ``route`` (brdffit._fit._family), ``spec``'s model is solved in its family's program. With ``starts``
     (one :class:`Search` a problem, e.g. :func:`optimum_as_starts`), no search: each problem continues from its
     start. ``length``, ``directions``: pad every problem to at least this many samples (and its channel grid to this
     many directions) instead of its own buckets: refits of a subset run in the programs of the whole, already
-    loaded."""
+    loaded. ``ahead``: the search's chunks, already dispatched (:func:`dispatch_ahead`), fetched here."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
                           progress)
         return [route.member(raw) for raw in raws]
-    raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups),
-                       searches=None if starts is None else list(starts), progress=progress, length=length,
-                       directions=directions)
+    if ahead is not None:
+        raws = [raw for item in ahead for raw in _collected(spec, *item, progress)]
+    else:
+        raws = _run_chunks(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups),
+                           searches=None if starts is None else list(starts), progress=progress, length=length,
+                           directions=directions)
     retry = [i for i, raw in enumerate(raws) if int(raw.code) != 0 or not np.all(np.isfinite(raw.estimate))]
     if spec.continuation == "LevenbergMarquardt" or not retry:
         return raws
@@ -215,16 +236,39 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
                 progress=None, length: int | None = None, directions: int = 0) -> list[Solution]:
     """Chunks of problems through the jitted solver: the whole solve from the start grid, or (given
     ``searches``, one per problem) only the finish from each problem's search result. One problem alone goes
-    through the one program that does both (``_solve_single``), told which by a flag."""
+    through the one program that does both (``_solve_single``), told which by a flag. IN_FLIGHT chunks are
+    dispatched ahead of the one being fetched."""
+    out: list[Solution] = []
+    in_flight: deque = deque()
+    for item in _dispatched(spec, ms, fixed, cosine_weight, chunk_size, dtype, grid_and_groups, searches, length,
+                            directions):
+        in_flight.append(item)
+        if len(in_flight) > IN_FLIGHT:
+            out += _collected(spec, *in_flight.popleft(), progress)
+    while in_flight:
+        out += _collected(spec, *in_flight.popleft(), progress)
+    return out
+
+
+def dispatch_ahead(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
+                   chunk_size: int, dtype, grid: np.ndarray, groups: np.ndarray) -> list:
+    """Every chunk of a search of ``ms`` dispatched now and fetched later, by ``_run_batch(..., ahead=...)``:
+    the device solves them while the host judges the batch before (:func:`in_groups`)."""
+    return list(_dispatched(spec, ms, fixed, cosine_weight, chunk_size, dtype, (grid, groups)))
+
+
+def _dispatched(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float], cosine_weight: bool,
+                chunk_size: int, dtype, grid_and_groups, searches: Sequence[Search] | None = None,
+                length: int | None = None, directions: int = 0):
+    """Each chunk of ``ms`` packed and dispatched in turn, not waited for: (its solutions on the device, how many
+    of its problems are real)."""
     sharding, n_dev = _mesh_sharding()
-    out: list[dict] = []
     length = max(length or 0, padded_length(max(len(m) for m in ms)))
     # Every chunk of a batch has chunk_size problems (a multiple of the device count; fit_many passes
     # batch_width), whatever the count: the noise model's later passes and their searches take subsets of every
     # size, and a chunk of each size was a compilation of its own (fit_many over 100 problems: 15 s, of which 0.5 s
     # solving). A short call pads with copies of its last problem, as the last chunk of every call does.
     chunk = -(-(chunk_size if len(ms) > 1 else 1) // n_dev) * n_dev
-    in_flight: deque = deque()
     for lo in range(0, len(ms), chunk):
         part = list(ms[lo:lo + chunk])
         n_real = len(part)
@@ -255,14 +299,10 @@ def _run_chunks(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, floa
         if dtype == jnp.float32:
             # single precision end to end: with x64 on, optimistix's own constants would promote to float64
             with jax.enable_x64(False):
-                in_flight.append((_dispatch_chunk(*args), n_real))
+                raw = _dispatch_chunk(*args)
         else:
-            in_flight.append((_dispatch_chunk(*args), n_real))
-        if len(in_flight) > IN_FLIGHT:
-            out += _collected(spec, *in_flight.popleft(), progress)
-    while in_flight:
-        out += _collected(spec, *in_flight.popleft(), progress)
-    return out
+            raw = _dispatch_chunk(*args)
+        yield raw, n_real
 
 
 def _collected(spec: Spec, raw, n_real: int, progress) -> list[Solution]:

@@ -18,7 +18,15 @@ import numpy as np
 from .._data._channels import DEFAULT_PER_CHANNEL
 from .._data._measurements import Measurements
 from .._fit._assemble import _Layout, _layout, _results
-from .._fit._batch import _run_batch, batch_width, default_chunk_size, in_groups, starts_at, usable_workers
+from .._fit._batch import (
+    _run_batch,
+    batch_width,
+    default_chunk_size,
+    dispatch_ahead,
+    in_groups,
+    starts_at,
+    usable_workers,
+)
 from .._fit._family import route
 from .._fit._objective import _make_spec, channels_of, sample_directions
 from .._fit._problem import common_quantity, padded_length
@@ -29,7 +37,7 @@ from .._models._family import Family
 from .._models._model import Model
 from .._models._names import model as make_model
 from ._adequacy import judge
-from ._noise_passes import noise_model_fits
+from ._noise_passes import noise_model_fits, weighted_by_floor
 from ._uncertainty import METHODS as UNCERTAINTY_METHODS
 from ._uncertainty import apply, decide
 
@@ -93,7 +101,9 @@ def fit_many(
     chunk's problems wait for its slowest; each chunk's batch axis is split over all JAX
     devices. ``workers`` threads (default 1; across several devices always 1) solve groups of whole chunks at
     once, one group's host work beside another's solve: faster on a CPU, the same results, but not proven free
-    of deadlock in XLA's CPU runtime (:func:`brdffit._fit._batch.usable_workers`).
+    of deadlock in XLA's CPU runtime (:func:`brdffit._fit._batch.usable_workers`). On one thread the groups are
+    pipelined: each group's search is dispatched before the group before it is judged, so that the device solves
+    while the host judges (with JAX's asynchronous dispatch, the default in Python; the command line turns it off).
     Returns one FitResult per problem, in order.
 
     Data with several channels (a ``channel`` column: R, G, B or wavelengths)
@@ -156,16 +166,25 @@ def fit_many(
         progress = _serialised(progress)
     width = batch_width(len(ms), chunk_size)
 
-    def solve(part: list[Measurements]) -> list[FitResult]:
+    def solve(part: list[Measurements], ahead: list | None = None, before_judging=None) -> list[FitResult]:
         starts = None if start is None else starts_at(spec, [start] * len(part))
         if kind == NOISE_MODEL:
             return noise_model_fits(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via,
-                                    method, starts=starts)
-        raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via, starts=starts)
+                                    method, starts=starts, ahead=ahead, before_judging=before_judging)
+        raws = _run_batch(spec, part, fixed, cosine_weight, width, dtype, grid, groups, progress, via, starts=starts,
+                          ahead=ahead)
+        if before_judging is not None:
+            before_judging()
         fits = _results(spec, part, raws, fixed, len(grid), layout, method)
         return [judge(x, r, raw.fitted[:len(x)]) for x, r, raw in zip(part, fits, raws)]
 
-    results = in_groups(solve, ms, width, threads)
+    def first_search(part: list[Measurements]) -> list:
+        """A group's first search, dispatched: the device solves it while the host judges the group before."""
+        weighted = weighted_by_floor(spec, part)[1] if kind == NOISE_MODEL else part
+        return dispatch_ahead(spec, weighted, fixed, cosine_weight, width, dtype, grid, groups)
+
+    pipelined = via is None and start is None and threads == 1 and len(ms) > width
+    results = in_groups(solve, ms, width, threads, ahead=first_search if pipelined else None)
     results = [settle(r, layout) for r in results]
     refit = functools.partial(fit_many, model=m, residual=residual, fixed=fixed, bounds=bounds,
                               cosine_weight=cosine_weight, max_steps=max_steps, rtol=rtol, refine=refine,

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -42,21 +42,22 @@ FOUND_LOWER = 1e-9  # the search's optimum replaces the continuation's if its co
 def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weight, chunk_size, dtype, grid, groups,
                       progress, via: Route | None = None, uncertainty: str = "sandwich",
                       starts: Sequence[Search] | None = None, length: int | None = None,
-                      directions: int = 0) -> list[FitResult]:
+                      directions: int = 0, ahead: list | None = None,
+                      before_judging: Callable[[], None] | None = None) -> list[FitResult]:
     """Weighted least squares alternating with the noise model's estimate (brdffit._noise) until it settles.
 
     Pass 0 weights by the floor alone (least squares in the detector's units) and searches (or, given ``starts``,
     continues from them: a refit of a subset from its whole's optimum); each later pass weights by the noise model
     estimated from the previous pass's residuals and predictions and continues from its optimum, searching again
     where the weights moved it far (module docstring). ``length``, ``directions``: every problem padded to them
-    (brdffit._fit._batch)."""
+    (brdffit._fit._batch). ``ahead``: pass 0's chunks, already dispatched (of :func:`weighted_by_floor` ``ms``);
+    ``before_judging``: called when the passes are done, before the results are judged (brdffit._fit._batch.
+    in_groups dispatches the next group's pass 0 there)."""
     labels = spec.channels.labels if spec.channels.joint else ("all",)
-    floors = [floor_scale(x, spec.quantity) for x in ms]
-    # pass 0: the floor alone (a constant detector noise), so the first fit is least squares in detector units
-    plain = [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
+    floors, plain = weighted_by_floor(spec, ms)
     index = [spec.channels.index_of(x) for x in ms]
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via, starts=starts,
-                      length=length, directions=directions)
+                      length=length, directions=directions, ahead=ahead)
     floor_weighted = list(raws)
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
     researched = [None] * len(ms)  # the last pass that searched again (the weights moved the optimum far), and
@@ -98,6 +99,8 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
                         again[k] = raw
         for i, raw in zip(todo, again):
             raws[i] = raw
+    if before_judging is not None:
+        before_judging()
     results = []
     layout = _layout(spec)
     fits = _results(spec, weighted, raws, fixed, len(grid), layout, uncertainty)
@@ -129,6 +132,13 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
             r = judge(ms[i], kept.replace(warnings=kept.warnings + (note,)), f_floor)
         results.append(r)
     return results
+
+
+def weighted_by_floor(spec: Spec, ms: Sequence[Measurements]) -> tuple[list[float], list[Measurements]]:
+    """Each problem's noise floor, and the problem weighted by it alone (a constant detector noise): pass 0, least
+    squares in the detector's units."""
+    floors = [floor_scale(x, spec.quantity) for x in ms]
+    return floors, [x.replace(sigma=x.sigma_from(s, spec.quantity)) for x, s in zip(ms, floors)]
 
 
 def _moved(spec: Spec, before: Sequence[Solution], after: Sequence[Solution], ns: Sequence[int]) -> np.ndarray:
