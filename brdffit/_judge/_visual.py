@@ -28,6 +28,7 @@ References:
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any
 
@@ -192,9 +193,17 @@ def incidence_keys(geometry: np.ndarray, max_groups: int = 12) -> np.ndarray:
 
 
 def solid_angle_weights(geometry: np.ndarray, scene: Scene) -> np.ndarray:
-    """Weights (D,) summing to 1: the solid angle each direction stands for within the scene, per incidence."""
+    """Weights (D,) summing to 1: the solid angle each direction stands for within the scene, per incidence.
+    Kept for the last few (directions, scene): ``select`` judges every candidate on the same directions."""
+    geometry = np.ascontiguousarray(geometry, dtype=float)
+    return _solid_angle_weights(geometry.shape, geometry.tobytes(), scene).copy()
+
+
+@functools.lru_cache(maxsize=4)
+def _solid_angle_weights(shape: tuple[int, ...], data: bytes, scene: Scene) -> np.ndarray:
     from scipy.spatial import cKDTree
 
+    geometry = np.frombuffer(data).reshape(shape)
     weight = np.zeros(len(geometry))
     inside = scene.weight(geometry[:, 0], geometry[:, 2]) > 0
     groups = incidence_keys(geometry)
