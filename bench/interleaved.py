@@ -80,7 +80,9 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
     count, scipy_count = (64, 16) if quick else (2000, 200)
     problems = [x.replace(sigma=None) for x in _problems(count)]
     sub = _problems(scipy_count)
-    fit_many(problems[:64], "blinn")  # compiled first
+    # compiled first, on the whole batch: its later passes' subsets meet programs a first chunk does not (a subset of
+    # one problem is the single-problem program)
+    fit_many(problems, "blinn")
     t = interleaved({"fit_many": lambda: fit_many(problems, "blinn"),
                      "scipy": lambda: [_scipy_fit(x, "trf") for x in sub]}, repeats)
     per_problem = [a / count for a in t["fit_many"]]
