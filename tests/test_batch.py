@@ -21,9 +21,13 @@ def _widths():
     return {signature[2][0][0][0] for p in (_solve._solve_batch, _solve._continue_batch) for signature in p._live}
 
 
-def test_every_chunk_of_a_batch_has_one_width_whatever_the_count():
+def test_every_chunk_of_a_batch_has_one_width_whatever_the_count(monkeypatch):
     # the noise model's later passes search again subsets of every size: each size had been a compilation of its
     # own (fit_many over 100 problems: 15 s, of which 0.5 s solving)
+    from collections import OrderedDict
+
+    for p in (_solve._solve_batch, _solve._continue_batch):  # this test's programs alone, not the worker's others
+        monkeypatch.setattr(p, "_live", OrderedDict())
     for count, seed in ((21, 1), (13, 2), (27, 3)):
         brdffit.fit_many(_problems(count, seed), "blinn", chunk_size=16, uncertainty="model", workers=1)
     assert _widths() == {16}
