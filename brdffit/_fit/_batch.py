@@ -130,16 +130,17 @@ def in_groups(solve: Callable[..., list], items: Sequence, chunk_size: int, work
     groups = [items[lo:lo + span] for lo in range(0, len(items), span)]
     if (workers <= 1 or len(groups) == 1) and ahead is not None:
         out: list = []
-        dispatched = [ahead(groups[0])]
+        current = ahead(groups[0])
         for k, group in enumerate(groups):
-            current, dispatched = dispatched[0], []
+            following: list = []  # the next group's search, once dispatched (called within this iteration only)
 
-            def next_ahead(k=k, box=dispatched):
-                if k + 1 < len(groups) and not box:
-                    box.append(ahead(groups[k + 1]))
+            def next_ahead():
+                if k + 1 < len(groups) and not following:
+                    following.append(ahead(groups[k + 1]))
 
             out += solve(group, current, next_ahead)
             next_ahead()  # solve did not ask: the next group's search goes now
+            current = following[0] if following else None
         return out
     if workers <= 1 or len(groups) == 1:
         return [r for g in groups for r in solve(g)]
