@@ -108,6 +108,15 @@ def without_sigma(source: Path, folder: str | Path) -> Path:
     return save(m.replace(sigma=None), Path(folder) / f"{source.stem}_no_sigma.csv")
 
 
+def compile_bytecode() -> None:
+    """brdffit's modules compiled to bytecode, as ``pip install`` compiles an installed package's and Python writes
+    a source tree's on first import: a warm run reads them back. Where bytecode is not written (PYTHONDONTWRITEBYTECODE,
+    as on some CI machines) every process would compile brdffit's source again, a cost no user's warm run pays."""
+    import compileall
+
+    compileall.compile_dir(str(ROOT / "brdffit"), quiet=1)
+
+
 def bench_cli(repeats: int = 3) -> list[dict]:
     """Fresh processes, in turn: JAX's start-up (import jax and one tiny computation), warm ``brdffit fit`` and
     ``brdffit select`` of the 2000-sample file without sigma; and cold (empty caches) once each, after the rounds."""
@@ -118,6 +127,7 @@ def bench_cli(repeats: int = 3) -> list[dict]:
         fit_cmd = [py, "-m", "brdffit._cli", "fit", str(data), "--model", "blinn", "--quiet"]
         select_cmd = [py, "-m", "brdffit._cli", "select", str(data)]
         env = dict(os.environ, BRDFFIT_CACHE_DIR=cache)
+        compile_bytecode()
         for cmd in (fit_cmd, select_cmd):
             _process(cmd, env)()  # the warm rounds' caches filled
         t = interleaved({"jax": _process(jax_floor, env), "fit": _process(fit_cmd, env),
@@ -145,6 +155,7 @@ def bench_realdata(repeats: int = 3, select=("cornell_garnet_red.astm",), files=
     py = sys.executable
     jax_floor = [py, "-c", "import jax, jax.numpy as jnp; jnp.ones(3).sum().block_until_ready()"]
     rows = []
+    compile_bytecode()
     for name in files:
         path = REALDATA / name
         if not path.exists():

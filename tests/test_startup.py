@@ -50,3 +50,14 @@ def test_the_command_line_offers_every_residual_kind():
     from brdffit._fit._residuals import KINDS
 
     assert tuple(RESIDUAL_KINDS) == tuple(KINDS)
+
+
+def test_the_collector_runs_rarely_for_the_process_s_own_command_line_only():
+    """``brdffit`` as a process collects cycles every 100 000 allocations (JAX's import and tracing made the default
+    700 cost 0.2 s a warm fit); a caller that runs ``main([...])`` in its own process keeps its own thresholds."""
+    code = ("import gc, sys\nfrom brdffit._cli import main\ndefault = gc.get_threshold()\n"
+            "assert main(['fit', 'missing.csv', '--model', 'blinn']) == 2\nassert gc.get_threshold() == default\n"
+            "sys.argv = ['brdffit', 'fit', 'missing.csv', '--model', 'blinn']\nassert main() == 2\n"
+            "print(gc.get_threshold()[0])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-1] == "100000"
