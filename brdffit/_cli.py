@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 from pathlib import Path
 
@@ -413,16 +414,6 @@ def _run_inline_on_cpu() -> None:
     jax.config.update("jax_cpu_enable_async_dispatch", False)
 
 
-def _collect_rarely() -> None:
-    """Python's cyclic garbage collector run a hundred times less often than by default: a command is one short
-    process, and importing and tracing JAX allocates millions of objects, most of them long-lived, which the default
-    thresholds (700 allocations) scan again and again (a warm ``brdffit fit``: 0.2 s of its 2.6 s, by perf). Cycles
-    are still collected, every 100 000 allocations."""
-    import gc
-
-    gc.set_threshold(100_000, 50, 100)
-
-
 def _interrupted(args, err: KeyboardInterrupt) -> str:
     """The one line Ctrl-C prints: what was kept, and how to go on."""
     if args.command == "fit" and getattr(args, "method", None) == "mcmc":
@@ -436,8 +427,8 @@ def _interrupted(args, err: KeyboardInterrupt) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)  # --help and argument errors answer before JAX is imported
-    if argv is None:  # the process's own command line (the console script, python -m): not a caller's process
-        _collect_rarely()
+    if argv is None:  # brdffit's own process, not a caller's: cycles collected every 100 000 allocations, not 700
+        gc.set_threshold(100_000, 50, 100)  # (JAX's import and tracing: 0.2 s of a warm 2.6 s fit, by perf)
     _run_inline_on_cpu()
     try:
         return args.func(args)

@@ -127,8 +127,8 @@ class Program:
     between processes when a compilation cache directory is set (module docstring).
 
     ``structure(static, *arrays)`` returns any pytree with the structure of ``fun``'s result (its leaves
-    are ignored): the exported program returns flat leaves, and the result's container types (equinox
-    modules) are rebuilt around them on the host."""
+    are ignored): the exported program returns flat leaves, and the result's container types (brdffit._pytrees
+    dataclasses) are rebuilt around them on the host."""
 
     def __init__(self, fun: Callable, structure: Callable, name: str | None = None,
                  cpu_options: Mapping[str, Any] | None = None):

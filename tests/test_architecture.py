@@ -5,7 +5,7 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "brdffit"
 # lowest first: a module may import from its own layer and those before it, never after
-LAYERS = ("_files", "_version", "_programs", "_terms", "_models", "_data", "_fit", "_judge", "_analysis", "_report",
+LAYERS = ("_files", "_version", "_pytrees", "_programs", "_terms", "_models", "_data", "_fit", "_judge", "_analysis", "_report",
           "_demo", "_cli")
 MAX_LINES = 450
 

@@ -116,7 +116,7 @@ def test_the_key_changes_with_the_static_value_shapes_dtypes_and_structure():
     assert key(2.0, base) == key(2.0, {"a": np.ones(4), "b": np.ones((2, 3))})  # values do not matter
 
 
-def test_stable_text_names_default_fields_that_a_repr_leaves_out():
+def test_stable_text_names_every_field_and_tells_configurations_apart():
     import dataclasses
 
     from brdffit._data._synth import synthesize
@@ -126,16 +126,15 @@ def test_stable_text_names_default_fields_that_a_repr_leaves_out():
     m = synthesize("aluminium", model="blinn", pattern="in-plane", samples=200, seed=0)
     spec = _make_spec(model("blinn"), "absolute", "brdf", {}, {}, 200, 1e-10, 3, channels_of([m]))
     other = dataclasses.replace(spec, refine=4)
-    assert "refine" not in repr(spec)  # equinox's repr omits a field at its default...
-    assert stable_text(spec) != stable_text(other)  # ...the key's text does not
+    assert stable_text(spec) != stable_text(other)  # a field at its default is named, so a change of it shows
     assert "refine=3" in stable_text(spec) and "GaussNewton" in stable_text(spec)
 
 
 @pytest.mark.slow
 def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
     """The second process replaces the solver's Python function by one that raises: it still fits, with the same
-    numbers as the first process, so the stored program ran and nothing was traced; nor was optimistix imported
-    (0.25 s of a warm run's start-up), which only tracing needs."""
+    numbers as the first process, so the stored program ran and nothing was traced; nor were optimistix and
+    equinox imported (0.25 and 0.13 s of a warm run's start-up), which only tracing needs."""
     script = textwrap.dedent(f"""
         import json, sys
         import jax
@@ -150,7 +149,7 @@ def test_a_warm_process_fits_without_tracing_the_solver(tmp_path):
         r = brdffit.fit(brdffit.load({str(DATA / "aluminium_blinn_in-plane.csv")!r}), "blinn")
         assert r.energy is not None  # made when read, as the command line reads it
         if sys.argv[1] == "warm":
-            assert "optimistix" not in sys.modules and "lineax" not in sys.modules
+            assert not {{"optimistix", "lineax", "equinox"}} & set(sys.modules)
         print(json.dumps({{k: v for k, v in r.params.items()}}))
     """)
     env = dict(os.environ, BRDFFIT_PROGRAMS="1")

@@ -13,7 +13,6 @@ import functools
 import types
 from collections.abc import Callable, Mapping, Sequence
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -22,6 +21,7 @@ from .._data._channels import DEFAULT_PER_CHANNEL, Channels, base_name
 from .._data._measurements import Measurements, unique_rows
 from .._models._model import OFFSET, Model
 from .._models._parameters import lobe_base
+from .._pytrees import pytree, static
 from .._terms._geometry import Geometry
 from ._linear import _bounded_linear_lsq, _bounded_lsq_from_gram, _per_channel_with_shared_lsq
 from ._problem import Data
@@ -31,22 +31,23 @@ from ._transforms import Transform
 N_WORKING_MAX = 1e4  # n beyond this is indistinguishable (F0 > 0.9996): the fit's upper bound for n
 
 
-class Spec(eqx.Module):
+@pytree
+class Spec:
     """Everything static about a fit: one compilation per Spec and array shape."""
 
-    model: Model = eqx.field(static=True)
-    kind: str = eqx.field(static=True)
-    quantity: str = eqx.field(static=True)
-    nonlinear: tuple[tuple[str, Transform], ...] = eqx.field(static=True)
-    linear: tuple[tuple[str, float, float], ...] = eqx.field(static=True)
-    fixed: tuple[str, ...] = eqx.field(static=True)
-    max_steps: int = eqx.field(static=True)
-    rtol: float = eqx.field(static=True)
-    refine: int = eqx.field(static=True, default=3)
-    channels: Channels = eqx.field(static=True, default=Channels())
+    model: Model = static()
+    kind: str = static()
+    quantity: str = static()
+    nonlinear: tuple[tuple[str, Transform], ...] = static()
+    linear: tuple[tuple[str, float, float], ...] = static()
+    fixed: tuple[str, ...] = static()
+    max_steps: int = static()
+    rtol: float = static()
+    refine: int = static(default=3)
+    channels: Channels = static(default=Channels())
     # the optimistix solver, by name, that takes the best start to convergence on all the data (see _finish);
     # a name, so that a warm run that loads its programs from disk never imports optimistix (0.25 s)
-    continuation: str = eqx.field(static=True, default="GaussNewton")
+    continuation: str = static(default="GaussNewton")
 
     @property
     def all_names(self) -> tuple[str, ...]:
@@ -76,7 +77,8 @@ def _projected(spec: Spec, data: Data, geom, fixed, u):
     return project_natural(spec, data, geom, fixed, _natural(spec, u, fixed))
 
 
-class ChannelGrid(eqx.Module):
+@pytree
+class ChannelGrid:
     """A joint fit of several channels laid out as a (channels x directions) grid: sample c * D + d is
     channel c at direction d, absent pairs carrying weight 0 (:func:`channel_grid`).
 
@@ -86,7 +88,7 @@ class ChannelGrid(eqx.Module):
     (garnet's marginal likelihood, 16 walkers: 2.6 ms against 60 ms)."""
 
     geometry: Geometry  # the D distinct directions
-    n_channels: int = eqx.field(static=True)
+    n_channels: int = static()
 
 
 def channel_grid(spec: Spec, data: Data, max_fill: float = 2.0) -> tuple[Data, ChannelGrid] | None:

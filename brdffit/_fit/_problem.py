@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
 from .._data._channels import Channels
 from .._data._measurements import Measurements
+from .._pytrees import pytree
 from .._terms._geometry import Geometry
 from ._residuals import scales, solid_angle_weights
 
@@ -21,7 +21,8 @@ BUCKETS_PER_OCTAVE = 8
 MIN_PAD = 16
 
 
-class Data(eqx.Module):
+@pytree
+class Data:
     """One problem (or a batch, with a leading axis): angles, values, residual scales, weights.
 
     The cosines are computed from the angles inside the jitted solver, so

@@ -101,7 +101,7 @@ def _log_prob_batch(spec, names: tuple, priors: tuple, infer_noise: bool, margin
 @dataclasses.dataclass(frozen=True)
 class _Statics:
     """The log-probability's compile-time arguments, hashed once: jit hashes its static arguments at every call,
-    and an equinox model's hash walks the whole model (0.2 ms a call, 1.1 s of a 31-channel file's 5500 calls)."""
+    and a model's hash walks the whole model (0.2 ms a call, 1.1 s of a 31-channel file's 5500 calls)."""
 
     values: tuple
     digest: int = dataclasses.field(init=False, compare=False)

@@ -5,17 +5,18 @@ RESULTS members."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import itertools
 import math
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._data._channels import base_name
 from .._programs import QUICK_COMPILE, program
+from .._pytrees import pytree, static
 from ._objective import (
     Spec,
     _cost,
@@ -46,7 +47,8 @@ RESULT_NAMES = ("successful", "max_steps_reached", "nonlinear_max_steps_reached"
 DIVERGED = RESULT_NAMES.index("nonlinear_divergence")
 
 
-class Search(eqx.Module):
+@pytree
+class Search:
     """Where the basin search left one problem: the continuation's start (and what the message reports)."""
 
     u_start: jax.Array  # the best start, unconstrained
@@ -55,7 +57,8 @@ class Search(eqx.Module):
     search_stride: jax.Array  # the search ran on every k-th sample
 
 
-class Solution(eqx.Module):
+@pytree
+class Solution:
     """What the jitted solve returns for one problem (in a batch, every array has a leading axis)."""
 
     estimate: jax.Array  # the free parameters in natural units, in Spec.free_names order
@@ -65,7 +68,7 @@ class Solution(eqx.Module):
     jacobian: jax.Array  # d residual / d estimate
     fitted: jax.Array  # the model at every sample
     search: Search
-    continuation: str = eqx.field(static=True, default="")  # the solver that finished it (set on the host)
+    continuation: str = static(default="")  # the solver that finished it (set on the host)
 
 
 def result_code(result) -> jax.Array:
@@ -208,7 +211,7 @@ def scale_free(data: Data, per_sample: float = 1.0) -> Data:
     zero = jnp.sum((data.weight / data.linear_divisor * data.y) ** 2)
     usable = (zero > 0) & jnp.isfinite(zero)
     target = per_sample * jnp.sum(data.weight > 0)
-    return eqx.tree_at(lambda d: d.weight, data, data.weight * jnp.sqrt(target / jnp.where(usable, zero, 1.0)))
+    return dataclasses.replace(data, weight=data.weight * jnp.sqrt(target / jnp.where(usable, zero, 1.0)))
 
 
 def _solve_one(spec: Spec, data: Data, fixed, starts, groups, on_grid=None):

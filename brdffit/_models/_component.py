@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from typing import ClassVar
 
-import equinox as eqx
 from jax import Array
 
 from ._parameters import Parameter
@@ -18,6 +18,7 @@ class ModelError(ValueError):
     """An unknown or inconsistent model name; the message lists the valid ones."""
 
 
-class Component(eqx.Module):
+@dataclasses.dataclass(frozen=True)
+class Component:
     name: ClassVar[str]
     parameters: ClassVar[tuple[Parameter, ...]] = ()

@@ -16,6 +16,7 @@ family's evaluation at run time (measured: README, "Model choice in one program"
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 
@@ -38,6 +39,7 @@ def _choose(index: Array, options: Sequence[Array]) -> Array:
     return out
 
 
+@dataclasses.dataclass(frozen=True)
 class Family(Model):
     """The diffuse term and one lobe of one of ``distributions`` with a choice of ``shadowings`` and
     ``reflectances`` (each also absent), picked by the runtime switches :data:`DIFFUSE`, :data:`LOBE`,
@@ -48,7 +50,8 @@ class Family(Model):
     shadowings: tuple[Shadowing, ...] = ()
     reflectances: tuple[Reflectance, ...] = ()
 
-    def __check_init__(self):
+    def __post_init__(self):
+        super().__post_init__()
         if not self.distributions or self.diffuse is None or self.lobes != (Lobe(self.distributions[0]),):
             raise ModelError("a family has the diffuse term and one lobe of one of its distributions")
         if len({r.parameters for r in self.reflectances}) > 1:

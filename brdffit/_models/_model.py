@@ -11,11 +11,11 @@ components after it belong to it. Parameters of lobe k >= 2 carry the suffix '_k
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator, Mapping
 from typing import ClassVar
 
-import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
@@ -249,7 +249,8 @@ def lobe_value(d: Array, attenuation: Array) -> Array:
     return jnp.where(off, 0.0, d * jnp.where(off, 1.0, attenuation))
 
 
-class Lobe(eqx.Module):
+@dataclasses.dataclass(frozen=True)
+class Lobe:
     """One specular lobe: its distribution, and the shadowing and Fresnel terms that follow it."""
 
     distribution: Distribution
@@ -257,7 +258,7 @@ class Lobe(eqx.Module):
     fresnel: Reflectance | None = None
     suffix: str = ""  # '' for the first lobe, '_2', '_3' for later ones
 
-    def __check_init__(self):
+    def __post_init__(self):
         if isinstance(self.shadowing, Smith) and self.distribution.smith is None:
             smiths = ", ".join(n for n, c in COMPONENTS.items() if issubclass(c, Distribution) and c.smith)
             raise ModelError(f"{self.shadowing.name} shadowing needs a distribution with a Smith Lambda ({smiths}), "
@@ -301,7 +302,8 @@ class Lobe(eqx.Module):
         return _reciprocal(geom.n_dot_e) if facet else jnp.ones(geom.shape, jnp.result_type(geom.n_dot_h))
 
 
-class Model(eqx.Module):
+@dataclasses.dataclass(frozen=True)
+class Model:
     """A reflectance model: a diffuse term and zero or more specular lobes. Immutable and hashable.
 
     ``brdf`` and ``intensity`` are pure functions of (params, geometry), with
@@ -312,7 +314,7 @@ class Model(eqx.Module):
     lobes: tuple[Lobe, ...] = ()
     sheen: Sheen | None = None
 
-    def __check_init__(self):
+    def __post_init__(self):
         if not self.lobes and self.diffuse is None and self.sheen is None:
             raise ModelError("a model needs at least one component")
         if isinstance(self.diffuse, CoatedDiffuse) and self.lobes and isinstance(self.lobes[0].fresnel, FresnelConductor):

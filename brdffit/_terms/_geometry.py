@@ -6,12 +6,12 @@ L points to the light, E to the eye, H = normalize(L + E).
 
 from __future__ import annotations
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
 from jax.typing import ArrayLike
 
+from .._pytrees import pytree
 from ._numerics import clip
 
 
@@ -43,7 +43,8 @@ def half_vector(light: ArrayLike, eye: ArrayLike) -> Array:
     return s / jnp.where(norm > 0, norm, 1.0)
 
 
-class Geometry(eqx.Module):
+@pytree
+class Geometry:
     """The cosines every term needs, for arrays of (L, E) pairs.
 
     ``n_dot_l``, ``n_dot_e``, ``n_dot_h``, ``e_dot_h`` (= L.H) and ``l_dot_e``
