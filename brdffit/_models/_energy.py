@@ -49,45 +49,37 @@ def _mirror_centred(theta_i_deg: float, n_psi: int, n_chi: int):
     return light, eye, weight
 
 
-def _geometry_structure(static, *arrays):
-    return Geometry(*(0,) * 6)
-
-
-@program(_geometry_structure, cpu_options=QUICK_COMPILE)
-def _quadrature_geometry(static, light, eye):
-    """The cosines of every quadrature direction (a program of its own: they do not change with the parameters)."""
-    return Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye)
-
-
 def _albedo_structure(mod, *arrays):
     return 0  # one array: (channels, angles)
 
 
 @program(_albedo_structure, cpu_options=QUICK_COMPILE)
-def _albedos(mod: Model, params, geom: Geometry, weight):
-    """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the quadrature of
-    :func:`_rules` (``weight`` includes cos theta_o, and is 0 below the horizon, where f may be inf)."""
+def _albedos(mod: Model, params, light, eye, weight):
+    """(channels, angles) albedo: ``params`` leaves of shape (channels, 1, 1, 1), the quadrature of :func:`_rules`
+    (``weight`` includes cos theta_o, and is 0 below the horizon, where f may be inf). The directions' cosines are
+    computed here, in the one program a process loads for its energy check (a second, for the cosines alone, had
+    cost a warm command 0.03 s to load, and saved a call 0.6 ms of its 1.2)."""
+    geom = Geometry.from_vectors(jnp.broadcast_to(light[:, None, None, :], eye.shape), eye)
     return jnp.sum(jnp.where(weight > 0, mod.brdf(params, geom), 0.0) * weight, axis=(-2, -1))
 
 
 @functools.lru_cache(maxsize=8)
-def _rules(theta_i_deg: tuple[float, ...], n_psi: int, n_chi: int, precision) -> tuple[Geometry, jax.Array]:
-    """The quadrature of every angle, stacked, on the device: (the directions' Geometry, the weight times
-    cos theta_o). Built once per (angles, size, precision), since it does not change with the parameters:
-    building it on the host cost 4.9 ms, more than the 2000-sample fit it checks (4.8 ms); passing the directions
-    from the host on every call, and computing their cosines, still 1.3 of the check's 2.0 ms (measured)."""
+def _rules(theta_i_deg: tuple[float, ...], n_psi: int, n_chi: int, precision) -> tuple[jax.Array, ...]:
+    """The quadrature of every angle, stacked, on the device: (the lights, the eyes, the weight times cos theta_o).
+    Built once per (angles, size, precision), since it does not change with the parameters: building it on the host
+    cost 4.9 ms, more than the 2000-sample fit it checks (4.8 ms); passing the directions from the host on every call
+    still 1.3 of the check's 2.0 ms (measured)."""
     light, eye, weight = (np.stack(parts) for parts in zip(*[_mirror_centred(t, n_psi, n_chi) for t in theta_i_deg]))
-    geom = _quadrature_geometry((theta_i_deg, n_psi, n_chi), light, eye)
     cos_o = eye[..., 2]
-    return geom, jax.device_put(np.where(cos_o > 0, cos_o * weight, 0.0))
+    return tuple(jax.device_put(x) for x in (light, eye, np.where(cos_o > 0, cos_o * weight, 0.0)))
 
 
 def _albedo(mod: Model, params: Mapping[str, np.ndarray], theta_i_deg, n_psi: int, n_chi: int) -> np.ndarray:
     """(channels, angles) albedo for ``params`` of shape (channels,) at the angles ``theta_i_deg``: one program."""
-    geom, weight = _rules(tuple(float(t) for t in np.atleast_1d(theta_i_deg)), n_psi, n_chi,
-                          jax.dtypes.canonicalize_dtype(np.float64))
+    rules = _rules(tuple(float(t) for t in np.atleast_1d(theta_i_deg)), n_psi, n_chi,
+                   jax.dtypes.canonicalize_dtype(np.float64))
     stacked = {k: np.asarray(v, dtype=float).reshape(-1, 1, 1, 1) for k, v in params.items()}
-    return np.asarray(_albedos(mod, stacked, geom, weight))
+    return np.asarray(_albedos(mod, stacked, *rules))
 
 
 def directional_albedo(mod: Model, params: Mapping[str, float], theta_i_deg: float = 0.0,
