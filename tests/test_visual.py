@@ -349,3 +349,24 @@ def test_fit_judges_visually_and_its_energy_when_first_read_and_once(monkeypatch
     assert calls == {"visual": 1, "energy": 1}
     out = copy.to_json()
     assert out["visual"]["adequate"] is True and "energy" in out and calls == {"visual": 1, "energy": 1}
+
+
+def test_predict_returns_the_solver_s_values_only_for_the_fitted_samples_at_the_fitted_params():
+    """The visual verdict reads ``r.predict(m)``: for the fitted measurements at the fitted parameters it is the
+    solver's own model values (no program to load), equal to evaluating the model; other samples, or parameters
+    replaced since, are evaluated."""
+    from brdffit import fit, synthesize
+    from brdffit._fit._results import ParameterEstimate
+
+    for quantity in ("brdf", "intensity"):
+        m = synthesize("aluminium", model="blinn", pattern="in-plane", samples=200, seed=2, quantity=quantity)
+        r = fit(m, "blinn", visual=False, check_energy=False)
+        kept = r.predict(m)
+        assert kept is r._fitted[2] and not kept.flags.writeable
+        assert r.predict(m.replace()) is kept  # a copy of the same samples
+        np.testing.assert_allclose(kept, r.replace(fitted=None).predict(m), rtol=1e-13)
+        half = m.select(np.arange(len(m)) % 2 == 0)
+        np.testing.assert_allclose(r.predict(half), kept[::2], rtol=1e-13)  # evaluated: other samples
+        estimates = dict(r.estimates, kd=ParameterEstimate(r.params["kd"] * 2))
+        moved = r.replace(estimates=estimates)
+        assert np.all(moved.predict(m) > kept) and moved.predict(m) is not kept

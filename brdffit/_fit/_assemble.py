@@ -244,5 +244,11 @@ def _result(spec: Spec, m: Measurements, raw: Solution, fixed: Mapping[str, floa
         source=m.source, channels=lay.channels, components=lay.components,
         singular_values=tuple(singular_values.tolist()), n_starts=n_starts,
         steps=int(raw.steps), continuation=raw.continuation, fixed=dict(fixed), metadata=dict(m.metadata),
-        uncertainty=unc,
+        uncertainty=unc, fitted=(m, {k: e.value for k, e in estimates.items()}, _read_only(raw.fitted[:n])),
     )
+
+
+def _read_only(values) -> np.ndarray:
+    out = np.array(values, dtype=float)
+    out.setflags(write=False)
+    return out

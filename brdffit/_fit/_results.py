@@ -167,6 +167,9 @@ class FitResult:
     search: str = "grid"  # how the starts were searched (brdffit.fit_many's ``search``)
     basins: tuple = ()  # search="thorough": the basins within 5 % of the best cost (brdffit._judge._basins)
     _visual: Any = dataclasses.field(default=None, repr=False)  # read as ``visual`` (a Deferred until then)
+    # the solver's model values at the fitted samples: (the measurements, the params they are at, the values), which
+    # predict() returns for those measurements at those params instead of evaluating the model again
+    _fitted: Any = dataclasses.field(default=None, repr=False)
 
     def __init__(self, **values):
         given = {_ALIASES.get(k, k): v for k, v in values.items()}
@@ -234,6 +237,9 @@ class FitResult:
 
     def predict(self, m) -> np.ndarray:
         """The fitted model at every sample of ``m`` (in ``quantity``; each sample in its own channel)."""
+        kept = self._fitted
+        if kept is not None and kept[1] == self.params and _same_samples(kept[0], m):
+            return kept[2]  # the solver's own (read-only): select judged 13 candidates, each with a program to load
         from .._models._names import model
 
         mod = model(self.components or self.model)
@@ -329,7 +335,16 @@ class FitResult:
         return "\n".join(lines)
 
 
-_ALIASES = {"warnings": "_warnings", "energy": "_energy", "visual": "_visual"}  # FitResult's deferred judgments
+def _same_samples(a, b) -> bool:
+    """Whether measurements ``a`` and ``b`` hold the same samples (directions and channels), in the same order."""
+    if a is b:
+        return True
+    return len(a) == len(b) and a.channels == b.channels and all(
+        np.array_equal(getattr(a, k), getattr(b, k)) for k in ("theta_i", "phi_i", "theta_o", "phi_o")) and (
+        not a.channels or np.array_equal(a.channel_codes[1], b.channel_codes[1]))
+
+
+_ALIASES = {"warnings": "_warnings", "energy": "_energy", "visual": "_visual", "fitted": "_fitted"}  # private fields
 
 
 @functools.cache
