@@ -46,7 +46,9 @@ def test_every_member_is_its_family_with_its_switches(quantity):
         params = {k: v * 1.1 for k, v in fam.defaults.items()}
         own = np.asarray(m.evaluate(params, geom, quantity))
         shared = np.asarray(fam.evaluate({**params, **fam.switches(m)}, geom, quantity))
-        np.testing.assert_allclose(shared, own, rtol=1e-13, atol=0, equal_nan=True, err_msg=form)
+        # the switch's branch is compiled (lax.switch), the member evaluated op by op: a power's rounding differs by
+        # an ulp of its logarithm, relative 5e-13 where a Phong lobe is 1e-64
+        np.testing.assert_allclose(shared, own, rtol=2e-12, atol=0, equal_nan=True, err_msg=form)
 
 
 def test_gradients_are_finite_where_values_are_for_switched_off_terms():

@@ -10,16 +10,18 @@ F_0 = 1 and F_1, F_2, ... its Fresnel terms (exact, Schlick), A_i0 the lobe of D
 A_i1, ... with each shadowing term. The switches are runtime values (the fit passes them with its fixed
 parameters), so one program serves every member; a parameter the member lacks (n without Fresnel, the
 other distributions' roughness) is held at its start by the fit (brdffit._fit._objective), and its column
-of the Jacobian dropped. Every option is evaluated and the switch picks one: a member pays the whole
-family's evaluation at run time (measured: README, "Model choice in one program").
+of the Jacobian dropped. The switches choose by ``lax.switch``, so a member's fit evaluates its own
+components only; a batch of members with different switches (vmapped) evaluates every option.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -31,12 +33,13 @@ DIFFUSE, LOBE, DISTRIBUTION = "switch:diffuse", "switch:lobe", "switch:distribut
 SHADOWING, FRESNEL = "switch:shadowing", "switch:fresnel"
 
 
-def _choose(index: Array, options: Sequence[Array]) -> Array:
-    """options[index], by nested where (the unchosen options get a zero cotangent)."""
-    out = options[-1]
-    for i in reversed(range(len(options) - 1)):
-        out = jnp.where(index == i, options[i], out)
-    return out
+def _choose(index: Array, options: Sequence[Callable[[], Array]], shape, dtype) -> Array:
+    """options[index](), by ``lax.switch``: where the index is the same for the whole computation (a fit's switches,
+    held fixed) only the chosen option is evaluated (a family member's fit 103 -> 60 ms, 2000 samples; they had all
+    been evaluated and one picked by ``where``), and an unchosen one, which may be infinite at grazing angles, never
+    reaches a gradient. Under vmap with a batched index JAX evaluates every option and selects."""
+    branches = [lambda f=f: jnp.broadcast_to(f(), shape).astype(dtype) for f in options]
+    return jax.lax.switch(jnp.asarray(index).astype(jnp.int32), branches) if len(branches) > 1 else branches[0]()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -117,18 +120,20 @@ class Family(Model):
         dtype = jnp.result_type(geom.n_dot_l)
         diffuse = jnp.full(geom.shape, 1.0 / math.pi, dtype) * (geom.n_dot_l if quantity == "intensity" else 1.0)
         one = jnp.ones(geom.shape, dtype)
-        fresnel = _choose(params[FRESNEL], [one] + [r.reflectance(p, geom) for r in self.reflectances])
-        d = _choose(params[DISTRIBUTION], [dist.distribution(p, geom) for dist in self.distributions])
-        # one attenuation per (distribution, shadowing or none); XLA shares the common ones (v-groove's G)
-        attenuations = []
+        shape = geom.shape
+        fresnel = _choose(params[FRESNEL], [lambda: one] + [functools.partial(r.reflectance, p, geom)
+                                                          for r in self.reflectances], shape, dtype)
+        d = _choose(params[DISTRIBUTION], [functools.partial(dist.distribution, p, geom)
+                                           for dist in self.distributions], shape, dtype)
+        attenuations = []  # one per (distribution, shadowing or none)
         for dist in self.distributions:
             for shadowing in (None, *self.shadowings):
                 try:
-                    attenuations.append(Lobe(dist, shadowing).attenuation(p, geom, quantity))
+                    attenuations.append(functools.partial(Lobe(dist, shadowing).attenuation, p, geom, quantity))
                 except ModelError:  # Smith on a distribution without a Smith Lambda: never a member
-                    attenuations.append(one)
+                    attenuations.append(lambda: one)
         index = params[DISTRIBUTION] * (1 + len(self.shadowings)) + params[SHADOWING]
-        specular = lobe_value(d * fresnel, _choose(index, attenuations))
+        specular = lobe_value(d * fresnel, _choose(index, attenuations, shape, dtype))
         # where, not a product: a switched-off lobe may be infinite at grazing angles (no shadowing)
         return {"kd": jnp.where(params[DIFFUSE] == 1, diffuse, 0.0), "ks": jnp.where(params[LOBE] == 1, specular, 0.0)}
 
