@@ -75,7 +75,7 @@ def test_a_search_again_that_ends_in_a_worse_basin_leaves_the_continuation_s_opt
 def test_a_fit_started_at_given_values_continues_to_the_searched_optimum():
     """fit_many(start=...) continues from the values given (select restarts a failed candidate from the best
     preset's optimum): from near the optimum, and with a nonlinear parameter left out (started mid-range), it
-    reaches the optimum the search finds; with a family it is refused in words."""
+    reaches the optimum the search finds; so does a member continued in its family's program."""
     m = brdffit.synthesize("mgo", model="blinn", pattern="in-plane", noise=0.01, seed=6)
     searched = brdffit.fit_many([m], "blinn", uncertainty="model")[0]
     near = {k: v * 1.05 for k, v in searched.params.items()}
@@ -84,6 +84,8 @@ def test_a_fit_started_at_given_values_continues_to_the_searched_optimum():
         assert continued.converged, continued.message
         for name, value in searched.params.items():
             assert continued.params[name] == pytest.approx(value, rel=1e-6), (name, start)
-    with pytest.raises(ValueError, match="a family's program has no continuation"):
-        brdffit.fit_many([m], "blinn", start=near, family=brdffit.family_of([brdffit.model("blinn"),
-                                                                            brdffit.model("phong")]))
+    family = brdffit.family_of([brdffit.model("blinn"), brdffit.model("phong")])
+    in_family = brdffit.fit_many([m], "blinn", uncertainty="model", start=near, family=family)[0]
+    assert in_family.converged and "searched" not in in_family.message, in_family.message
+    for name, value in searched.params.items():  # the family's program continues from the member's start
+        assert in_family.params[name] == pytest.approx(value, rel=1e-6), name

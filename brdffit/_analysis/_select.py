@@ -183,7 +183,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
         if not fits[form].converged and anchor and form not in rescued:
             first = fits[form]
             again = fit(data, form, residual=residual, check_energy=False, exact_refits=False, scene=scene,
-                        visual=False, start=anchor[0].params)
+                        visual=False, start=anchor[0].params, family=shared.get(form))
             rescued[form] = (f"fitted again from {anchor[0].components or anchor[0].model}'s optimum after "
                              f"'{first.message}'" + ("" if again.converged else f": {again.message}"))
             fits[form] = again

@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import numpy as np
 
 from .._data._channels import Channels, base_name
 from .._models._family import Family
 from ._objective import Spec, _channels_for, _make_spec
-from ._solve import Solution, _start_grid, start_axes
+from ._solve import Search, Solution, _start_grid, start_axes
 
 
 @dataclasses.dataclass(frozen=True)
@@ -27,11 +27,24 @@ class Route:
     grid: np.ndarray  # the member's starts, in the family's unconstrained parameters
     groups: np.ndarray
     columns: tuple[int, ...]  # where each of the member's free parameters is among the family's
+    nonlinear_columns: tuple[int, ...]  # where each of the member's nonlinear parameters is among the family's
+
+    def searches(self, member: Spec, searches: Sequence[Search]) -> list[Search]:
+        """Continuations' starts of the member (its own unconstrained parameters) as the family's: the parameters the
+        member lacks at its grid's first start (their defaults). The family's transforms are the member's (its
+        bounds), so an unconstrained value means the same parameter value in both."""
+        out = []
+        for s in searches:
+            u = np.array(self.grid[0], dtype=float)
+            u[list(self.nonlinear_columns)] = np.asarray(s.u_start, dtype=float)
+            out.append(dataclasses.replace(s, u_start=u))
+        return out
 
     def member(self, raw: Solution) -> Solution:
         """The family's solution as the member's: its parameters' estimates and Jacobian columns."""
         cols = list(self.columns)
-        return dataclasses.replace(raw, estimate=raw.estimate[cols], jacobian=raw.jacobian[:, cols])
+        search = dataclasses.replace(raw.search, u_start=np.asarray(raw.search.u_start)[list(self.nonlinear_columns)])
+        return dataclasses.replace(raw, estimate=raw.estimate[cols], jacobian=raw.jacobian[:, cols], search=search)
 
 
 def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: Channels) -> Route:
@@ -54,7 +67,9 @@ def route(member: Spec, family: Family, fixed: Mapping[str, float], requested: C
     length = _grid_length(family, fam)
     grid = _embed(own, member, fam, length)
     groups = np.concatenate([own_groups, np.full(length - len(own), own_groups[-1], own_groups.dtype)])
-    return Route(fam, fixed, grid, groups, tuple(fam.free_names.index(n) for n in member.free_names))
+    family_nonlinear = [n for n, _ in fam.nonlinear]
+    return Route(fam, fixed, grid, groups, tuple(fam.free_names.index(n) for n in member.free_names),
+                 tuple(family_nonlinear.index(n) for n, _ in member.nonlinear))
 
 
 def _grid_length(family: Family, fam: Spec) -> int:

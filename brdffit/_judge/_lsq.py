@@ -128,11 +128,11 @@ def fit_many(
 
     ``start`` ({name: value}): every problem continues from these values instead of searching (``select`` refits a
     candidate that did not converge from the best candidate's optimum); names the model lacks are ignored, and its
-    nonlinear parameters that ``start`` lacks start mid-range. Not with ``family``.
+    nonlinear parameters that ``start`` lacks start mid-range.
 
     ``family`` (a :class:`brdffit.Family`, e.g. from :func:`brdffit.family_of`): solve in the family's
-    compiled program, which every member shares: fitting several members (``select`` does) compiles once,
-    each fit costs the whole family's evaluation. The result is the model's own.
+    compiled program, which every member shares: fitting several members (``select`` does) compiles once. The
+    result is the model's own.
     """
     ms = list(measurements)
     if not ms:
@@ -144,8 +144,6 @@ def fit_many(
         raise ValueError(f"unknown search {search!r}; choose one of: {', '.join(SEARCHES)}")
     if search == "quick":
         refine = 1
-    if start is not None and family is not None:
-        raise ValueError("start: a family's program has no continuation of its own; fit without family")
     if chunk_size is None:
         chunk_size = default_chunk_size()
     if uncertainty == "bootstrap" and n_boot < 2:

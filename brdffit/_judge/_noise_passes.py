@@ -78,7 +78,8 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
             f = raws[i].fitted[:len(ms[i])]
             sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
-        if via is not None:  # a family member: its program searches (its continuation has no member form)
+        if via is not None:  # a family member searches every pass: a misfit candidate's weights move it far, and a
+            # continuation followed by a search cost select's family fits 40 % more than the search alone (measured)
             again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
                                groups, route=via)
         else:  # continue from the previous pass's optimum; search again only where the weights moved it far
@@ -107,7 +108,7 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, fits[i], noise, f, researched[i]), f)
+        r = judge(ms[i], _with_noise(spec, x, fits[i], noise, f, "every" if via is not None else researched[i]), f)
         # Keep the weighted fit only if it also reproduces the signal. When the model does not describe the data,
         # no weighting is 'right', and the weighted fit trades the highlight's energy for the many dim samples
         # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone). When
@@ -162,9 +163,10 @@ def _cost_of(raw: Solution, n: int) -> float:
 
 
 def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f: np.ndarray,
-                researched: tuple[int, bool] | None = None) -> FitResult:
+                researched: tuple[int, bool] | str | None = None) -> FitResult:
     """``r`` (fitted values ``f``) as a fit under the noise model: its name, the likelihood with the estimated
-    sigma in AIC/BIC."""
+    sigma in AIC/BIC. ``researched``: the pass that searched again and whether it found a lower optimum; "every"
+    where every pass searched (a family member)."""
     rss = float(np.sum(((x.values_of(spec.quantity) - f) / x.sigma_of(spec.quantity)) ** 2))
     k = r.n_params + noise.n_params
     m2ll = rss + log_likelihood_terms(x.sigma_of(spec.quantity))  # -2 log L with the estimated sigma
@@ -175,6 +177,8 @@ def _with_noise(spec: Spec, x: Measurements, r: FitResult, noise: NoiseModel, f:
     if noise.passes > 1:
         if researched is None:
             passes += " (the later ones continuing from the previous optimum)"
+        elif researched == "every":
+            passes += " (each searching again, in its family's program)"
         else:
             n_pass, found = researched
             passes += (f" (the later ones continuing from the previous optimum; pass {n_pass} searched again, its "
