@@ -59,6 +59,9 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
     raws = _run_batch(spec, plain, fixed, cosine_weight, chunk_size, dtype, grid, groups, progress, via, starts=starts,
                       length=length, directions=directions, ahead=ahead)
     floor_weighted = list(raws)
+    # a family member's passes search again each time (below), unless its first pass continued from given starts
+    # (select's rescue of a candidate from the best one's optimum): then they continue, as every other fit's do
+    every_pass_searches = via is not None and starts is None
     weighted, used, first = list(plain), [None] * len(ms), [None] * len(ms)
     researched = [None] * len(ms)  # the last pass that searched again (the weights moved the optimum far), and
     # whether that search found a lower optimum than the continuation
@@ -78,18 +81,18 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
             f = raws[i].fitted[:len(ms[i])]
             sigma = ms[i].sigma_from(used[i].sigma(f, floors[i], index[i]), spec.quantity)
             weighted[i] = plain[i].replace(sigma=sigma)
-        if via is not None:  # a family member searches every pass: a misfit candidate's weights move it far, and a
-            # continuation followed by a search cost select's family fits 40 % more than the search alone (measured)
+        if every_pass_searches:  # a misfit candidate's weights move it far, and a continuation followed by a search
+            # cost select's family fits 40 % more than the search alone (measured)
             again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
                                groups, route=via)
         else:  # continue from the previous pass's optimum; search again only where the weights moved it far
             again = _run_batch(spec, [weighted[i] for i in todo], fixed, cosine_weight, chunk_size, dtype, grid,
-                               groups, starts=optimum_as_starts(spec, [raws[i] for i in todo]), length=length,
-                               directions=directions)
+                               groups, route=via, starts=optimum_as_starts(spec, [raws[i] for i in todo]),
+                               length=length, directions=directions)
             moved = list(np.flatnonzero(_moved(spec, [raws[i] for i in todo], again, [len(ms[i]) for i in todo])))
             if moved:
                 searched = _run_batch(spec, [weighted[todo[k]] for k in moved], fixed, cosine_weight, chunk_size,
-                                      dtype, grid, groups, length=length, directions=directions)
+                                      dtype, grid, groups, route=via, length=length, directions=directions)
                 for k, raw in zip(moved, searched):
                     n = len(ms[todo[k]])
                     # the search can end in a worse basin than the continuation (a local search from the grid's
@@ -108,7 +111,7 @@ def noise_model_fits(spec: Spec, ms: Sequence[Measurements], fixed, cosine_weigh
     for i, x in enumerate(weighted):
         noise = dataclasses.replace(used[i], settled=i not in todo)
         f = raws[i].fitted[:len(x)]
-        r = judge(ms[i], _with_noise(spec, x, fits[i], noise, f, "every" if via is not None else researched[i]), f)
+        r = judge(ms[i], _with_noise(spec, x, fits[i], noise, f, "every" if every_pass_searches else researched[i]), f)
         # Keep the weighted fit only if it also reproduces the signal. When the model does not describe the data,
         # no weighting is 'right', and the weighted fit trades the highlight's energy for the many dim samples
         # (measured on the Cornell paints: 38-50 % unexplained noise-weighted, 6-11 % with the floor alone). When
