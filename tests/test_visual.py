@@ -51,33 +51,6 @@ def test_weights_are_solid_angle_not_sample_density():
     assert w40[theta_o > 41].sum() == 0 and w40.sum() == pytest.approx(1.0)
 
 
-def test_the_nearest_points_by_distances_are_the_k_d_tree_s_and_so_are_the_solid_angles(monkeypatch):
-    """Neighbour searches (solid angles, the noise's pseudo-residuals, the leave-one-out reference): computed outright
-    for a scan's few pairs, by scipy's k-d tree beyond; the same indices, distances to rounding, and weights."""
-    from scipy.spatial import cKDTree
-
-    from brdffit._data import _neighbours
-
-    rng = np.random.default_rng(1)
-    for dims, n, m, k in ((2, 300, 2400, 1), (3, 370, 370, 3), (3, 50, 50, 5), (2, 5, 5, 5), (3, 1, 4, 1)):
-        points, queries = rng.normal(size=(n, dims)), rng.normal(size=(m, dims))
-        expected, found = cKDTree(points).query(queries, k=k), _neighbours.nearest(points, queries, k)
-        np.testing.assert_array_equal(found[1], expected[1])
-        np.testing.assert_allclose(found[0], expected[0], rtol=1e-9, atol=1e-7)
-    theta_o, phi_o = np.degrees(np.arccos(rng.uniform(0, 1, 600))), rng.uniform(0, 360, 600)
-    geometry = np.stack([np.repeat([10.0, 50.0], 300), np.zeros(600), theta_o, phi_o], axis=1)
-    from brdffit._judge import _visual
-
-    weights = []
-    for limit in (0, 1 << 40):  # the tree for every size; distances for every size
-        monkeypatch.setattr(_neighbours, "BY_DISTANCES", limit)
-        _visual._solid_angle_weights.cache_clear()
-        weights.append(solid_angle_weights(geometry, Scene.everything()))
-    _visual._solid_angle_weights.cache_clear()
-    np.testing.assert_allclose(weights[0], weights[1], rtol=1e-12)
-    assert weights[0].sum() == pytest.approx(1.0) and (weights[0] > 0).mean() > 0.9
-
-
 def test_weighted_quantile():
     x = np.array([1.0, 2.0, 3.0, 4.0])
     assert weighted_quantile(x, np.ones(4), 0.5) == 2.0

@@ -26,7 +26,6 @@ from typing import Any
 import numpy as np
 
 from .._data._measurements import Measurements, unique_rows
-from .._data._neighbours import nearest
 
 MAX_PASSES = 5  # weighted passes at most; two or three usually settle (Carroll & Ruppert's advice)
 SETTLED = 0.02  # relative change of every sample's sigma between passes below which the weights have settled
@@ -239,6 +238,8 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
     than the sampling, neighbours differ by the lobe, not by the noise: a clear-coated car paint's highlight had
     raised the floor to 394 JND), and so, after a first estimate, are the e beyond CLIP sigma (the curvature left
     elsewhere, and outliers; for Gaussian noise 6e-5 of the samples)."""
+    from scipy.spatial import cKDTree
+
     y = m.values_of(quantity)
     s = floor_scale(m, quantity)
     labels = m.channels or ("all",)
@@ -265,7 +266,7 @@ def neighbour_noise(m: Measurements, quantity: str) -> NoiseModel | None:
         points = vectors[members]
         near = neighbours.get(points.tobytes())
         if near is None:
-            near = neighbours[points.tobytes()] = nearest(points, points, 3)[1]
+            near = neighbours[points.tobytes()] = cKDTree(points).query(points, k=3)[1]
         mean = 0.5 * (y[members[near[:, 1]]] + y[members[near[:, 2]]])
         e[members] = (y[members] - mean) / math.sqrt(1.5)
         local[members] = np.abs(mean)

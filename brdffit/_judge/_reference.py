@@ -25,7 +25,6 @@ from __future__ import annotations
 import numpy as np
 
 from .._data._measurements import unique_rows
-from .._data._neighbours import nearest
 
 NEIGHBOURS = 4
 MIRROR_CONE = 10.0  # degrees from the mirror direction that count as the highlight
@@ -72,12 +71,14 @@ def _half_difference(geometry: np.ndarray) -> np.ndarray:
 
 
 def _leave_one_out(values: np.ndarray, points: np.ndarray, groups: list[np.ndarray]) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
     out = np.array(values, dtype=float, copy=True)
     for members in groups:
         k = min(NEIGHBOURS, members.size - 1)
         if k < 1:
             continue
-        distance, near = nearest(points[members], points[members], k + 1)
+        distance, near = cKDTree(points[members]).query(points[members], k=k + 1)
         distance, near = distance[:, 1:], near[:, 1:]
         weight = 1.0 / (distance + 1e-3)
         weight /= weight.sum(axis=1, keepdims=True)

@@ -39,7 +39,6 @@ from .._data._colour_tables import PEAK as PEAK
 from .._data._colour_tables import delta_e_itp as itp_difference
 from .._data._colour_tables import pq_encode, xyz_ictcp
 from .._data._measurements import Measurements, unique_rows
-from .._data._neighbours import nearest as nearest_of
 from .._data._scene import Scene
 from ._reference import NEIGHBOURS, REGION_WORDS, references, region_masks
 
@@ -202,6 +201,8 @@ def solid_angle_weights(geometry: np.ndarray, scene: Scene) -> np.ndarray:
 
 @functools.lru_cache(maxsize=4)
 def _solid_angle_weights(shape: tuple[int, ...], data: bytes, scene: Scene) -> np.ndarray:
+    from scipy.spatial import cKDTree
+
     geometry = np.frombuffer(data).reshape(shape)
     weight = np.zeros(len(geometry))
     inside = scene.weight(geometry[:, 0], geometry[:, 2]) > 0
@@ -214,7 +215,7 @@ def _solid_angle_weights(shape: tuple[int, ...], data: bytes, scene: Scene) -> n
         reach = min(90.0, geometry[members, 2].max() + 2.0)
         lattice, lattice_theta = lattice[lattice_theta <= reach], lattice_theta[lattice_theta <= reach]
         pts = _outgoing(geometry[members, 2], geometry[members, 3] - geometry[members, 1])
-        nearest = nearest_of(pts, lattice)[1]
+        nearest = cKDTree(pts).query(lattice)[1]
         w = scene.weight(geometry[members[nearest], 0], lattice_theta) * (2 * math.pi / n_full)
         weight[members] = np.bincount(nearest, w, minlength=members.size)
     total = weight.sum()
