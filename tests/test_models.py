@@ -275,3 +275,15 @@ def test_renderer_models_are_reciprocal(name):
     ti, pi, to, po = _random_geometry(jax.random.PRNGKey(9), (200,))
     np.testing.assert_allclose(m.brdf(p, Geometry.from_degrees(ti, pi, to, po)),
                                m.brdf(p, Geometry.from_degrees(to, po, ti, pi)), rtol=1e-11)
+
+
+def test_every_preset_and_renderer_preset_builds_an_equal_hashable_model():
+    """Each name builds its model, equal to and hashing as another build of it (a model is a compile-time
+    constant): a subclass that overrides a field's default must be a dataclass itself for its default to hold."""
+    from brdffit._models._names import PRESETS
+    from brdffit._models._presets import RENDERER_PRESETS
+
+    for name in (*PRESETS, *RENDERER_PRESETS):
+        a, b = brdffit.model(name), brdffit.model(name)
+        assert a == b and hash(a) == hash(b), name
+        assert a.param_names, name

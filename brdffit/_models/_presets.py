@@ -46,6 +46,7 @@ IOR = dataclasses.replace(N, name="ior", description="KHR_materials_ior's ior", 
 SPECULAR_IOR = dataclasses.replace(N, name="specular_ior", description="OpenPBR specular_ior", prior=_INDEX_PRIOR)
 
 
+@dataclasses.dataclass(frozen=True)
 class RendererPreset(Model):
     """A renderer's own BRDF as a model: :meth:`linear_basis` gives each colour's basis and the fixed part as
     :data:`~brdffit._models._model.OFFSET`. Immutable and hashable like every model."""
