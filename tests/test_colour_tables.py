@@ -42,6 +42,27 @@ def test_kept_tables_are_colour_sciences_own_and_read_back_exactly(cache_dir):
     assert first.sum(axis=0)[1] == pytest.approx(1.0, rel=1e-6)
 
 
+def test_the_packaged_constants_are_colour_sciences_own_and_a_cold_run_reads_them(cache_dir, monkeypatch):
+    """The constants shipped with brdffit are the named colour-science's, bit for bit; with that version installed an
+    empty cache is filled from them without importing colour-science, with another it asks colour-science."""
+    stored = json.loads(tables.PACKAGED.read_text())
+    own = tables._constants_from_colour()
+    if stored["colour-science"] == tables._colour_version():
+        assert set(stored["tables"]) == set(own)
+        for name, value in own.items():
+            np.testing.assert_array_equal(np.asarray(stored["tables"][name]), np.asarray(value, dtype=float), name)
+    calls = []
+    monkeypatch.setattr(tables, "_constants_from_colour", lambda: calls.append(1) or own)
+    tables.constants()
+    assert calls == ([] if stored["colour-science"] == tables._colour_version() else [1])
+    tables.constants.cache_clear()
+    monkeypatch.setattr(tables, "_colour_version", lambda: "0.0.0")  # another colour-science: asked, not the file
+    for path in cache_dir.glob("*.json"):
+        path.unlink()
+    tables.constants()
+    assert calls[-1:] == [1]
+
+
 def test_an_unreadable_table_is_asked_of_colour_science_again(cache_dir):
     tables.constants()
     (path,) = cache_dir.glob("*.json")

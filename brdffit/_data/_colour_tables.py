@@ -91,10 +91,31 @@ def _constants_from_colour() -> dict[str, Any]:
             "pq": [pq.m_1, pq.m_2, pq.c_1, pq.c_2, pq.c_3]}
 
 
+# the constants as the colour-science named in it gave them (write_packaged_constants), shipped with brdffit: a first
+# run on an empty cache need not import colour-science (1.8 s of a cold fit) when that is the version installed
+PACKAGED = Path(__file__).with_name("colour_constants.json")
+
+
+def _packaged_or_colour() -> dict[str, Any]:
+    try:
+        stored = json.loads(PACKAGED.read_text())
+        if stored.get("colour-science") == _colour_version():
+            return stored["tables"]
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # absent, unreadable, or from another colour-science: ask the installed one
+    return _constants_from_colour()
+
+
+def write_packaged_constants(path: Path = PACKAGED) -> None:
+    """Write the installed colour-science's constants to ``path`` (the file shipped with brdffit)."""
+    tables = {k: np.asarray(v, dtype=float).tolist() for k, v in _constants_from_colour().items()}
+    write_atomic(path, json.dumps({"colour-science": _colour_version(), "tables": tables}, indent=1) + "\n")
+
+
 @functools.lru_cache(maxsize=1)
 def constants() -> dict[str, np.ndarray]:
     """The matrices and PQ constants (m1, m2, c1, c2, c3), as colour-science gives them."""
-    return _kept("constants", _constants_from_colour)
+    return _kept("constants", _packaged_or_colour)
 
 
 def _weights_from_colour(wavelengths: tuple[float, ...]) -> dict[str, Any]:
