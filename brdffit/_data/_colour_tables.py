@@ -6,7 +6,10 @@ and the PQ (SMPTE ST 2084) constants. Importing it costs about 2 s (colour-scien
 and so matplotlib, unconditionally): more than a warm fit's whole solve. So the numbers it gives are asked of
 it once and kept, as compiled programs are (brdffit._programs), in a ``brdffit-colour`` folder inside JAX's
 compilation cache directory, one JSON file per table, named by a SHA-256 of what it holds and colour-science's
-version. Without a cache directory the tables are computed in the process (and colour-science imported).
+version. Without a cache directory the tables are computed in the process (and colour-science imported). The
+matrices and PQ constants are also shipped with brdffit (``colour_constants.json``, with the colour-science version
+that gave them; tests/test_colour_tables.py holds them to it): with that version installed, an empty cache is filled
+from them, and a first run imports colour-science only for a spectral file's observer weights.
 
 The arithmetic on them (matrices, PQ, ΔE_ITP) is written once for NumPy and JAX (``xp``): the visual verdict
 runs it in NumPy, a differentiable objective in JAX. tests/test_colour_tables.py checks every table and
