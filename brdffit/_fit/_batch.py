@@ -208,7 +208,7 @@ def _run_batch(spec: Spec, ms: Sequence[Measurements], fixed: Mapping[str, float
     loaded. ``ahead``: the search's chunks, already dispatched (:func:`dispatch_ahead`), fetched here."""
     if route is not None:
         raws = _run_batch(route.spec, ms, route.fixed, cosine_weight, chunk_size, dtype, route.grid, route.groups,
-                          progress, starts=None if starts is None else route.searches(spec, starts))
+                          progress, starts=None if starts is None else route.searches(starts))
         return [route.member(raw) for raw in raws]
     if ahead is not None:
         raws = [raw for item in ahead for raw in _collected(spec, *item, progress)]

@@ -29,7 +29,7 @@ class Route:
     columns: tuple[int, ...]  # where each of the member's free parameters is among the family's
     nonlinear_columns: tuple[int, ...]  # where each of the member's nonlinear parameters is among the family's
 
-    def searches(self, member: Spec, searches: Sequence[Search]) -> list[Search]:
+    def searches(self, searches: Sequence[Search]) -> list[Search]:
         """Continuations' starts of the member (its own unconstrained parameters) as the family's: the parameters the
         member lacks at its grid's first start (their defaults). The family's transforms are the member's (its
         bounds), so an unconstrained value means the same parameter value in both."""
