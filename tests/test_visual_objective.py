@@ -32,6 +32,39 @@ def test_the_objective_s_residuals_are_the_verdict_s_delta_e_in_jax():
     np.testing.assert_allclose(per_direction, v.per_direction[v.weight > 0], rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("channels", ["rgb", None])
+def test_the_structured_derivative_is_the_chain_rule_of_the_residuals(channels):
+    """The solve's residuals, whose forward derivative is each channel's by its model's parameters carried through
+    each direction's colour map, equal the plain residuals, and their Jacobian (and its transpose, which the
+    solver's gradient uses) equals forward differentiation of every flat parameter through every channel."""
+    import jax
+    import jax.numpy as jnp
+
+    from brdffit._fit._visual_objective import structured_residuals, visual_residuals
+
+    m = brdffit.synthesize("mgo", model="blinn", pattern="in-plane", seed=4, noise=0.01, channels=channels)
+    r = brdffit.fit(m.replace(sigma=None), "blinn", visual=False, check_energy=False)
+    mod, problem = brdffit.model("blinn"), visual_problem(m, r)
+    labels = tuple(r.channels)
+    free = [k for k, e in r.estimates.items() if not e.fixed]
+    held = {k: jnp.asarray(v) for k, v in r.params.items() if k not in free}
+    x = jnp.asarray([r.params[k] for k in free]) * 1.03  # off the optimum: every residual non-zero
+
+    def plain(x):
+        return visual_residuals(mod, {**held, **dict(zip(free, x))}, mod.param_names, labels, problem)
+
+    structured = structured_residuals(mod, held, free, mod.param_names, labels, problem)
+    np.testing.assert_array_equal(np.asarray(structured(x)), np.asarray(plain(x)))
+    want = np.asarray(jax.jacfwd(plain)(x))
+    assert np.abs(want).max() > 0 and want.shape == (problem.measured.size, len(free))
+    got = np.asarray(jax.jacfwd(structured)(x))
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+    cotangent = jnp.linspace(-1.0, 1.0, want.shape[0])
+    transposed = jax.linear_transpose(jax.linearize(structured, x)[1], x)(cotangent)[0]
+    np.testing.assert_allclose(np.asarray(transposed), want.T @ np.asarray(cotangent), rtol=1e-11,
+                               atol=1e-12 * np.abs(want).max() * want.shape[0])
+
+
 @pytest.mark.slow
 def test_the_visual_fit_shows_less_misfit_than_the_likelihood_fit_of_the_same_model():
     m = _coat_over_base()

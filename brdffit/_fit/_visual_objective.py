@@ -22,12 +22,15 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._data._colour_tables import pq_encode, xyz_ictcp
+from .._programs import program
+from .._pytrees import pytree
 from .._terms._geometry import Geometry
 from ._sandwich import Clusters, cr3_covariance
 from ._transforms import Transform
@@ -73,24 +76,63 @@ def _per_channel(values: Mapping[str, jax.Array], plain: Sequence[str], labels: 
     return out
 
 
-def _fitted_ictcp(model, values, plain, labels, geom, problem: VisualProblem):
-    per = _per_channel(values, plain, labels)
-    brdf = jax.vmap(lambda p: model.brdf(p, geom))(per).T  # (D, C)
+def _colour_residuals(brdf, problem: VisualProblem) -> jax.Array:
+    """sqrt(w_d) (720 dI, 360 dCt, 720 dCp) of the fitted BRDF (D, C) against the measured ICtCp, flattened: each
+    direction's from its own row."""
     radiance = jnp.asarray(problem.radiance)[:, None]
     if problem.to_xyz is None:
         intensity = pq_encode(jnp.maximum(radiance * brdf, 0.0), xp=jnp)
-        return jnp.stack([intensity, jnp.zeros_like(intensity), jnp.zeros_like(intensity)], axis=-1)
-    xyz = radiance * (brdf @ jnp.asarray(problem.to_xyz))
-    return xyz_ictcp(xyz[:, None, :], xp=jnp)
+        fitted = jnp.stack([intensity, jnp.zeros_like(intensity), jnp.zeros_like(intensity)], axis=-1)
+    else:
+        fitted = xyz_ictcp((radiance * (brdf @ jnp.asarray(problem.to_xyz)))[:, None, :], xp=jnp)
+    scaled = (fitted - jnp.asarray(problem.measured)) * jnp.asarray([720.0, 360.0, 720.0])
+    return (scaled * jnp.asarray(problem.sqrt_weight)[:, None, None]).reshape(-1)
+
+
+def _geometry(problem: VisualProblem) -> Geometry:
+    g = problem.geometry
+    return Geometry.from_degrees(g[:, 0], g[:, 1], g[:, 2], g[:, 3])
 
 
 def visual_residuals(model, values, plain, labels, problem: VisualProblem) -> jax.Array:
     """sqrt(w_d) (720 dI, 360 dCt, 720 dCp) for every direction (and grey), flattened."""
-    g = problem.geometry
-    geom = Geometry.from_degrees(g[:, 0], g[:, 1], g[:, 2], g[:, 3])
-    d = _fitted_ictcp(model, values, plain, labels, geom, problem) - jnp.asarray(problem.measured)
-    scaled = d * jnp.asarray([720.0, 360.0, 720.0])
-    return (scaled * jnp.asarray(problem.sqrt_weight)[:, None, None]).reshape(-1)
+    geom = _geometry(problem)
+    brdf = jax.vmap(lambda p: model.brdf(p, geom))(_per_channel(values, plain, labels)).T  # (D, C)
+    return _colour_residuals(brdf, problem)
+
+
+def structured_residuals(model, held: Mapping[str, jax.Array], free: Sequence[str], plain: Sequence[str],
+                         labels: Sequence[str], problem: VisualProblem):
+    """:func:`visual_residuals` as a function of the ``free`` parameters' values (natural units; ``held`` the
+    others), whose forward derivative uses the residual's structure.
+
+    A channel's BRDF depends on its own amplitudes and the shared parameters alone, and a direction's ΔE components
+    on its own BRDF row alone. So the Jacobian is each channel's derivative by its model's few parameters (one
+    tangent each: 4 for blinn), carried through each direction's colour map, not a tangent per flat parameter
+    through every channel (64 for blinn on a 31-channel file: garnet's visual solve 10.6 s). The same chain rule,
+    so the same derivative to rounding (tests/test_visual_objective.py)."""
+    geom = _geometry(problem)
+
+    def rows(x):  # (C, Q): each channel's value of every model parameter
+        per = _per_channel({**held, **dict(zip(free, x))}, plain, labels)
+        return jnp.stack([per[p] for p in plain], axis=1)
+
+    def brdf_of(row):  # (D,): one channel's BRDF at every direction
+        return model.brdf(dict(zip(plain, row)), geom)
+
+    @jax.custom_jvp
+    def residuals(x):
+        return _colour_residuals(jax.vmap(brdf_of)(rows(x)).T, problem)
+
+    @residuals.defjvp
+    def residuals_jvp(primals, tangents):
+        (x,), (t,) = primals, tangents
+        r, dr = jax.jvp(rows, (x,), (t,))
+        by_parameter = jax.vmap(jax.jacfwd(brdf_of))(r)  # (C, D, Q): of the primal alone, once a linearisation
+        d_brdf = jnp.einsum("cdq,cq->dc", by_parameter, dr)
+        return jax.jvp(lambda b: _colour_residuals(b, problem), (jax.vmap(brdf_of)(r).T,), (d_brdf,))
+
+    return residuals
 
 
 def _row_clusters(problem: VisualProblem, per_direction: int) -> Clusters:
@@ -101,37 +143,76 @@ def _row_clusters(problem: VisualProblem, per_direction: int) -> Clusters:
     return Clusters(order, starts, "the clusters of the likelihood fit (each direction's, all its ΔE components)")
 
 
+@dataclasses.dataclass(frozen=True)
+class _Setup:
+    """What the visual solve's program is compiled for (its static configuration)."""
+
+    model: Any
+    free: tuple[str, ...]
+    bounds: tuple[tuple[float, float], ...]  # each free parameter's
+    plain: tuple[str, ...]
+    labels: tuple[str, ...]
+    max_steps: int
+
+
+@pytree
+class _Arrays:
+    """The visual solve's arrays: the problem's (as :class:`VisualProblem`), the held parameters' values and the
+    start (unconstrained)."""
+
+    geometry: jax.Array
+    measured: jax.Array
+    sqrt_weight: jax.Array
+    radiance: jax.Array
+    to_xyz: jax.Array | None
+    held: dict[str, jax.Array]
+    z0: jax.Array
+
+
+def _solved_structure(setup: _Setup, arrays: _Arrays) -> tuple:
+    return (0,) * 5
+
+
+@program(_solved_structure)
+def _solve_visual_program(setup: _Setup, arrays: _Arrays):
+    """Levenberg-Marquardt on the visual objective from ``arrays.z0``, then the residuals and their Jacobian (by
+    the natural parameters) at its optimum: (natural values, result code, steps, residuals, Jacobian). A Program,
+    kept between processes: tracing optimistix's solver took ~2.5 s of each refit (garnet, warm)."""
+    import optimistix as optx
+
+    from ._solve import result_code
+
+    transforms = [Transform(*b) for b in setup.bounds]
+    by_natural = structured_residuals(setup.model, arrays.held, setup.free, setup.plain, setup.labels, arrays)
+
+    def natural(z):
+        return jnp.stack([tr.to_natural(z[i]) for i, tr in enumerate(transforms)])
+
+    solver = optx.LevenbergMarquardt(rtol=1e-10, atol=1e-10)
+    sol = optx.least_squares(lambda z, _: by_natural(natural(z)), solver, arrays.z0, max_steps=setup.max_steps,
+                             throw=False)
+    x = natural(sol.value)
+    return x, result_code(sol.result), sol.stats["num_steps"], by_natural(x), jax.jacfwd(by_natural)(x)
+
+
 def solve_visual(model, problem: VisualProblem, start: Mapping[str, float], free: Sequence[str],
                  bounds: Mapping[str, tuple[float, float]], plain: Sequence[str], labels: Sequence[str],
                  max_steps: int = MAX_STEPS) -> VisualSolution:
     """Minimise the visual objective over ``free`` (flat names) from ``start`` (every name's value; the others
     held), each within its ``bounds``."""
-    import optimistix as optx  # here: a warm process that never fits this way does not import it (0.25 s)
-
     transforms = [Transform(*bounds[name]) for name in free]
-    held = {k: jnp.asarray(v, dtype=jnp.float64) for k, v in start.items() if k not in free}
-
-    def natural(z):
-        return {**held, **{name: tr.to_natural(z[i]) for i, (name, tr) in enumerate(zip(free, transforms))}}
-
-    def residual(z, _):
-        return visual_residuals(model, natural(z), plain, labels, problem)
-
-    z0 = jnp.asarray([float(tr.to_unconstrained(np.asarray(start[name]))) for name, tr in zip(free, transforms)])
-    solver = optx.LevenbergMarquardt(rtol=1e-10, atol=1e-10)
-    sol = optx.least_squares(residual, solver, z0, max_steps=max_steps, throw=False)
-    converged = bool(sol.result == optx.RESULTS.successful)
-    steps = int(sol.stats.get("num_steps", 0))
+    setup = _Setup(model, tuple(free), tuple((float(tr.lower), float(tr.upper)) for tr in transforms), tuple(plain),
+                   tuple(labels), int(max_steps))
+    held = {k: np.asarray(v, dtype=np.float64) for k, v in start.items() if k not in free}
+    z0 = np.asarray([float(tr.to_unconstrained(np.asarray(start[name]))) for name, tr in zip(free, transforms)])
+    arrays = _Arrays(*(np.asarray(a, dtype=np.float64) for a in (problem.geometry, problem.measured,
+                                                                  problem.sqrt_weight, problem.radiance)),
+                     None if problem.to_xyz is None else np.asarray(problem.to_xyz, dtype=np.float64), held, z0)
+    x, code, steps, r, jac = (np.asarray(a) for a in _solve_visual_program(setup, arrays))
+    converged, steps = int(code) == 0, int(steps)
     message = (f"converged in {steps} steps" if converged else f"did not converge: the step limit ({max_steps}) was "
                "reached" if steps >= max_steps else "did not converge: the solver failed (start from another fit)")
-    values = {k: float(v) for k, v in natural(sol.value).items()}
-    x = jnp.asarray([values[name] for name in free])
-
-    def by_natural(x):
-        return visual_residuals(model, {**held, **dict(zip(free, x))}, plain, labels, problem)
-
-    # one program: run eagerly, the forward Jacobian compiles each of its hundreds of operations in every process
-    r, jac = (np.asarray(a) for a in jax.jit(lambda x: (by_natural(x), jax.jacfwd(by_natural)(x)))(x))
+    values = {**{k: float(v) for k, v in held.items()}, **{name: float(v) for name, v in zip(free, x)}}
     per_direction = r.size // len(problem.cluster)
     textbook = np.linalg.pinv(jac.T @ jac)
     determined = np.isfinite(np.diag(textbook)) & (np.diag(textbook) > 0) & (np.abs(jac).sum(axis=0) > 0)
