@@ -90,6 +90,24 @@ def test_the_coat_is_reciprocal_and_its_gradients_are_finite_at_the_extremes():
     assert per_channel.shape == (2, 1) and float(per_channel[0, 0]) != pytest.approx(float(per_channel[1, 0]))
 
 
+@pytest.mark.parametrize("alpha, n", [(0.05, 1.2), (0.4, 1.5), (0.9, 3.0)])
+def test_the_integrals_linearise_to_their_forward_derivative(alpha, n):
+    """R_int's and T's derivatives, computed in forward mode with the value (what a solver's linearisation and a
+    gradient see), are the integrals' own."""
+    from brdffit._terms._rough_coat import _internal_reflectance, _transmittance_table
+
+    alpha, n = jnp.asarray(alpha), jnp.asarray(n)
+    for wrapped, raw in ((internal_reflectance, _internal_reflectance), (transmittance_table, _transmittance_table)):
+        value, linear = jax.linearize(wrapped, alpha, n)
+        want = jax.jacfwd(raw, argnums=(0, 1))(alpha, n)
+        np.testing.assert_allclose(np.asarray(value), np.asarray(raw(alpha, n)), rtol=1e-15)
+        for k, (t_alpha, t_n) in enumerate(((1.0, 0.0), (0.0, 1.0))):
+            np.testing.assert_allclose(np.asarray(linear(t_alpha, t_n)), np.asarray(want[k]), rtol=1e-13, atol=1e-15)
+    grad = jax.grad(lambda a, b: internal_reflectance(a, b), argnums=(0, 1))(alpha, n)
+    np.testing.assert_allclose([float(g) for g in grad], [float(w) for w in jax.jacfwd(
+        _internal_reflectance, argnums=(0, 1))(alpha, n)], rtol=1e-13)
+
+
 def test_coated_diffuse_shares_the_lobes_index():
     m = brdffit.model("coated-diffuse+trowbridge-reitz+smith+fresnel")
     assert m.param_names == ("kd", "n", "ks", "c3")

@@ -109,14 +109,37 @@ def _per_value(integral, alpha: ArrayLike, n: ArrayLike) -> Array:
     return out.reshape(alpha.shape + out.shape[1:])
 
 
+def _forward_derivative(integral):
+    """``integral(alpha, n)`` whose derivative is computed in forward mode with its value (two tangents through the
+    loop over the table's cosines), and only applied to the tangents after.
+
+    A solver linearises its residual (``jax.linearize``): through the loop that keeps every node's intermediate
+    values for the linear map, 128 x 128 nodes x 64 cosines of them for R_int; measured, R_int's linearisation
+    and two tangents 285 ms against its forward Jacobian's 26 ms (and 5.6 ms for the value). With this rule the
+    solver's linear map is the 2-column Jacobian, computed in its primal pass."""
+    both = jax.jacfwd(lambda a, n: (integral(a, n),) * 2, argnums=(0, 1), has_aux=True)
+
+    @jax.custom_jvp
+    def wrapped(alpha, n):
+        return integral(alpha, n)
+
+    @wrapped.defjvp
+    def wrapped_jvp(primals, tangents):
+        (by_alpha, by_n), value = both(*primals)
+        t_alpha, t_n = tangents
+        return value, by_alpha * t_alpha + by_n * t_n
+
+    return wrapped
+
+
 def transmittance_table(alpha: ArrayLike, n: ArrayLike) -> Array:
     """T at the table's 64 cosines (the last axis), for GGX roughness alpha > 0 and index n > 1."""
-    return _per_value(_transmittance_table, alpha, n)
+    return _per_value(_transmittance_table_forward, alpha, n)
 
 
 def internal_reflectance(alpha: ArrayLike, n: ArrayLike) -> Array:
     """R_int = 2 mean over the table's cosines of mu R(mu), R at the index 1/n (from inside the coat)."""
-    return _per_value(_internal_reflectance, alpha, n)
+    return _per_value(_internal_reflectance_forward, alpha, n)
 
 
 def _facets(mu: Array, alpha: Array, size: int) -> tuple[Array, ...]:
@@ -154,6 +177,10 @@ def _internal_reflectance(alpha: Array, n: Array) -> Array:
         return mu * jnp.sum(jnp.where(oz > 0, g1 * fresnel(c, 1.0 / n), 0.0) * weight)
 
     return 2.0 * jnp.mean(_over_incidences(row, alpha))
+
+
+_transmittance_table_forward = _forward_derivative(_transmittance_table)
+_internal_reflectance_forward = _forward_derivative(_internal_reflectance)
 
 
 def interpolate(table: Array, cos: ArrayLike) -> Array:
