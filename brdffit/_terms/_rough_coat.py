@@ -41,11 +41,18 @@ REFLECTANCE_NODES = 128  # per axis, for R at the index 1/n < 1
 
 @functools.lru_cache(maxsize=4)
 def _square_rule(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The product Gauss-Legendre rule on [0, 1]^2: nodes u1, u2 and weights, flattened."""
+    """The product Gauss-Legendre rule on [0, 1]^2 (``size`` nodes per axis, even): nodes u1, u2 and weights,
+    flattened, as half the rule.
+
+    A node and its mirror u1 -> 1 - u1 (the rule's nodes are symmetric) map to the disk points (x, y) and (-x, y),
+    whose visible facets are mirror images across the plane of incidence (m_y -> -m_y, m_x and m_z the same): both
+    integrands (T and R below) depend on m_y only through m_y^2, so the nodes with u1 < 1/2 carry the whole rule
+    at twice their weights (the same sum, half the work)."""
     x, w = np.polynomial.legendre.leggauss(size)
     u = 0.5 * x + 0.5
-    u1, u2 = (a.ravel() for a in np.meshgrid(u, u, indexing="ij"))
-    return u1, u2, np.outer(w, w).ravel() * 0.25
+    half = size // 2
+    u1, u2 = (a.ravel() for a in np.meshgrid(u[:half], u, indexing="ij"))
+    return u1, u2, np.outer(2.0 * w[:half], w).ravel() * 0.25
 
 
 def _table_cosines() -> np.ndarray:
