@@ -90,6 +90,7 @@ def test_the_coat_is_reciprocal_and_its_gradients_are_finite_at_the_extremes():
     assert per_channel.shape == (2, 1) and float(per_channel[0, 0]) != pytest.approx(float(per_channel[1, 0]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("alpha, n", [(0.05, 1.2), (0.4, 1.5), (0.9, 3.0)])
 def test_the_integrals_linearise_to_their_forward_derivative(alpha, n):
     """R_int's and T's derivatives, computed in forward mode with the value (what a solver's linearisation and a

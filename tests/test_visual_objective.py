@@ -32,6 +32,7 @@ def test_the_objective_s_residuals_are_the_verdict_s_delta_e_in_jax():
     np.testing.assert_allclose(per_direction, v.per_direction[v.weight > 0], rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("channels", ["rgb", None])
 def test_the_structured_derivative_is_the_chain_rule_of_the_residuals(channels):
     """The solve's residuals, whose forward derivative is each channel's by its model's parameters carried through
