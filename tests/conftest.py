@@ -109,6 +109,12 @@ HEAVY = {
     "test_realdata.py::test_fitting_garnet_for_what_shows_lowers_its_visible_misfit_as_an_independent_oracle_found",
     "test_visual_objective.py::test_the_visual_fit_shows_less_misfit_than_the_likelihood_fit_of_the_same_model",
     "test_visual_objective.py::test_the_visual_fit_of_the_right_model_recovers_it_within_its_sandwich_errors",
+    # the visual objective's structured derivative against the plain one (two fits and jacfwd compiled, 22-27 s
+    # each), and the rough coat's linearisation (one of three stays in the suite)
+    "test_visual_objective.py::test_the_structured_derivative_is_the_chain_rule_of_the_residuals[rgb]",
+    "test_visual_objective.py::test_the_structured_derivative_is_the_chain_rule_of_the_residuals[None]",
+    "test_coated.py::test_the_integrals_linearise_to_their_forward_derivative[0.05-1.2]",
+    "test_coated.py::test_the_integrals_linearise_to_their_forward_derivative[0.9-3.0]",
     "test_visual.py::test_a_misfit_confined_to_the_highlight_fails_there_and_the_right_model_passes",
     "test_diffuse_terms.py::test_a_limb_darkened_body_is_recovered_and_lambert_cannot_hide_it",
     "test_noise_and_adequacy.py::test_the_default_on_a_near_mirror_spectral_lacquer_explains_what_an_unweighted_fit_"
