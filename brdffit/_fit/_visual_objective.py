@@ -128,9 +128,10 @@ def structured_residuals(model, held: Mapping[str, jax.Array], free: Sequence[st
     def residuals_jvp(primals, tangents):
         (x,), (t,) = primals, tangents
         r, dr = jax.jvp(rows, (x,), (t,))
-        by_parameter = jax.vmap(jax.jacfwd(brdf_of))(r)  # (C, D, Q): of the primal alone, once a linearisation
+        # (C, D, Q) and the BRDF with it: of the primal alone, once a linearisation
+        by_parameter, brdf = jax.vmap(jax.jacfwd(lambda row: (brdf_of(row),) * 2, has_aux=True))(r)
         d_brdf = jnp.einsum("cdq,cq->dc", by_parameter, dr)
-        return jax.jvp(lambda b: _colour_residuals(b, problem), (jax.vmap(brdf_of)(r).T,), (d_brdf,))
+        return jax.jvp(lambda b: _colour_residuals(b, problem), (brdf.T,), (d_brdf,))
 
     return residuals
 
