@@ -162,6 +162,17 @@ SLOW = {
     "test_eon.py::test_eon_kd_solved_by_linearised_steps_equals_the_exact_nonlinear_least_squares",
     "test_eon.py::test_burley_equals_mitsuba_principled_without_its_specular",
     "test_eon.py::test_eon_at_zero_roughness_is_lambert_and_is_reciprocal",
+    # 8-37 s each on 2 cores (a pipelined batch, a family's switches, a solver program's two paths): make quick had
+    # reached 95-130 s
+    *(f"test_batch.py::test_the_next_group_s_search_runs_while_the_last_group_is_judged_and_changes_nothing[{s}]"
+      for s in ("False", "True")),
+    "test_visual.py::test_predict_returns_the_solver_s_values_only_for_the_fitted_samples_at_the_fitted_params",
+    "test_family.py::test_every_member_is_its_family_with_its_switches[intensity]",
+    "test_programs.py::test_a_single_fit_searches_and_continues_in_one_program",
+    "test_coated.py::test_the_coat_is_reciprocal_and_its_gradients_are_finite_at_the_extremes",
+    "test_export_renderers.py::test_a_metal_exports_as_metallic_and_says_what_it_drops",
+    "test_export_renderers.py::test_materialx_departs_from_the_fit_by_its_energy_compensation_alone",
+    "test_rendered.py::test_a_fit_equal_to_the_material_renders_without_difference_and_a_wrong_one_shows",
 }
 SLOW_PREFIXES = ("test_noise_and_adequacy.py::test_the_right_model_is_judged_adequate_and_recovers_its_parameters",
                  "test_noise_and_adequacy.py::test_the_default_reproduces_a_near_mirror_peak",
