@@ -48,9 +48,9 @@ def _row(case: str, times: list[float], **ratios: dict[str, float]) -> dict:
 
 
 def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
-    """One default fit (no sigma), read bare and with its judgments read, the same without its judgments' extras,
-    and fit_many without sigma, each
-    against scipy's trf on the same data, interleaved."""
+    """One default fit (no sigma), read bare and with its judgments read, the same without its judgments' extras
+    (and from one start), and fit_many without sigma by default and with the trades a user may ask for (one start,
+    two threads), each against scipy's trf on the same data, interleaved."""
     import numpy as np
     from brdffit_bench import _problems, _scipy_fit
 
@@ -64,6 +64,8 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
     cases = {"default": lambda: fit(bare, "blinn"), "read": lambda: read(fit(bare, "blinn")),
              "no_visual": lambda: fit(bare, "blinn", visual=False),
              "solve": lambda: fit(bare, "blinn", visual=False, check_energy=False, uncertainty="model"),
+             "solve_quick": lambda: fit(bare, "blinn", visual=False, check_energy=False, uncertainty="model",
+                                        search="quick"),
              "scipy": lambda: _scipy_fit(m, "trf")}
     for fn in cases.values():
         fn()  # compiled first
@@ -76,21 +78,29 @@ def bench_peers(quick: bool = False, repeats: int = 3) -> list[dict]:
                  x_scipy_trf_time=ratio(t["no_visual"], t["scipy"])),
             _row(f"brdffit fit, no sigma, the solve alone (textbook errors, no visual verdict, no energy; "
                  f"{len(m)} samples)", t["solve"], x_scipy_trf_time=ratio(t["solve"], t["scipy"])),
+            _row(f"brdffit fit, no sigma, the solve alone from one start (search=\"quick\"; {len(m)} samples)",
+                 t["solve_quick"], x_scipy_trf_time=ratio(t["solve_quick"], t["scipy"])),
             _row(f"scipy least_squares trf ({len(m)} samples, one start)", t["scipy"])]
     count, scipy_count = (64, 16) if quick else (2000, 200)
     problems = [x.replace(sigma=None) for x in _problems(count)]
     sub = _problems(scipy_count)
     # compiled first, on the whole batch: its later passes' subsets meet programs a first chunk does not (a subset of
     # one problem is the single-problem program)
-    fit_many(problems, "blinn")
-    t = interleaved({"fit_many": lambda: fit_many(problems, "blinn"),
-                     "scipy": lambda: [_scipy_fit(x, "trf") for x in sub]}, repeats)
-    per_problem = [a / count for a in t["fit_many"]]
+    # the default, and the trades a user may ask for: one start (search="quick"), two threads (workers=2), both
+    variants = {"fit_many": ({}, "default"), "quick": ({"search": "quick"}, 'search="quick" (one start)'),
+                "workers": ({"workers": 2}, "workers=2"),
+                "quick_workers": ({"search": "quick", "workers": 2}, 'search="quick", workers=2')}
+    for options, _ in variants.values():
+        fit_many(problems, "blinn", **options)
+    cases = {k: (lambda o=options: fit_many(problems, "blinn", **o)) for k, (options, _) in variants.items()}
+    t = interleaved({**cases, "scipy": lambda: [_scipy_fit(x, "trf") for x in sub]}, repeats)
     scipy_per = [b / scipy_count for b in t["scipy"]]
-    speedup = ratio(scipy_per, per_problem)
-    rows += [_row(f"brdffit fit_many, no sigma, {count} problems x 200 samples", t["fit_many"], x_scipy_loop=speedup),
-             _row(f"scipy trf loop, {scipy_count} problems x 200 samples", t["scipy"])]
-    rows[-2]["per_problem_ms"] = float(np.median(per_problem)) * 1e3
+    for k, (_, label) in variants.items():
+        per_problem = [a / count for a in t[k]]
+        rows.append(_row(f"brdffit fit_many, no sigma, {label}, {count} problems x 200 samples", t[k],
+                         x_scipy_loop=ratio(scipy_per, per_problem)))
+        rows[-1]["per_problem_ms"] = float(np.median(per_problem)) * 1e3
+    rows.append(_row(f"scipy trf loop, {scipy_count} problems x 200 samples", t["scipy"]))
     rows[-1]["per_problem_ms"] = float(np.median(scipy_per)) * 1e3
     return rows
 
