@@ -193,7 +193,8 @@ def _solve_visual_program(setup: _Setup, arrays: _Arrays):
     sol = optx.least_squares(lambda z, _: by_natural(natural(z)), solver, arrays.z0, max_steps=setup.max_steps,
                              throw=False)
     x = natural(sol.value)
-    return x, result_code(sol.result), sol.stats["num_steps"], by_natural(x), jax.jacfwd(by_natural)(x)
+    jacobian, residuals = jax.jacfwd(lambda x: (by_natural(x),) * 2, has_aux=True)(x)  # one forward pass for both
+    return x, result_code(sol.result), sol.stats["num_steps"], residuals, jacobian
 
 
 def solve_visual(model, problem: VisualProblem, start: Mapping[str, float], free: Sequence[str],

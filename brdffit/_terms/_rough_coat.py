@@ -48,6 +48,8 @@ def _square_rule(size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     whose visible facets are mirror images across the plane of incidence (m_y -> -m_y, m_x and m_z the same): both
     integrands (T and R below) depend on m_y only through m_y^2, so the nodes with u1 < 1/2 carry the whole rule
     at twice their weights (the same sum, half the work)."""
+    if size % 2:  # an odd rule's middle node is its own mirror: half of it would drop that node
+        raise ValueError(f"the square rule's nodes per axis must be even, not {size}")
     x, w = np.polynomial.legendre.leggauss(size)
     u = 0.5 * x + 0.5
     half = size // 2
