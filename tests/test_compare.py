@@ -150,3 +150,23 @@ def test_one_lobe_on_coat_and_base_data_asks_for_a_second_and_two_lobes_separate
     sharp, broad = sorted([(r.params["c3"], "c3"), (r.params["c3_2"], "c3_2")])
     assert sharp[0] == pytest.approx(0.05, rel=0.05) and broad[0] == pytest.approx(0.4, rel=0.05)
     assert r.unexplained < one.unexplained / 2 and second_lobe(r) is None
+
+
+def test_the_closest_candidate_is_the_cheapest_of_those_whose_mean_delta_e_differs_by_rounding():
+    """When none is adequate, select returns the lowest scene-weighted mean ΔE; means within SAME_MEAN of it are one
+    misfit (the VCH file's lambert and minnaert under two lobes: 4e-10 apart) and the cheaper form wins."""
+    from types import SimpleNamespace
+
+    from brdffit._analysis._select import SAME_MEAN, _lowest_mean
+
+    def fitted(mean):
+        return SimpleNamespace(converged=True, visual=SimpleNamespace(delta_e={"mean": mean}))
+
+    lam, minn = "lambert+phong-lobe+phong-lobe", "minnaert+phong-lobe+phong-lobe"
+    costs = {lam: 94.0, minn: 140.0}
+    tied = {lam: fitted(15.273147413679702), minn: fitted(15.273147407501718)}
+    assert _lowest_mean([minn, lam], tied, costs) == lam
+    apart = {lam: fitted(15.3 * (1 + 3 * SAME_MEAN)), minn: fitted(15.3)}  # a real, if small, difference
+    assert _lowest_mean([lam, minn], apart, costs) == minn
+    failed = {lam: SimpleNamespace(converged=False, visual=None), minn: fitted(20.0)}
+    assert _lowest_mean([lam, minn], failed, costs) == minn

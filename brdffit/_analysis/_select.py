@@ -33,6 +33,9 @@ SELECT_PRESETS = ("phong", "blinn-phong", "torrance-sparrow", "blinn")  # the so
 RENDERER_PRESETS = SELECT_PRESETS + ("ggx",)  # and GGX-Smith, for a renderer's choice (presets=RENDERER_PRESETS)
 FALLBACK_PRESETS = ("ggx", "cook-torrance", "roughplastic")  # tried by the visual criterion when nothing cheaper is
 BETTER_DIFFUSE = ("minnaert",)  # the diffuse terms the visual criterion's ladder tries in place of Lambert
+# relative: mean ΔE_ITP this close are one misfit (the VCH file's lambert and minnaert under two Phong lobes, both
+# fitted by the visual objective: 15.273147414 against 15.273147408), and the cheaper candidate is the closest
+SAME_MEAN = 1e-6
 VISUAL_REFITS = 2  # the closest candidates (by mean ΔE) refitted by the visual objective when none is adequate,
 # and the ladder's richest form (the most parameters): the visual objective lowers a flexible model's mean the most
 
@@ -103,6 +106,13 @@ class Selection:
 
 def _cost_key(form: str, costs: dict[str, float]) -> tuple:
     return (round(costs[form], 3), len(make_model(form).param_names), form.count("+"), form)
+
+
+def _lowest_mean(forms, fits: dict[str, FitResult], costs: dict[str, float]) -> str:
+    """The candidate with the lowest scene-weighted mean ΔE_ITP, the cheapest of those within SAME_MEAN of it: a
+    Lambert term and Minnaert's at k_m = 1 fitted to one optimum differ by rounding, not by a misfit."""
+    lowest = min(_mean(fits[f]) for f in forms)
+    return min((f for f in forms if _mean(fits[f]) <= lowest * (1 + SAME_MEAN)), key=lambda f: _cost_key(f, costs))
 
 
 def _p95(r: FitResult) -> float:
@@ -235,7 +245,7 @@ def select(measurements: Measurements, tolerance: float = 0.01, max_theta: float
                     _fit_for_what_shows(data, form, fits, rescued, scene, reference_floor)
                 adequate = [f for f in closest if _visually_adequate(fits[f])]
                 selected = (min(adequate, key=lambda f: _cost_key(f, costs)) if adequate else
-                            min(closest, key=lambda f: (_mean(fits[f]), _cost_key(f, costs))))
+                            _lowest_mean(closest, fits, costs))
                 r = fits[selected]
                 how = " (fitted by the visual objective)" if r.residual == "visual" else ""
                 verdict = (f"visually adequate once fitted for what shows: {selected}{how}, the closest by likelihood"
